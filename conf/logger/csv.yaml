@@ -1,0 +1,3 @@
+# TorchRL CSVLogger: one CSV per logged scalar under the run folder.
+backend: csv
+project: srtd-torchrl

@@ -1,0 +1,3 @@
+# No logging beyond the progress bar and results.json.
+backend: null
+project: srtd-torchrl

@@ -1,0 +1,3 @@
+# TorchRL TensorboardLogger (needs `pip install tensorboard`).
+backend: tensorboard
+project: srtd-torchrl

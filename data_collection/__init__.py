@@ -1,0 +1,2 @@
+"""The producer side of the pipeline: behaviour policies that act in the suite envs and the
+episodes they leave, written in the dataset format of :mod:`srtd_torchrl.data`."""

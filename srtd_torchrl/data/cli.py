@@ -1,0 +1,74 @@
+"""``srtd-data``: look into a dataset store.
+
+Commands:
+    ``srtd-data list ROOT [--verify]``  one line per dataset (counts, source, policy quality)
+    ``srtd-data check ROOT``            load and fully validate every dataset; exit 1 if any fails
+    ``srtd-data mix ROOT MIX``          which task gets which quality, and whether it is in ROOT
+    ``srtd-data clean ROOT``            delete temporary folders left by interrupted writes
+
+``MIX`` is a name from ``conf/dataset/`` (``mr5_rp3_me2``) or a spec (``"MR 5, RP 3, ME 2"``,
+with ``--suite``). Bad input prints one ``file: key: problem`` line and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from srtd_torchrl.config import named_mix
+from srtd_torchrl.data.dataset import remove_stale_temporaries
+from srtd_torchrl.data.mix import MixSpec
+from srtd_torchrl.data.store import DatasetStore, format_listing
+from srtd_torchrl.envs.suites import get_suite
+from srtd_torchrl.errors import SrtdError
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="srtd-data", description=__doc__.split("\n\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    listing = sub.add_parser("list", help="list the datasets of a store")
+    listing.add_argument("root")
+    listing.add_argument("--verify", action="store_true", help="fully validate each dataset")
+    check = sub.add_parser("check", help="validate every dataset of a store")
+    check.add_argument("root")
+    mix = sub.add_parser("mix", help="show a mix's task-to-quality assignment")
+    mix.add_argument("root")
+    mix.add_argument("mix", help="a conf/dataset name or a spec like 'MR 5, RP 3, ME 2'")
+    mix.add_argument("--suite", default="mt10", help="suite of a spec given inline (default mt10)")
+    clean = sub.add_parser("clean", help="delete temporary folders of interrupted writes")
+    clean.add_argument("root")
+    return parser
+
+
+def _run(args: argparse.Namespace) -> int:
+    store = DatasetStore(args.root)
+    if args.command in ("list", "check"):
+        entries = store.entries(verify=args.command == "check" or args.verify)
+        print(format_listing(entries) if entries else f"no datasets under {store.root}")
+        for path in store.unfinished():
+            print(f"unfinished write (ignored, remove with `srtd-data clean`): {path}")
+        return 1 if args.command == "check" and any(e.problem for e in entries) else 0
+    if args.command == "mix":
+        spec = MixSpec.parse(args.mix, suite=args.suite) if " " in args.mix.strip() else named_mix(args.mix)
+        suite = get_suite(spec.suite)
+        print(f"mix {spec.name} ({spec.label}) on {suite.name}, rule {spec.rule}")
+        for task, quality in spec.assign(suite.tasks).items():
+            state = "present" if store.exists(suite.name, task, quality) else "MISSING"
+            print(f"  {task:<28} {quality:<8} {state}  {store.path(suite.name, task, quality)}")
+        return 0
+    removed = [p for folder in store.root.glob("*/*") if folder.is_dir() for p in remove_stale_temporaries(folder)]
+    print(f"removed {len(removed)} temporary folder(s)")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return _run(args)
+    except SrtdError as err:
+        print(f"srtd-data: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

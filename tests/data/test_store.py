@@ -1,0 +1,51 @@
+import pytest
+
+from srtd_torchrl.data import DatasetStore, format_listing
+from srtd_torchrl.errors import DatasetError
+from tests.conftest import write_synthetic
+
+
+def test_layout_is_suite_task_quality(store, written):
+    assert written.path == store.root / "mt10" / "reach-v3" / "MR"
+    assert store.exists("mt10", "reach-v3", "MR") and not store.exists("mt10", "reach-v3", "ME")
+
+
+def test_listing_shows_counts_source_and_policy_quality(store, written):
+    write_synthetic(store, "push-v3", "ME", episodes=2)
+    (store.root / "mt10" / "push-v3" / "RP").mkdir()  # a folder without dataset.json
+    entries = store.entries()
+    assert [(e.task, e.quality) for e in entries] == [("push-v3", "ME"), ("push-v3", "RP"), ("reach-v3", "MR")]
+    table = format_listing(entries)
+    assert "reach-v3" in table and "21" in table and "synthetic" in table and "0.00-0.50" in table
+    assert "missing" in table.splitlines()[2]
+
+
+def test_verify_reports_corruption_without_touching_other_datasets(store, written):
+    other = write_synthetic(store, "push-v3", "ME")
+    (written.path / "data" / "episode.memmap").write_bytes(b"\0" * 3)
+    entries = {e.task: e for e in store.entries(verify=True)}
+    assert "episode.memmap" in entries["reach-v3"].problem
+    assert entries["push-v3"].problem is None
+    assert store.load("mt10", "push-v3", "ME").metadata.checksum == other.metadata.checksum
+
+
+def test_load_checks_the_folder_names_the_dataset(store, written):
+    wrong = store.root / "mt10" / "push-v3" / "MR"
+    wrong.parent.mkdir(parents=True)
+    written.path.rename(wrong)
+    with pytest.raises(DatasetError, match="task: says 'reach-v3', its folder says 'push-v3'"):
+        store.load("mt10", "push-v3", "MR")
+
+
+def test_unknown_quality_and_file_root_are_refused(tmp_path, store):
+    with pytest.raises(DatasetError, match="quality: got 'XX'"):
+        store.path("mt10", "reach-v3", "XX")
+    (tmp_path / "file").write_text("")
+    with pytest.raises(DatasetError, match="data_root: is a file"):
+        DatasetStore(tmp_path / "file")
+
+
+def test_unfinished_writes_are_listed_separately(store, written):
+    (written.path.parent / ".ME.tmp-0000").mkdir()
+    assert [p.name for p in store.unfinished()] == [".ME.tmp-0000"]
+    assert [e.quality for e in store.entries()] == ["MR"]

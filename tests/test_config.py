@@ -1,0 +1,33 @@
+"""The real config tree composes group by group (later stages add primary configs)."""
+
+import pytest
+from hydra import compose, initialize_config_module
+
+from srtd_torchrl.config import CONFIG_MODULE, config_dir
+from srtd_torchrl.envs import available_suites
+
+
+def group_options(group):
+    return sorted(p.stem for p in (config_dir() / group).glob("*.yaml"))
+
+
+@pytest.mark.parametrize("group", ["env", "dataset", "scale", "logger"])
+def test_every_option_of_every_group_composes(group):
+    options = group_options(group)
+    assert options
+    with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
+        for option in options:
+            cfg = compose(overrides=[f"+{group}={option}"])
+            assert cfg[group], option
+
+
+def test_env_options_name_registered_suites():
+    assert set(group_options("env")) <= set(available_suites())
+
+
+def test_scales_share_their_keys_and_paper_sizes_follow_the_authors_code():
+    with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
+        scales = {name: compose(overrides=[f"+scale={name}"]).scale for name in ("paper", "small", "smoke")}
+    assert {frozenset(s.keys()) for s in scales.values()} == {frozenset(scales["paper"].keys())}
+    assert dict(scales["paper"].episodes) == {"MR": 150, "RP": 100, "ME": 50, "MIX-EPI": 100}
+    assert scales["paper"].window.past == 4
