@@ -7,7 +7,13 @@ a user sees ``<file>: <key>: <problem>`` instead of a traceback.
 
 from __future__ import annotations
 
+import functools
+import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any, TypeVar
+
+T = TypeVar("T")
 
 
 class SrtdError(Exception):
@@ -31,3 +37,24 @@ class MixError(SrtdError):
 
 class EnvError(SrtdError):
     """An environment suite or task name is unknown or misconfigured."""
+
+
+def exit_on_bad_input(prog: str) -> Callable[[Callable[..., T]], Callable[..., T]]:
+    """Decorate a command's main: bad input prints ``prog: error: <one line>`` and exits with 2.
+
+    ``SystemExit`` passes through Hydra's own error reporting, so this works inside
+    ``@hydra.main`` apps too.
+    """
+
+    def wrap(fn: Callable[..., T]) -> Callable[..., T]:
+        @functools.wraps(fn)
+        def run(*args: Any, **kwargs: Any) -> T:
+            try:
+                return fn(*args, **kwargs)
+            except SrtdError as err:
+                print(f"{prog}: error: {err}", file=sys.stderr)
+                raise SystemExit(2) from None
+
+        return run
+
+    return wrap

@@ -21,13 +21,29 @@ def test_every_option_of_every_group_composes(group):
             assert cfg[group], option
 
 
+@pytest.mark.parametrize("launcher", ["local_parallel", "slurm"])
+def test_launcher_configs_compose(launcher):
+    if launcher == "slurm":
+        pytest.importorskip("hydra_plugins.hydra_submitit_launcher", reason="needs the `cluster` extra")
+    with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
+        cfg = compose("collect", overrides=[f"hydra/launcher={launcher}"], return_hydra_config=True)
+    assert cfg.hydra.launcher._target_.startswith("hydra_plugins.")
+
+
 def test_env_options_name_registered_suites():
     assert set(group_options("env")) <= set(available_suites())
+
+
+def _keys(node, prefix=""):
+    return {prefix + k for k in node} | {
+        key for k in node if hasattr(node[k], "keys") and k != "episodes" for key in _keys(node[k], f"{prefix}{k}.")
+    }
 
 
 def test_scales_share_their_keys_and_paper_sizes_follow_the_authors_code():
     with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
         scales = {name: compose(overrides=[f"+scale={name}"]).scale for name in ("paper", "small", "smoke")}
-    assert {frozenset(s.keys()) for s in scales.values()} == {frozenset(scales["paper"].keys())}
+    assert {frozenset(_keys(s)) for s in scales.values()} == {frozenset(_keys(scales["paper"]))}
+    assert scales["paper"].sac.total_steps == 1_000_000
     assert dict(scales["paper"].episodes) == {"MR": 150, "RP": 100, "ME": 50, "MIX-EPI": 100}
     assert scales["paper"].window.past == 4

@@ -1,5 +1,33 @@
-# scale=paper: the appendix's and the authors' code's sizes, unchanged. Needs days of CPU
-# or a GPU; run it on a cluster through hydra/launcher=slurm.
+# scale=paper: the appendix's and the authors' code's sizes, unchanged. Needs days of CPU (or a
+# cluster: hydra/launcher=slurm, one job per task).
 name: paper
+max_episode_steps: 200                               # authors' code
 episodes: {MR: 150, RP: 100, ME: 50, MIX-EPI: 100}   # authors' code (MIX-EPI: as RP)
 window: {past: 4, future: 4}                        # appendix Table 3: n = 4
+
+datasets:
+  me_expert_fraction: 0.5        # ME = expert + medium-to-expert episodes (appendix A.1; split is ours)
+  rp_mr_fraction: 0.5            # RP = MR and ME episodes mixed (authors' code; split is ours)
+  mixepi_rotation_steps: 10      # MIX-EPI: policy changes "every few timesteps" (appendix C.3)
+
+sac:                             # one SB3 SAC agent per task
+  total_steps: 1000000           # paper: 1M SAC steps per task
+  snapshot_every: 50000          # periodic behaviour-policy snapshots (plus one at first success)
+  checkpoint_every: 20000        # SB3 model + replay buffer + stream chunk
+  eval_episodes: 50              # every configuration once
+  expert_success: 0.9            # stop when a snapshot succeeds this often (our threshold)
+  hyperparameters:               # SB3 SAC defaults, but learning_starts
+    learning_rate: 0.0003
+    buffer_size: 1000000
+    batch_size: 256
+    learning_starts: 10000
+    gamma: 0.99
+    tau: 0.005
+    train_freq: 1
+    gradient_steps: 1
+
+scripted:                        # Meta-World scripted policies + Gaussian action noise
+  noise_levels: [null, 2.0, 1.0, 0.6, 0.3, 0.1]   # null: uniform random actions
+  episodes_per_level: 50
+  eval_episodes: 50
+  expert_success: 0.9

@@ -1,4 +1,32 @@
-# scale=small: a CPU-sized run (minutes per stage on 2 cores), same code as paper.
+# scale=small: CPU-sized (about 15 min of SAC per task on one core), same code as paper.
 name: small
+max_episode_steps: 200
 episodes: {MR: 30, RP: 20, ME: 10, MIX-EPI: 20}
 window: {past: 4, future: 4}
+
+datasets:
+  me_expert_fraction: 0.5
+  rp_mr_fraction: 0.5
+  mixepi_rotation_steps: 10
+
+sac:
+  total_steps: 60000             # ~70-90 SAC steps/s here
+  snapshot_every: 10000
+  checkpoint_every: 10000
+  eval_episodes: 10
+  expert_success: 0.9
+  hyperparameters:
+    learning_rate: 0.0003
+    buffer_size: 100000
+    batch_size: 256
+    learning_starts: 2000
+    gamma: 0.99
+    tau: 0.005
+    train_freq: 1
+    gradient_steps: 1
+
+scripted:
+  noise_levels: [null, 2.0, 1.0, 0.6, 0.3, 0.1]
+  episodes_per_level: 10
+  eval_episodes: 10
+  expert_success: 0.9

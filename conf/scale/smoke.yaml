@@ -1,4 +1,32 @@
-# scale=smoke: seconds, for tests; numbers mean nothing.
+# scale=smoke: seconds per task, for tests; the numbers mean nothing.
 name: smoke
+max_episode_steps: 50
 episodes: {MR: 3, RP: 2, ME: 2, MIX-EPI: 2}
 window: {past: 2, future: 2}
+
+datasets:
+  me_expert_fraction: 0.5
+  rp_mr_fraction: 0.5
+  mixepi_rotation_steps: 5
+
+sac:
+  total_steps: 400
+  snapshot_every: 200
+  checkpoint_every: 100
+  eval_episodes: 2
+  expert_success: 0.9
+  hyperparameters:
+    learning_rate: 0.0003
+    buffer_size: 1000
+    batch_size: 64
+    learning_starts: 100
+    gamma: 0.99
+    tau: 0.005
+    train_freq: 1
+    gradient_steps: 1
+
+scripted:
+  noise_levels: [null, 1.0, 0.1]
+  episodes_per_level: 2
+  eval_episodes: 2
+  expert_success: 0.9

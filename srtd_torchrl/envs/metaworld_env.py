@@ -8,7 +8,9 @@ Conventions (appendix A.1 and the authors' code, see ``shared/paper/README.md``)
 * Episode ``e`` after ``reset(seed=s)`` uses configuration ``order_s[e % 50]``, where ``order_s``
   is a permutation of the 50 drawn from ``numpy.random.default_rng(s)``: every configuration is
   visited once per 50 episodes, in an order fixed by the seed. ``reset(options={"config_index": k})``
-  forces configuration ``k`` (evaluation sweeps all 50 this way).
+  forces configuration ``k`` (evaluation sweeps all 50 this way);
+  ``reset(options={"episode_index": e})`` continues the cycle at episode ``e`` (a resumed
+  collector uses it to pick up where the killed one stopped).
 * Episodes are truncated after ``max_episode_steps`` (default 200, as the authors' code; Meta-World's
   own limit is 500). Meta-World has no terminal states, so ``terminated`` is always False.
 * The reward is transformed (``raw``, ``scaled`` or ``relative``; see :mod:`.rewards`); the raw
@@ -113,6 +115,11 @@ class MetaWorldTaskEnv(gym.Env):
         """The configuration of the current episode."""
         return self._config_index
 
+    @property
+    def episode_index(self) -> int:
+        """How many episodes have started since the last seeded reset."""
+        return self._episode
+
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
@@ -121,7 +128,10 @@ class MetaWorldTaskEnv(gym.Env):
             self._order = configuration_order(seed)
             self._episode = 0
             self.action_space.seed(seed)
-        if options and "config_index" in options:
+        options = options or {}
+        if "episode_index" in options:
+            self._episode = int(options["episode_index"])
+        if "config_index" in options:
             index = int(options["config_index"])
             if not 0 <= index < NUM_CONFIGURATIONS:
                 raise EnvError(self.task, "config_index", f"got {index}, expected 0..49")

@@ -47,6 +47,15 @@ def test_configurations_cycle_through_all_50_in_seeded_order(reach):
     assert reach.config_index == visited[0]  # the 51st episode starts the cycle again
 
 
+def test_episode_index_option_continues_the_cycle(reach):
+    reach.reset(seed=5)
+    for _ in range(6):
+        reach.reset()
+    seventh = reach.config_index
+    reach.reset(seed=5, options={"episode_index": 6})
+    assert reach.config_index == seventh and reach.episode_index == 7
+
+
 def test_seed_fixes_order_and_goals_differ_between_configurations(reach):
     assert configuration_order(0).tolist() != configuration_order(1).tolist()
     first, _ = reach.reset(seed=0, options={"config_index": 0})

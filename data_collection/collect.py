@@ -1,0 +1,120 @@
+"""``srtd-collect``: behaviour data for every task of a suite, written to the dataset store.
+
+Per task: run the behaviour source (``behavior=sac``, the paper's path, or ``behavior=scripted``)
+to completion, resuming from its last checkpoint, then write each quality's dataset. A task
+whose datasets all exist is skipped; each dataset appears atomically. The work folder
+``<data_root>/.collect/<suite>/<task>/<behavior>-seed<seed>/`` holds the stream, the snapshots,
+the checkpoints and ``state.json``; a lock there keeps a second collector off the same task.
+
+Examples::
+
+    srtd-collect behavior=scripted scale=small data_root=data
+    srtd-collect scale=paper tasks='[reach-v3,push-v3]'
+    srtd-collect -m 'tasks=[reach-v3],[push-v3]' hydra/launcher=local_parallel   # one job per task
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from functools import partial
+from pathlib import Path
+
+import gymnasium as gym
+import hydra
+from omegaconf import DictConfig, OmegaConf
+
+from data_collection.datasets import DatasetBuilder
+from data_collection.episodes import Policy
+from data_collection.lock import TaskLock
+from data_collection.sac import run_sac, sac_policy
+from data_collection.scripted import run_scripted, scripted_policy
+from data_collection.state import CollectionState, PoolEntry
+from data_collection.stream import EpisodeStream
+from srtd_torchrl.config import HYDRA_CONFIG_PATH
+from srtd_torchrl.data import DatasetMetadata, DatasetStore, format_listing
+from srtd_torchrl.data.format import QUALITIES
+from srtd_torchrl.envs import Suite, get_suite
+from srtd_torchrl.errors import SrtdError, exit_on_bad_input
+
+log = logging.getLogger("srtd-collect")
+BEHAVIORS = ("sac", "scripted")
+
+
+def collect_task(task: str, *, suite: Suite, store: DatasetStore, cfg: DictConfig) -> None:
+    """Collect (or finish collecting) every requested quality of ``task``."""
+    qualities = list(cfg.qualities)
+    if all(store.exists(suite.name, task, q) for q in qualities):
+        log.info("%s: all of %s already in %s, skipped", task, qualities, store.root)
+        return
+    behavior, seed = cfg.behavior, int(cfg.seed)
+    work_dir = store.root / ".collect" / suite.name / task / f"{behavior}-seed{seed}"
+    env_kwargs = {k: cfg.env[k] for k in ("max_episode_steps", "reward_transform", "benchmark_seed")}
+    make_env: Callable[[], gym.Env] = partial(suite.make_env, task, **env_kwargs)
+    with TaskLock(work_dir):
+        state_path = work_dir / "state.json"
+        state = CollectionState.load(state_path) if state_path.exists() else CollectionState(task, behavior, seed)
+        if not state.finished:
+            if state.num_timesteps:
+                log.info("%s: resuming %s from step %d (%d episodes)",
+                         task, behavior, state.num_timesteps, state.episodes)
+            source = run_sac if behavior == "sac" else run_scripted
+            source(task=task, make_env=make_env, work_dir=work_dir, state=state,
+                   cfg=cfg.scale[behavior], save=lambda: state.save(state_path))
+        builder = DatasetBuilder(
+            state=state, stream=EpisodeStream(work_dir / "stream").episodes(), make_env=make_env,
+            policy_for=_policy_factory(behavior, task, work_dir, suite.action_dim),
+            sizes=dict(cfg.scale.episodes), cfg=cfg.scale.datasets,
+        )
+        for quality in qualities:
+            if store.exists(suite.name, task, quality):
+                continue
+            episodes = builder.build(quality)
+            used = sorted({int(i) for e in episodes for i in e["behavior_id"].unique()})
+            meta = DatasetMetadata(
+                suite=suite.name, task=task, task_id=suite.task_id(task), quality=quality,
+                observation_dim=suite.observation_dim, action_dim=suite.action_dim,
+                max_episode_steps=int(cfg.env.max_episode_steps), reward_transform=cfg.env.reward_transform,
+                behavior_source=behavior, seed=seed,
+                behavior_policies=tuple(state.entry(i).as_behavior_policy() for i in used),
+                extra={**builder.criteria(), "scale": cfg.scale.name,
+                       "target_episodes": int(cfg.scale.episodes[quality]),
+                       "dataset_rules": OmegaConf.to_container(cfg.scale.datasets)},
+            )
+            dataset = store.write(episodes, meta)
+            log.info("%s %s: %d episodes, %d transitions", task, quality,
+                     dataset.metadata.num_episodes, dataset.metadata.num_transitions)
+
+
+def _policy_factory(behavior: str, task: str, work_dir: Path, action_dim: int) -> Callable[[PoolEntry, int], Policy]:
+    if behavior == "sac":
+        return lambda entry, seed: sac_policy(work_dir, entry, seed=seed)
+    return lambda entry, seed: scripted_policy(task, entry, action_dim=action_dim, seed=seed)
+
+
+def run_collection(cfg: DictConfig) -> DatasetStore:
+    """Validate the config, then collect every requested task in turn."""
+    if cfg.behavior not in BEHAVIORS:
+        raise SrtdError("collect.yaml", "behavior", f"got {cfg.behavior!r}, expected one of {BEHAVIORS}")
+    unknown = [q for q in cfg.qualities if q not in QUALITIES]
+    if unknown:
+        raise SrtdError("collect.yaml", "qualities", f"unknown {unknown}, expected a subset of {list(QUALITIES)}")
+    suite = get_suite(cfg.env.name)
+    tasks = list(cfg.tasks) if cfg.tasks else list(suite.tasks)
+    for task in tasks:
+        suite.task_id(task)  # fail on an unknown task before any work
+    store = DatasetStore(cfg.data_root)
+    for task in tasks:
+        collect_task(task, suite=suite, store=store, cfg=cfg)
+    print(format_listing([e for e in store.entries() if e.suite == suite.name and e.task in tasks]))
+    return store
+
+
+@hydra.main(config_path=HYDRA_CONFIG_PATH, config_name="collect", version_base="1.3")
+@exit_on_bad_input("srtd-collect")
+def main(cfg: DictConfig) -> None:
+    run_collection(cfg)
+
+
+if __name__ == "__main__":
+    main()

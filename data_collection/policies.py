@@ -1,0 +1,77 @@
+"""Behaviour policies: Meta-World's scripted experts with graded Gaussian action noise, and SB3 agents.
+
+Example:
+    >>> from srtd_torchrl.envs import get_suite
+    >>> env = get_suite("mt10").make_env("reach-v3", max_episode_steps=5)
+    >>> policy = ScriptedPolicy("reach-v3", noise=0.3, seed=0)
+    >>> obs, _ = env.reset(seed=0)
+    >>> policy(obs).shape
+    (4,)
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from srtd_torchrl.errors import EnvError
+
+
+class ScriptedPolicy:
+    """Meta-World's scripted policy for ``task`` plus ``N(0, noise^2)`` action noise, clipped to [-1, 1].
+
+    Args:
+        task: a Meta-World ``-v3`` task name.
+
+    Keyword Args:
+        noise: standard deviation of the added noise (0: the scripted expert itself).
+        seed: seed of the noise.
+    """
+
+    def __init__(self, task: str, *, noise: float, seed: int) -> None:
+        from metaworld.policies import ENV_POLICY_MAP
+
+        if task not in ENV_POLICY_MAP:
+            raise EnvError("behavior=scripted", "task", f"no scripted policy for {task!r} (Meta-World tasks only)")
+        self.expert = ENV_POLICY_MAP[task]()
+        self.noise = float(noise)
+        self.rng = np.random.default_rng(seed)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        action = np.asarray(self.expert.get_action(obs), dtype=np.float32)
+        if self.noise > 0:
+            action = action + self.noise * self.rng.standard_normal(action.shape).astype(np.float32)
+        return np.clip(action, -1.0, 1.0)
+
+
+class SB3Policy:
+    """A saved Stable-Baselines3 SAC policy as a callable.
+
+    Args:
+        path: the ``.zip`` written by ``model.save``.
+
+    Keyword Args:
+        deterministic: use the mean action (evaluation) or sample (data collection).
+        seed: seed of the action sampling.
+    """
+
+    def __init__(self, path: str | Path, *, deterministic: bool, seed: int) -> None:
+        import torch
+        from stable_baselines3 import SAC
+
+        self.model = SAC.load(str(path), device="cpu")
+        self.deterministic = deterministic
+        self.generator = torch.Generator().manual_seed(seed)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        import torch
+
+        if self.deterministic:
+            action, _ = self.model.predict(obs, deterministic=True)
+            return action
+        # SB3 samples with torch's global RNG; fork it so each policy's samples are seeded.
+        with torch.random.fork_rng():
+            torch.manual_seed(int(torch.randint(0, 2**31 - 1, (1,), generator=self.generator)))
+            action, _ = self.model.predict(obs, deterministic=False)
+        return action

@@ -1,0 +1,196 @@
+"""``behavior=sac`` (the paper's path): one Stable-Baselines3 SAC agent per task.
+
+The agent trains on the suite env until a snapshot's evaluation success reaches
+``expert_success`` or the step budget ends. Every transition it sees is recorded in the
+episode stream with the ``behavior_id`` of the learner span that acted. The policy is
+snapshotted at the first successful training episode (the medium policy) and every
+``snapshot_every`` steps; each snapshot is evaluated on ``eval_episodes`` configurations.
+Each snapshot closes a learner span, so the pool alternates learner spans and snapshots.
+
+Checkpoints (SB3 model and replay buffer, the stream chunk, then ``state.json``) are taken at
+episode boundaries every ``checkpoint_every`` steps; a rerun resumes from the last one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import torch
+from omegaconf import DictConfig
+from stable_baselines3 import SAC
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import DummyVecEnv
+from tensordict import TensorDict
+from tqdm import tqdm
+
+from data_collection.evaluation import evaluate_policy
+from data_collection.policies import SB3Policy
+from data_collection.state import CollectionState, PoolEntry
+from data_collection.stream import EpisodeStream
+
+
+def sac_policy(work_dir: Path, entry: PoolEntry, *, seed: int) -> SB3Policy:
+    """The stochastic policy of a SAC snapshot (data collection samples actions)."""
+    return SB3Policy(work_dir / entry.artifact, deterministic=False, seed=seed)
+
+
+class _Recorder(BaseCallback):
+    """Records transitions, takes snapshots and checkpoints while SB3 trains."""
+
+    def __init__(self, run: _SacRun) -> None:
+        super().__init__(verbose=0)
+        self.run = run
+
+    def _on_step(self) -> bool:
+        return self.run.on_step(self.model, self.locals)
+
+    def _on_rollout_start(self) -> None:
+        # Called after the previous step was stored in the replay buffer and trained on,
+        # so a checkpoint here holds everything up to the episode boundary.
+        self.run.on_rollout_start(self.model)
+
+
+class _SacRun:
+    def __init__(self, *, task: str, make_env: Callable[[], gym.Env], work_dir: Path,
+                 state: CollectionState, cfg: DictConfig, save: Callable[[], None]) -> None:
+        self.task, self.work_dir, self.state, self.cfg, self.save_state = task, work_dir, state, cfg, save
+        self.eval_env = make_env()
+        self.steps_per_episode = self.eval_env.max_episode_steps
+        for folder in ("snapshots", "checkpoints"):
+            (work_dir / folder).mkdir(parents=True, exist_ok=True)
+        self.stream = EpisodeStream(work_dir / "stream")
+        self.stream.truncate(state.chunks)
+        self.rows: list[tuple] = []
+        self.pending: list[TensorDict] = []
+        self.stop = False
+        self.bar = tqdm(total=cfg.total_steps, initial=state.num_timesteps, unit="step",
+                        desc=f"{task} sac", dynamic_ncols=True)
+        if not state.pool:
+            state.add(name="sac-learner-0", kind="learner", training_step=0)
+
+    @property
+    def learner(self) -> PoolEntry:
+        return self.state.pool[-1]
+
+    def on_step(self, model: SAC, local: dict) -> bool:
+        info, done = local["infos"][0], bool(local["dones"][0])
+        next_obs = info["terminal_observation"] if done else local["new_obs"][0]
+        truncated = bool(info.get("TimeLimit.truncated", done))
+        self.rows.append((model._last_obs[0], local["actions"][0], next_obs, float(local["rewards"][0]),
+                          float(info["raw_reward"]), truncated, bool(info["success"])))
+        self.state.num_timesteps = model.num_timesteps
+        self.bar.update(1)
+        if done:
+            self._close_episode(model)
+        elif model.num_timesteps % self.cfg.snapshot_every == 0:
+            self._snapshot(model, "periodic")
+        return not (done and self.stop)
+
+    def _close_episode(self, model: SAC) -> None:
+        episode = _episode_from_rows(self.rows, behavior_id=self.learner.id)
+        self.rows = []
+        self.pending.append(episode)
+        self.state.episodes += 1
+        success = episode["next", "success"].squeeze(-1)
+        self.learner.add_episode_result(success_last=bool(success[-1]), success_any=bool(success.any()),
+                                        episode_return=float(episode["next", "reward"].sum()))
+        if self.state.medium_id is None and bool(episode["next", "success"].any()):
+            self.state.medium_episode = self.state.episodes
+            self._snapshot(model, "medium")
+        elif model.num_timesteps % self.cfg.snapshot_every == 0:
+            self._snapshot(model, "periodic")
+
+    def _snapshot(self, model: SAC, why: str) -> None:
+        state, step = self.state, model.num_timesteps
+        self.learner.training_step = step
+        artifact = f"snapshots/step_{step:08d}.zip"
+        model.save(self.work_dir / artifact)
+        entry = state.add(name=f"sac-snapshot-step-{step}", kind="snapshot", training_step=step,
+                          artifact=artifact, episodes_before=state.episodes)
+        policy = SB3Policy(self.work_dir / artifact, deterministic=True, seed=state.seed)
+        score = evaluate_policy(self.eval_env, policy, episodes=self.cfg.eval_episodes)
+        entry.record_score(score)
+        if why == "medium":
+            state.medium_id, state.medium_met = entry.id, True
+        if state.medium_met and state.expert_id is None and score.success_rate >= self.cfg.expert_success:
+            state.expert_id, state.expert_met = entry.id, True
+            self.stop = True
+        if why != "final" and not self.stop:
+            state.add(name=f"sac-learner-{step}", kind="learner", training_step=step)
+        self.bar.set_postfix(snapshot_success=f"{score.success_rate:.2f}", medium=state.medium_met)
+
+    def on_rollout_start(self, model: SAC) -> None:
+        at_boundary = not self.rows and self.pending
+        if at_boundary and model.num_timesteps % self.cfg.checkpoint_every == 0:
+            self.checkpoint(model)
+
+    def checkpoint(self, model: SAC) -> None:
+        state = self.state
+        if self.pending:
+            state.chunks = self.stream.append(self.pending)
+            self.pending = []
+        tag = f"{state.chunks:06d}"
+        files = {"model": f"checkpoints/model_{tag}.zip", "replay": f"checkpoints/replay_{tag}.pkl"}
+        model.save(self.work_dir / files["model"])
+        model.save_replay_buffer(self.work_dir / files["replay"])
+        old, state.checkpoint = state.checkpoint, files
+        self.save_state()
+        for name, path in old.items():
+            if files.get(name) != path:
+                (self.work_dir / path).unlink(missing_ok=True)
+
+
+def _episode_from_rows(rows: list[tuple], *, behavior_id: int) -> TensorDict:
+    obs, act, nxt, rew, raw, trunc, succ = (np.asarray(c) for c in zip(*rows, strict=True))
+    column = lambda v, dtype: torch.as_tensor(v, dtype=dtype).reshape(len(rows), -1)  # noqa: E731
+    return TensorDict(
+        {
+            "observation": column(obs, torch.float32),
+            "action": column(act, torch.float32),
+            "behavior_id": torch.full((len(rows),), behavior_id, dtype=torch.int64),
+            "next": {
+                "observation": column(nxt, torch.float32),
+                "reward": column(rew, torch.float32),
+                "env_reward": column(raw, torch.float32),
+                "terminated": torch.zeros(len(rows), 1, dtype=torch.bool),
+                "truncated": column(trunc, torch.bool),
+                "success": column(succ, torch.bool),
+            },
+        },
+        batch_size=[len(rows)],
+    )
+
+
+def run_sac(
+    *,
+    task: str,
+    make_env: Callable[[], gym.Env],
+    work_dir: Path,
+    state: CollectionState,
+    cfg: DictConfig,
+    save: Callable[[], None],
+) -> None:
+    """Train (or resume) the task's SAC agent, advancing ``state`` until expert or budget."""
+    run = _SacRun(task=task, make_env=make_env, work_dir=work_dir, state=state, cfg=cfg, save=save)
+    vec_env = DummyVecEnv([make_env])
+    if state.checkpoint:
+        model = SAC.load(work_dir / state.checkpoint["model"], env=vec_env, device="cpu")
+        model.load_replay_buffer(work_dir / state.checkpoint["replay"])
+    else:
+        model = SAC("MlpPolicy", vec_env, seed=state.seed, device="cpu", verbose=0, tensorboard_log=None,
+                    **dict(cfg.hyperparameters))
+    vec_env.seed(state.seed)
+    vec_env.set_options({"episode_index": state.episodes})
+    remaining = cfg.total_steps - state.num_timesteps
+    if remaining > 0 and not run.stop:
+        model.learn(total_timesteps=remaining, reset_num_timesteps=False, callback=_Recorder(run), progress_bar=False)
+    if not run.stop and state.num_timesteps % cfg.snapshot_every != 0:
+        run._snapshot(model, "final")
+    run.bar.close()
+    run.checkpoint(model)
+    state.settle_criteria()
+    state.finished = True
+    save()

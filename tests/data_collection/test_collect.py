@@ -1,0 +1,117 @@
+"""Smoke collection end to end, with both behaviour sources."""
+
+import json
+
+import pytest
+import torch
+
+from data_collection.collect import run_collection
+from data_collection.state import CollectionState
+from srtd_torchrl.data import QUALITIES
+from srtd_torchrl.errors import SrtdError
+
+TASKS = "tasks=[reach-v3,drawer-close-v3]"
+
+
+def _check_store(store, source):
+    for task in ("reach-v3", "drawer-close-v3"):
+        state = CollectionState.load(store.root / ".collect" / "mt10" / task / f"{source}-seed0" / "state.json")
+        medium = state.entry(state.medium_id)
+        for quality in QUALITIES:
+            dataset = store.load("mt10", task, quality)  # validates everything, checksum included
+            meta = dataset.metadata
+            assert meta.behavior_source == source and meta.max_episode_steps == 50
+            assert {"medium", "expert", "best_online_return"} <= set(meta.extra)
+            assert meta.extra["medium"]["met"] == state.medium_met
+            ids = set(dataset.data["behavior_id"].tolist())
+            assert ids == {p.id for p in meta.behavior_policies}
+            if quality == "MR":  # only what acted before the medium policy was obtained
+                assert all(state.entry(i).id <= medium.id for i in ids)
+                assert all((state.entry(i).training_step or 0) <= medium.training_step for i in ids)
+            if quality == "MIX-EPI":
+                per_episode = [len(set(dataset.data["behavior_id"][dataset.data["episode"] == e].tolist()))
+                               for e in range(meta.num_episodes)]
+                assert min(per_episode) >= 2
+            if quality == "ME":
+                assert state.expert_id in ids
+
+
+def test_scripted_collection_writes_every_quality(collect_cfg):
+    store = run_collection(collect_cfg("behavior=scripted", TASKS))
+    _check_store(store, "scripted")
+    reach_me = store.load("mt10", "reach-v3", "ME").metadata
+    assert reach_me.extra["expert"]["policy"].startswith("scripted-noise")
+
+
+def test_sac_collection_writes_every_quality_with_stand_ins_said(collect_cfg):
+    store = run_collection(collect_cfg("behavior=sac", TASKS))
+    _check_store(store, "sac")
+    meta = store.load("mt10", "reach-v3", "MR").metadata
+    assert meta.extra["expert"]["met"] is False and meta.extra["expert"]["stand_in_rule"]
+    assert all(p.name.startswith("sac-") for p in meta.behavior_policies)
+    assert not list(store.root.glob("**/*.monitor.csv")) and not list(store.root.parent.glob("**/events.out.*"))
+
+
+@pytest.mark.parametrize("behavior", ["scripted", "sac"])
+def test_same_seed_gives_the_same_datasets(collect_cfg, tmp_path, behavior):
+    first = run_collection(collect_cfg(f"behavior={behavior}", "tasks=[reach-v3]"))
+    second = run_collection(collect_cfg(f"behavior={behavior}", "tasks=[reach-v3]", f"data_root={tmp_path / 'again'}"))
+    other = run_collection(collect_cfg(f"behavior={behavior}", "tasks=[reach-v3]", f"data_root={tmp_path / 'other'}", "seed=1"))
+    for quality in QUALITIES:
+        a, b, c = (s.load("mt10", "reach-v3", quality).metadata.checksum for s in (first, second, other))
+        assert a == b and a != c
+
+
+def test_finished_tasks_are_skipped(collect_cfg):
+    cfg = collect_cfg("behavior=scripted", "tasks=[reach-v3]")
+    store = run_collection(cfg)
+    stamp = (store.path("mt10", "reach-v3", "MR") / "dataset.json").stat().st_mtime_ns
+    run_collection(cfg)
+    assert (store.path("mt10", "reach-v3", "MR") / "dataset.json").stat().st_mtime_ns == stamp
+
+
+def test_an_interrupted_scripted_run_resumes_to_the_same_datasets(collect_cfg, tmp_path, monkeypatch):
+    import data_collection.scripted as scripted
+
+    reference = run_collection(collect_cfg("behavior=scripted", "tasks=[reach-v3]", f"data_root={tmp_path / 'ref'}"))
+    calls = {"n": 0}
+    original = scripted.EpisodeStream.append
+
+    def killed_after_first_level(self, episodes):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise KeyboardInterrupt("killed")
+        return original(self, episodes)
+
+    monkeypatch.setattr(scripted.EpisodeStream, "append", killed_after_first_level)
+    cfg = collect_cfg("behavior=scripted", "tasks=[reach-v3]")
+    with pytest.raises(KeyboardInterrupt):
+        run_collection(cfg)
+    monkeypatch.setattr(scripted.EpisodeStream, "append", original)
+    state = json.loads((tmp_path / "data/.collect/mt10/reach-v3/scripted-seed0/state.json").read_text())
+    assert state["chunks"] == 1 and not state["finished"]
+    store = run_collection(cfg)
+    for quality in QUALITIES:
+        assert store.load("mt10", "reach-v3", quality).metadata.checksum == \
+            reference.load("mt10", "reach-v3", quality).metadata.checksum
+
+
+@pytest.mark.parametrize(
+    "override, match",
+    [("behavior=ppo", "behavior: got 'ppo'"), ("qualities=[MR,XX]", "qualities: unknown"),
+     ("tasks=[reach-v2]", "unknown task 'reach-v2'")],
+)
+def test_bad_config_fails_before_any_work(collect_cfg, tmp_path, override, match):
+    with pytest.raises(SrtdError, match=match):
+        run_collection(collect_cfg(override))
+    assert not (tmp_path / "data").exists()
+
+
+def test_stream_has_every_step_once(collect_cfg):
+    store = run_collection(collect_cfg("behavior=sac", "tasks=[reach-v3]"))
+    from data_collection.stream import EpisodeStream
+
+    stream = EpisodeStream(store.root / ".collect/mt10/reach-v3/sac-seed0/stream").episodes()
+    assert len(stream) == 400 // 50 and sum(e.batch_size[0] for e in stream) == 400
+    starts = torch.stack([e["observation"][0] for e in stream])
+    assert len({tuple(s.tolist()) for s in starts}) == len(stream)  # no episode recorded twice
