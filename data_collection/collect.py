@@ -41,13 +41,13 @@ log = logging.getLogger("srtd-collect")
 BEHAVIORS = ("sac", "scripted")
 
 
-def collect_task(task: str, *, suite: Suite, store: DatasetStore, cfg: DictConfig) -> None:
-    """Collect (or finish collecting) every requested quality of ``task``."""
-    qualities = list(cfg.qualities)
+def collect_task(task: str, *, qualities: list[str], seed: int, suite: Suite, store: DatasetStore,
+                 cfg: DictConfig) -> None:
+    """Collect (or finish collecting) the ``qualities`` of ``task``; ``cfg`` gives behavior, env and scale."""
     if all(store.exists(suite.name, task, q) for q in qualities):
         log.info("%s: all of %s already in %s, skipped", task, qualities, store.root)
         return
-    behavior, seed = cfg.behavior, int(cfg.seed)
+    behavior = cfg.behavior
     work_dir = store.root / ".collect" / suite.name / task / f"{behavior}-seed{seed}"
     env_kwargs = {k: cfg.env[k] for k in ("max_episode_steps", "reward_transform", "benchmark_seed")}
     make_env: Callable[[], gym.Env] = partial(suite.make_env, task, **env_kwargs)
@@ -105,7 +105,7 @@ def run_collection(cfg: DictConfig) -> DatasetStore:
         suite.task_id(task)  # fail on an unknown task before any work
     store = DatasetStore(cfg.data_root)
     for task in tasks:
-        collect_task(task, suite=suite, store=store, cfg=cfg)
+        collect_task(task, qualities=list(cfg.qualities), seed=int(cfg.seed), suite=suite, store=store, cfg=cfg)
     print(format_listing([e for e in store.entries() if e.suite == suite.name and e.task in tasks]))
     return store
 

@@ -36,7 +36,7 @@ def test_env_options_name_registered_suites():
 
 def _keys(node, prefix=""):
     return {prefix + k for k in node} | {
-        key for k in node if hasattr(node[k], "keys") and k != "episodes" for key in _keys(node[k], f"{prefix}{k}.")
+        key for k in node if hasattr(node[k], "keys") and k not in ("episodes", "updates") for key in _keys(node[k], f"{prefix}{k}.")
     }
 
 

@@ -31,3 +31,12 @@ scripted:                        # Meta-World scripted policies + Gaussian actio
   episodes_per_level: 50
   eval_episodes: 50
   expert_success: 0.9
+
+train:                           # offline agents
+  updates: {default: 1000000}    # Table 1: 1M iterations, every method
+  batch_size: 1280               # Table 1
+  eval_every: 50000
+  eval_episodes: 50              # every configuration once, per task
+  checkpoint_every: 10000
+  log_every: 1000
+  normalize_observations: false  # TD3_BC normalizes states; the paper does not say; opt in

@@ -30,3 +30,12 @@ scripted:
   episodes_per_level: 10
   eval_episodes: 10
   expert_success: 0.9
+
+train:
+  updates: {default: 20000, cql: 2000}   # CQL's update costs ~30x TD3+BC's here: same wall-clock budget
+  batch_size: 256
+  eval_every: 10000
+  eval_episodes: 10
+  checkpoint_every: 2000
+  log_every: 200
+  normalize_observations: false

@@ -30,3 +30,12 @@ scripted:
   episodes_per_level: 2
   eval_episodes: 2
   expert_success: 0.9
+
+train:
+  updates: {default: 30}
+  batch_size: 32
+  eval_every: 20
+  eval_episodes: 1
+  checkpoint_every: 10
+  log_every: 5
+  normalize_observations: false

@@ -1,0 +1,20 @@
+# srtd-train: one offline agent on one dataset mix, evaluated on the mix's suite.
+defaults:
+  - env: mt10
+  - dataset: mr5_rp3_me2
+  - method: td3bc
+  - scale: small
+  - logger: csv
+  - _self_
+
+seed: 0                          # seeds networks, sampling and evaluation
+data_root: data                  # the dataset store (see srtd-collect)
+
+hydra:
+  job:
+    chdir: false
+  run:
+    dir: outputs/train/${method.name}/${dataset.name}/seed${seed}/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: multirun/train/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${method.name}/${dataset.name}/seed${seed}

@@ -1,0 +1,138 @@
+"""``srtd-summarize FOLDER``: one table over every ``results.json`` of a sweep.
+
+Rows are mixes, columns methods; each cell is the mean success (at the last step, as the
+paper's tables) over seeds with its 95% Student-t interval, and the number of seeds. A second
+table gives the interquartile mean over all (seed, task) scores with a 95% bootstrap interval.
+Both are printed and written as ``summary.md`` and ``summary.csv`` in FOLDER.
+
+Example:
+    >>> rows = [{"method": "td3bc", "mix": {"name": "mr10", "label": "MR 10"}, "suite": "mt10", "seed": s,
+    ...          "mean_success_last": v, "per_task": {"a": {"success_last": v}}} for s, v in enumerate([0.2, 0.3])]
+    >>> print(summary_markdown(group_results(rows)).splitlines()[2])
+    | mr10 (MR 10) | 25.00 ± 63.53 (n=2) |
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import math
+import sys
+from collections import defaultdict
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from srtd_torchrl.errors import SrtdError, exit_on_bad_input
+from srtd_torchrl.evaluation.stats import bootstrap_iqm_ci, mean_ci95
+
+RESULTS = "results.json"
+Key = tuple[str, str]  # (mix cell label, method)
+
+
+def find_results(folder: Path) -> list[dict[str, Any]]:
+    """Every ``results.json`` under ``folder``; a malformed one is named, not skipped silently."""
+    found = []
+    for path in sorted(folder.rglob(RESULTS)):
+        try:
+            result = json.loads(path.read_text())
+        except json.JSONDecodeError as err:
+            raise SrtdError(path, None, f"not valid JSON ({err})") from None
+        for key in ("method", "mix", "seed", "mean_success_last", "per_task"):
+            if not isinstance(result, dict) or key not in result:
+                raise SrtdError(path, key, "missing (not a srtd-train results file)")
+        found.append(result)
+    return found
+
+
+def group_results(results: Iterable[dict[str, Any]]) -> dict[Key, list[dict[str, Any]]]:
+    groups: dict[Key, list[dict[str, Any]]] = defaultdict(list)
+    for result in results:
+        mix = result["mix"]
+        groups[(f"{mix['name']} ({mix['label']})", result["method"])].append(result)
+    return dict(groups)
+
+
+def _cells(groups: dict[Key, list[dict[str, Any]]]) -> tuple[list[str], list[str], dict[Key, dict[str, float]]]:
+    mixes = sorted({mix for mix, _ in groups})
+    methods = sorted({method for _, method in groups})
+    cells = {}
+    for key, runs in groups.items():
+        mean, half = mean_ci95([100 * r["mean_success_last"] for r in runs])
+        scores = np.array([[100 * t["success_last"] for t in r["per_task"].values()] for r in runs])
+        value, low, high = bootstrap_iqm_ci(scores)
+        cells[key] = {"mean": mean, "ci95": half, "n": len(runs), "iqm": value, "iqm_low": low, "iqm_high": high}
+    return mixes, methods, cells
+
+
+def summary_markdown(groups: dict[Key, list[dict[str, Any]]]) -> str:
+    """The mean ± 95% CI table (Markdown)."""
+    mixes, methods, cells = _cells(groups)
+    lines = ["| mix | " + " | ".join(methods) + " |", "|---" * (len(methods) + 1) + "|"]
+    for mix in mixes:
+        row = []
+        for method in methods:
+            cell = cells.get((mix, method))
+            if cell is None:
+                row.append("")
+            else:
+                ci = "n/a" if math.isnan(cell["ci95"]) else f"{cell['ci95']:.2f}"
+                row.append(f"{cell['mean']:.2f} ± {ci} (n={cell['n']})")
+        lines.append(f"| {mix} | " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
+def iqm_markdown(groups: dict[Key, list[dict[str, Any]]]) -> str:
+    """The IQM [95% bootstrap CI] table (Markdown)."""
+    mixes, methods, cells = _cells(groups)
+    lines = ["| mix | " + " | ".join(methods) + " |", "|---" * (len(methods) + 1) + "|"]
+    for mix in mixes:
+        row = [f"{c['iqm']:.2f} [{c['iqm_low']:.2f}, {c['iqm_high']:.2f}]" if (c := cells.get((mix, m))) else ""
+               for m in methods]
+        lines.append(f"| {mix} | " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
+def summary_csv(groups: dict[Key, list[dict[str, Any]]]) -> str:
+    _, _, cells = _cells(groups)
+    out = io.StringIO()
+    writer = csv.writer(out)
+    writer.writerow(["mix", "method", "n", "mean_success", "ci95", "iqm", "iqm_low", "iqm_high"])
+    for (mix, method), c in sorted(cells.items()):
+        writer.writerow([mix, method, c["n"], f"{c['mean']:.4f}", f"{c['ci95']:.4f}", f"{c['iqm']:.4f}",
+                         f"{c['iqm_low']:.4f}", f"{c['iqm_high']:.4f}"])
+    return out.getvalue()
+
+
+def summarize(folder: Path) -> str:
+    """Write ``summary.md`` and ``summary.csv`` in ``folder`` and return the Markdown."""
+    if not folder.is_dir():
+        raise SrtdError(folder, None, "no such folder (expected a Hydra multirun folder)")
+    results = find_results(folder)
+    if not results:
+        raise SrtdError(folder, RESULTS, "none found under this folder")
+    groups = group_results(results)
+    text = (f"Success rate (%) at the last step, mean ± 95% CI over seeds ({len(results)} runs)\n\n"
+            f"{summary_markdown(groups)}\n\nIQM over (seed, task) [95% bootstrap CI]\n\n{iqm_markdown(groups)}\n")
+    (folder / "summary.md").write_text(text)
+    (folder / "summary.csv").write_text(summary_csv(groups))
+    return text
+
+
+@exit_on_bad_input("srtd-summarize")
+def _main(argv: list[str] | None) -> None:
+    parser = argparse.ArgumentParser(prog="srtd-summarize", description=__doc__.split("\n\n")[0])
+    parser.add_argument("folder", type=Path, help="a multirun folder (or any folder of results.json files)")
+    print(summarize(parser.parse_args(argv).folder))
+
+
+def main(argv: list[str] | None = None) -> None:
+    _main(argv if argv is not None else sys.argv[1:])
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,66 @@
+"""What every offline method is: networks, a TorchRL ``LossModule`` and an update rule.
+
+A method is built from ``conf/method/<name>.yaml`` by Hydra (``_target_``), given the sizes
+of the data. The trainer only calls :meth:`OfflineMethod.update` and reads
+:attr:`OfflineMethod.policy`; everything else is the method's own business, so a custom
+method (or a custom loss in ``method.loss``) plugs in without touching the trainer.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import Any
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from torch import nn
+from torchrl.objectives import LossModule
+
+
+class OfflineMethod(nn.Module, ABC):
+    """Base class: holds ``loss_module`` (and so every network and target copy) and the optimizers.
+
+    Attributes:
+        loss_module: the TorchRL loss; its ``forward(td)`` returns the ``loss_*`` entries.
+        optimizers: named optimizers, saved and restored with checkpoints.
+        conditioning: what fills ``task_context``: ``"one_hot"`` or ``"embedding"``.
+    """
+
+    conditioning: str = "one_hot"
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.optimizers: dict[str, torch.optim.Optimizer] = {}
+        self.register_buffer("num_updates", torch.zeros((), dtype=torch.int64))
+
+    loss_module: LossModule
+
+    @property
+    @abstractmethod
+    def policy(self) -> TensorDictModuleBase:
+        """The acting policy (reads ``observation`` and ``task_context``, writes ``action``)."""
+
+    @abstractmethod
+    def _update(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
+        """One gradient step on ``batch``; returns the detached losses."""
+
+    def update(self, batch: TensorDictBase) -> TensorDict:
+        """One update: losses as a TensorDict of detached scalars."""
+        losses = self._update(batch)
+        self.num_updates += 1
+        return TensorDict({k: v.detach() for k, v in losses.items()}, batch_size=[])
+
+    def optimizer_state(self) -> dict[str, Any]:
+        return {name: opt.state_dict() for name, opt in self.optimizers.items()}
+
+    def load_optimizer_state(self, state: dict[str, Any]) -> None:
+        for name, opt in self.optimizers.items():
+            opt.load_state_dict(state[name])
+
+
+def step(optimizer: torch.optim.Optimizer, loss: torch.Tensor) -> None:
+    """``zero_grad``, ``backward``, ``step``."""
+    optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    optimizer.step()

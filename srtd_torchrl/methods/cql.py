@@ -1,0 +1,102 @@
+"""CQL (Kumar et al. 2020) on ``observation ++ task_context``, with TorchRL's ``CQLLoss``.
+
+A tanh-Gaussian actor and twin critics (3x256, He init); the entropy temperature alpha is
+learned unless ``fixed_alpha``; ``with_lagrange`` turns on the Lagrange variant that tunes the
+conservative weight to keep the CQL gap near ``lagrange_thresh``. As in TorchRL's offline CQL
+example, one Adam step on the sum of the actor, critic (+ CQL), alpha and alpha' losses (the
+loss detaches what each term must not move).
+
+Example:
+    >>> import torch
+    >>> from tensordict import TensorDict
+    >>> method = CQL(observation_dim=3, context_dim=2, action_dim=2, hidden=(16,), loss=partial(CQLLoss, num_random=2))
+    >>> n = 8
+    >>> batch = TensorDict({"observation": torch.randn(n, 3), "task_context": torch.zeros(n, 2),
+    ...     "action": torch.rand(n, 2) * 2 - 1, "next": {"observation": torch.randn(n, 3),
+    ...     "task_context": torch.zeros(n, 2), "reward": torch.randn(n, 1),
+    ...     "done": torch.zeros(n, 1, dtype=torch.bool), "terminated": torch.zeros(n, 1, dtype=torch.bool)}}, [n])
+    >>> sorted(k for k in method.update(batch).keys() if k.startswith("loss"))
+    ['loss_actor', 'loss_actor_bc', 'loss_alpha', 'loss_cql', 'loss_qvalue']
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from functools import partial
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.modules import ProbabilisticActor
+from torchrl.objectives import CQLLoss, LossModule, SoftUpdate
+
+from srtd_torchrl.methods.base import OfflineMethod, step
+from srtd_torchrl.modules import ObservationNormalizer, make_qvalue, make_tanh_gaussian_actor
+
+DEFAULT_CQL_LOSS = partial(CQLLoss, loss_function="l2", num_random=10, temperature=1.0, min_q_weight=1.0,
+                           with_lagrange=False, lagrange_thresh=5.0, deterministic_backup=True, max_q_backup=False)
+
+
+OPTIMIZED_LOSSES = ("loss_actor", "loss_qvalue", "loss_cql", "loss_alpha", "loss_alpha_prime")
+
+
+class CQL(OfflineMethod):
+    """CQL with learned temperature; fixed-alpha and Lagrange variants through ``loss``.
+
+    Keyword Args:
+        observation_dim: size of ``observation``.
+        context_dim: size of ``task_context``.
+        action_dim: size of ``action``.
+        loss: ``(actor_network=..., qvalue_network=..., action_spec=...) -> LossModule``; ``CQLLoss``
+            by default (``fixed_alpha=True`` or ``with_lagrange=True`` select the variants).
+        hidden: hidden layer sizes.
+        actor_lr: Adam learning rate of the actor (and alpha).
+        critic_lr: Adam learning rate of the critics (and alpha').
+        gamma: discount.
+        tau: Polyak coefficient of the target critics.
+        normalizer: observation normalization inside the networks.
+    """
+
+    def __init__(
+        self,
+        *,
+        observation_dim: int,
+        context_dim: int,
+        action_dim: int,
+        loss: Callable[..., LossModule] = DEFAULT_CQL_LOSS,
+        hidden: Sequence[int] = (256, 256, 256),
+        actor_lr: float = 1e-4,
+        critic_lr: float = 3e-4,
+        gamma: float = 0.99,
+        tau: float = 0.005,
+        normalizer: ObservationNormalizer | None = None,
+    ) -> None:
+        super().__init__()
+        sizes = dict(observation_dim=observation_dim, context_dim=context_dim, action_dim=action_dim,
+                     hidden=tuple(hidden), normalizer=normalizer)
+        self.actor = make_tanh_gaussian_actor(**sizes)
+        self.loss_module = loss(actor_network=self.actor, qvalue_network=make_qvalue(**sizes),
+                                action_spec=self.actor.spec)
+        self.loss_module.make_value_estimator(gamma=gamma)
+        self.target_updater = SoftUpdate(self.loss_module, tau=tau)
+        module = self.loss_module
+        groups = [
+            {"params": list(module.actor_network_params.values(True, True)), "lr": actor_lr},
+            {"params": list(module.qvalue_network_params.values(True, True)), "lr": critic_lr},
+        ]
+        if not getattr(module, "fixed_alpha", False):
+            groups.append({"params": [module.log_alpha], "lr": actor_lr})
+        if getattr(module, "with_lagrange", False):
+            groups.append({"params": [module.log_alpha_prime], "lr": critic_lr})
+        self.optimizers = {"all": torch.optim.Adam(groups)}
+
+    @property
+    def policy(self) -> ProbabilisticActor:
+        return self.actor
+
+    def _update(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
+        out = self.loss_module(batch)
+        trained = [k for k in OPTIMIZED_LOSSES if k in out.keys()]
+        step(self.optimizers["all"], sum(out.get(k) for k in trained))
+        self.target_updater.step()
+        # loss_actor_bc (the BC warm-start term of TorchRL's example) is reported, not optimized.
+        return {k: out.get(k) for k in out.keys() if k.startswith("loss_") or k == "alpha"}

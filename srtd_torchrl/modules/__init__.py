@@ -1,0 +1,20 @@
+"""Networks, built once here and shared by every method."""
+
+from srtd_torchrl.modules.agents import (
+    TASK_CONTEXT,
+    make_deterministic_actor,
+    make_qvalue,
+    make_tanh_gaussian_actor,
+)
+from srtd_torchrl.modules.mlp import ConcatMLP, ObservationNormalizer, he_init, make_mlp
+
+__all__ = [
+    "TASK_CONTEXT",
+    "ConcatMLP",
+    "ObservationNormalizer",
+    "he_init",
+    "make_deterministic_actor",
+    "make_mlp",
+    "make_qvalue",
+    "make_tanh_gaussian_actor",
+]

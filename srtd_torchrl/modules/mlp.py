@@ -1,0 +1,82 @@
+"""MLPs with He initialization (appendix Tables 1 and 3) that read several inputs at once.
+
+Example:
+    >>> import torch
+    >>> net = ConcatMLP(make_mlp(5, 2, hidden=(8, 8)))
+    >>> net(torch.zeros(3, 4), torch.zeros(3, 1)).shape
+    torch.Size([3, 2])
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from torch import nn
+from torchrl.modules import MLP
+
+
+def he_init(module: nn.Module) -> nn.Module:
+    """He (Kaiming) normal weights and zero biases on every linear layer (paper: "He initialize")."""
+    for layer in module.modules():
+        if isinstance(layer, nn.Linear):
+            nn.init.kaiming_normal_(layer.weight, nonlinearity="relu")
+            nn.init.zeros_(layer.bias)
+    return module
+
+
+def make_mlp(
+    in_features: int, out_features: int, *, hidden: Sequence[int], activation: type[nn.Module] = nn.ReLU
+) -> MLP:
+    """A TorchRL ``MLP`` with ``hidden`` layer sizes, ReLU by default, He-initialized."""
+    return he_init(MLP(in_features=in_features, out_features=out_features, num_cells=list(hidden),
+                       activation_class=activation))
+
+
+class ObservationNormalizer(nn.Module):
+    """``(obs - loc) / scale`` with statistics kept as buffers, so they travel with the checkpoint.
+
+    Args:
+        loc: per-dimension mean.
+        scale: per-dimension standard deviation (clamped at ``eps``).
+    """
+
+    def __init__(self, loc: torch.Tensor, scale: torch.Tensor, *, eps: float = 1e-3) -> None:
+        super().__init__()
+        self.register_buffer("loc", loc.detach().clone().float())
+        self.register_buffer("scale", scale.detach().clone().float().clamp_min(eps))
+
+    @classmethod
+    def from_data(cls, observation: torch.Tensor) -> ObservationNormalizer:
+        """Statistics of an ``[N, obs_dim]`` observation tensor."""
+        return cls(observation.mean(0), observation.std(0))
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        return (observation - self.loc) / self.scale
+
+
+class ConcatMLP(nn.Module):
+    """Concatenates its inputs on the last dimension and applies ``net``.
+
+    Args:
+        net: the network over the concatenation.
+
+    Keyword Args:
+        normalizer: applied to the first input (the observation) first, when given.
+        squash: apply ``tanh`` to the output (deterministic actors).
+    """
+
+    def __init__(
+        self, net: nn.Module, *, normalizer: ObservationNormalizer | None = None, squash: bool = False
+    ) -> None:
+        super().__init__()
+        self.net = net
+        self.normalizer = normalizer
+        self.squash = squash
+
+    def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
+        first, *rest = inputs
+        if self.normalizer is not None:
+            first = self.normalizer(first)
+        out = self.net(torch.cat([first, *rest], dim=-1))
+        return torch.tanh(out) if self.squash else out

@@ -1,0 +1,58 @@
+"""``srtd-run``: the whole pipeline for one configuration: collect (or reuse), train, evaluate.
+
+Collects exactly the datasets the mix needs (skipping those already in the store), trains the
+method on them and prints the per-task table. ``+experiment=quickstart`` is the README's
+CPU-sized run; ``scale=paper behavior=sac`` is the paper's.
+
+Examples::
+
+    srtd-run +experiment=quickstart
+    srtd-run dataset=me10 method=cql behavior=sac scale=paper data_root=/big/disk/data
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig
+
+from data_collection.collect import BEHAVIORS, collect_task
+from srtd_torchrl.config import HYDRA_CONFIG_PATH
+from srtd_torchrl.data import DatasetStore, MixSpec
+from srtd_torchrl.envs import get_suite
+from srtd_torchrl.errors import SrtdError, exit_on_bad_input
+from srtd_torchrl.train import run_training
+
+
+def collect_mix(cfg: DictConfig) -> DatasetStore:
+    """Collect every dataset of ``cfg.dataset`` that the store lacks."""
+    if cfg.behavior not in BEHAVIORS:
+        raise SrtdError("run.yaml", "behavior", f"got {cfg.behavior!r}, expected one of {BEHAVIORS}")
+    suite = get_suite(cfg.env.name)
+    spec = MixSpec.from_config(cfg.dataset, source=f"conf/dataset/{cfg.dataset.name}.yaml")
+    store = DatasetStore(cfg.data_root)
+    for task, quality in spec.assign(suite.tasks).items():
+        collect_task(task, qualities=[quality], seed=int(cfg.collect_seed), suite=suite, store=store, cfg=cfg)
+    return store
+
+
+def run_pipeline(cfg: DictConfig, run_dir: Path) -> dict:
+    """Collect, then train and evaluate; returns the results written to ``run_dir``."""
+    collect_mix(cfg)
+    results = run_training(cfg, run_dir)
+    print(f"\nbehaviour source: {cfg.behavior}, scale: {cfg.scale.name}, data: {cfg.data_root}, results: {run_dir}")
+    if cfg.scale.name != "paper":
+        print("the paper's scale: srtd-run behavior=sac scale=paper (days of CPU; see README, 'Paper tables')")
+    return results
+
+
+@hydra.main(config_path=HYDRA_CONFIG_PATH, config_name="run", version_base="1.3")
+@exit_on_bad_input("srtd-run")
+def main(cfg: DictConfig) -> None:
+    run_pipeline(cfg, Path(HydraConfig.get().runtime.output_dir))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,144 @@
+"""``srtd-train``: train one offline agent on a dataset mix, evaluate it, write ``results.json``.
+
+Reads top to bottom: the mix from the store, the task conditioning, the replay buffer, the
+method (``conf/method``: networks, TorchRL loss, update rule), the logger, the evaluator, then
+the resumable training loop and a final evaluation.
+
+Examples::
+
+    srtd-train dataset=mr5_rp3_me2 method=td3bc scale=small data_root=data
+    srtd-train -m method=td3bc,cql seed=0,1,2        # then: srtd-summarize multirun/train/<date>
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import hydra
+import torch
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+from torchrl.data import TensorDictReplayBuffer
+from torchrl.record.loggers import get_logger
+
+from srtd_torchrl.conditioning import Conditioning, make_conditioning
+from srtd_torchrl.config import HYDRA_CONFIG_PATH
+from srtd_torchrl.data import DatasetStore, MixData, MixSpec, load_mix, make_mix_buffer
+from srtd_torchrl.data.metadata import write_json_atomic
+from srtd_torchrl.errors import SrtdError, exit_on_bad_input
+from srtd_torchrl.evaluation import SuiteEvaluator
+from srtd_torchrl.methods import OfflineMethod
+from srtd_torchrl.modules import ObservationNormalizer
+from srtd_torchrl.trainers import OfflineTrainer
+from srtd_torchrl.versions import package_versions
+
+RESULTS = "results.json"
+
+
+@dataclass
+class TrainingSetup:
+    """Everything a run is built from, before the first update."""
+
+    mix: MixData
+    conditioning: Conditioning
+    buffer: TensorDictReplayBuffer
+    method: OfflineMethod
+    evaluator: SuiteEvaluator
+    updates: int
+
+
+def updates_for(cfg: DictConfig) -> int:
+    """The scale's update budget for the chosen method (``scale.train.updates``)."""
+    budget = cfg.scale.train.updates
+    return int(budget.get(cfg.method.name, budget.default))
+
+
+def build_method(cfg: DictConfig, *, observation_dim: int, context_dim: int, action_dim: int,
+                 normalizer: ObservationNormalizer | None) -> OfflineMethod:
+    """Instantiate ``conf/method`` (its ``_target_``, with its ``loss`` as a partial)."""
+    spec = OmegaConf.to_container(cfg.method, resolve=True)
+    for key in ("name", "conditioning"):
+        spec.pop(key)
+    return hydra.utils.instantiate(spec, observation_dim=observation_dim, context_dim=context_dim,
+                                   action_dim=action_dim, normalizer=normalizer, _convert_="all")
+
+
+def prepare(cfg: DictConfig) -> TrainingSetup:
+    """Load and check everything; fails before any training on bad input."""
+    torch.manual_seed(int(cfg.seed))
+    spec = MixSpec.from_config(cfg.dataset, source=f"conf/dataset/{cfg.dataset.name}.yaml")
+    mix = load_mix(DatasetStore(cfg.data_root), spec, suite=cfg.env.name)
+    if mix.datasets[0].metadata.max_episode_steps != cfg.env.max_episode_steps:
+        raise SrtdError(mix.datasets[0].path / "dataset.json", "max_episode_steps",
+                        f"{mix.datasets[0].metadata.max_episode_steps}, but env.max_episode_steps is "
+                        f"{cfg.env.max_episode_steps} (use the scale the data was collected at)")
+    conditioning = make_conditioning(cfg.method.conditioning, num_tasks=mix.suite.num_tasks)
+    conditioning.annotate(mix.data)
+    buffer = make_mix_buffer(mix, batch_size=int(cfg.scale.train.batch_size), sampling="transition", seed=int(cfg.seed))
+    normalizer = None
+    if cfg.scale.train.normalize_observations:
+        normalizer = ObservationNormalizer.from_data(mix.data["observation"])
+    method = build_method(cfg, observation_dim=mix.observation_dim, context_dim=conditioning.dim,
+                          action_dim=mix.action_dim, normalizer=normalizer)
+    env_kwargs = {k: cfg.env[k] for k in ("max_episode_steps", "reward_transform", "benchmark_seed")}
+    evaluator = SuiteEvaluator(mix.suite, tasks=list(mix.assignment), env_kwargs=env_kwargs, seed=int(cfg.seed),
+                               episodes_per_task=int(cfg.scale.train.eval_episodes))
+    return TrainingSetup(mix, conditioning, buffer, method, evaluator, updates_for(cfg))
+
+
+def run_training(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> dict[str, Any]:
+    """Train, evaluate and write ``run_dir/results.json``; resumes from ``run_dir``'s checkpoint."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    setup = prepare(cfg)
+    logger = None
+    if cfg.logger.backend:
+        extra = {"project": cfg.logger.project, "mode": cfg.logger.mode} if cfg.logger.backend == "wandb" else {}
+        logger = get_logger(cfg.logger.backend, logger_name=str(run_dir), experiment_name="logs", **extra)
+
+    def evaluate(method: OfflineMethod):
+        return setup.evaluator.evaluate(method.policy, setup.conditioning.online())
+
+    train = cfg.scale.train
+    trainer = OfflineTrainer(method=setup.method, buffer=setup.buffer, total_updates=setup.updates, run_dir=run_dir,
+                             logger=logger, evaluate=evaluate, eval_every=int(train.eval_every),
+                             checkpoint_every=int(train.checkpoint_every), log_every=int(train.log_every),
+                             progress=progress)
+    began = time.perf_counter()
+    outcome = trainer.train()
+    final = evaluate(setup.method)
+    results = {
+        "method": cfg.method.name,
+        "mix": {"name": setup.mix.spec.name, "label": setup.mix.spec.label, "rule": setup.mix.spec.rule,
+                "assignment": setup.mix.assignment},
+        "suite": setup.mix.suite.name,
+        "seed": int(cfg.seed),
+        "scale": cfg.scale.name,
+        "behavior_sources": sorted({d.metadata.behavior_source for d in setup.mix.datasets}),
+        **final.as_dict(),
+        "updates": outcome.updates,
+        "resumed_from": outcome.resumed_from,
+        "train_wall_time_s": outcome.wall_time_s,
+        "wall_time_s": time.perf_counter() - began,
+        "last_losses": outcome.last_losses,
+        "evaluations": outcome.evaluations,
+        "package_versions": package_versions(),
+        "config": OmegaConf.to_container(cfg, resolve=True),
+    }
+    write_json_atomic(run_dir / RESULTS, results)
+    print(f"\n{cfg.method.name} on {setup.mix.spec.name} ({setup.mix.spec.label}), seed {cfg.seed}, "
+          f"{outcome.updates} updates\n{final.format_table()}")
+    setup.evaluator.close()
+    return results
+
+
+@hydra.main(config_path=HYDRA_CONFIG_PATH, config_name="train", version_base="1.3")
+@exit_on_bad_input("srtd-train")
+def main(cfg: DictConfig) -> None:
+    run_training(cfg, Path(HydraConfig.get().runtime.output_dir))
+
+
+if __name__ == "__main__":
+    main()

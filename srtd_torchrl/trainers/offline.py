@@ -1,0 +1,131 @@
+"""The offline RL loop: sample, update, log, evaluate, checkpoint; resumable to the same end.
+
+Example:
+    >>> trainer = OfflineTrainer(method=method, buffer=buffer, total_updates=1000, run_dir=run_dir)  # doctest: +SKIP
+    >>> outcome = trainer.train()  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import torch
+from torchrl.data import ReplayBuffer
+from torchrl.record.loggers import Logger
+from tqdm import tqdm
+
+from srtd_torchrl.evaluation import EvaluationResult
+from srtd_torchrl.methods.base import OfflineMethod
+from srtd_torchrl.trainers.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from srtd_torchrl.trainers.csv_logs import trim_csv_scalars
+
+CHECKPOINT = "checkpoint.pt"
+
+
+@dataclass
+class TrainingOutcome:
+    """What a run did: updates, time, the last logged losses and every evaluation."""
+
+    updates: int
+    wall_time_s: float
+    resumed_from: int
+    last_losses: dict[str, float]
+    evaluations: list[dict[str, Any]] = field(default_factory=list)
+
+
+class OfflineTrainer:
+    """Runs ``method.update`` on batches of ``buffer`` until ``total_updates``.
+
+    Keyword Args:
+        method: the offline method.
+        buffer: the replay buffer (its generator is checkpointed too).
+        total_updates: gradient updates of the whole run.
+        run_dir: folder of the checkpoint (and of the logs).
+        logger: a TorchRL logger, or None.
+        evaluate: ``method -> EvaluationResult``, called every ``eval_every`` updates (0: never).
+        eval_every: updates between evaluations.
+        checkpoint_every: updates between checkpoints (and at the end).
+        log_every: updates between logged (and shown) losses.
+        progress: show a progress bar.
+    """
+
+    def __init__(
+        self, *, method: OfflineMethod, buffer: ReplayBuffer, total_updates: int, run_dir: Path,
+        logger: Logger | None = None, evaluate: Callable[[OfflineMethod], EvaluationResult] | None = None,
+        eval_every: int = 0, checkpoint_every: int = 10_000, log_every: int = 100, progress: bool = True,
+    ) -> None:
+        self.method, self.buffer, self.total_updates = method, buffer, total_updates
+        self.run_dir, self.logger, self.evaluate = Path(run_dir), logger, evaluate
+        self.eval_every, self.checkpoint_every, self.log_every = eval_every, checkpoint_every, log_every
+        self.progress = progress
+        self.evaluations: list[dict[str, Any]] = []
+
+    @property
+    def checkpoint_path(self) -> Path:
+        return self.run_dir / CHECKPOINT
+
+    def train(self) -> TrainingOutcome:
+        start = self._resume()
+        updates = start
+        last: dict[str, float] = {}
+        began = time.perf_counter()
+        bar = tqdm(total=self.total_updates, initial=start, unit="upd", desc="train", disable=not self.progress,
+                   dynamic_ncols=True)
+        while updates < self.total_updates:
+            losses = self.method.update(self.buffer.sample())
+            updates += 1
+            bar.update(1)
+            if updates % self.log_every == 0 or updates == self.total_updates:
+                last = {k: float(v) for k, v in losses.items()}
+                self._log(last, updates)
+                bar.set_postfix({k.removeprefix("loss_"): f"{v:.3g}" for k, v in last.items()})
+            if self.eval_every and self.evaluate and updates % self.eval_every == 0 and updates < self.total_updates:
+                self._evaluate(updates)
+            if updates % self.checkpoint_every == 0 or updates == self.total_updates:
+                self._checkpoint(updates)
+        bar.close()
+        return TrainingOutcome(updates, time.perf_counter() - began, start, last, self.evaluations)
+
+    def _evaluate(self, updates: int) -> EvaluationResult:
+        result = self.evaluate(self.method)
+        self.evaluations.append({"updates": updates, **result.as_dict()})
+        self._log({"eval/success_last": result.mean_success_last, "eval/success_any": result.mean_success_any,
+                   "eval/return": result.mean_return}, updates)
+        return result
+
+    def _log(self, values: dict[str, float], updates: int) -> None:
+        if self.logger is not None:
+            for name, value in values.items():
+                self.logger.log_scalar(name, value, step=updates)
+
+    def _checkpoint(self, updates: int) -> None:
+        save_checkpoint(self.checkpoint_path, {
+            "method": self.method.state_dict(),
+            "optimizers": self.method.optimizer_state(),
+            "updates": updates,
+            "torch_rng": torch.get_rng_state(),
+            "sampler_rng": self.buffer._rng.get_state(),
+            "evaluations": self.evaluations,
+        })
+
+    def _resume(self) -> int:
+        if not self.checkpoint_path.exists():
+            return 0
+        payload = load_checkpoint(self.checkpoint_path)
+        try:
+            self.method.load_state_dict(payload["method"])
+            self.method.load_optimizer_state(payload["optimizers"])
+        except (RuntimeError, KeyError, ValueError) as err:
+            raise CheckpointError(self.checkpoint_path, "method", f"does not fit this run's method ({err})") from None
+        torch.set_rng_state(payload["torch_rng"])
+        self.buffer._rng.set_state(payload["sampler_rng"])
+        self.evaluations = list(payload.get("evaluations", []))
+        updates = int(payload["updates"])
+        log_dir = getattr(getattr(self.logger, "experiment", None), "log_dir", None)
+        if log_dir is not None:
+            trim_csv_scalars(Path(log_dir), last_step=updates)
+        return updates

@@ -1,0 +1,58 @@
+import numpy as np
+import torch
+from tensordict.nn import TensorDictModule
+
+from srtd_torchrl.conditioning import OneHotConditioning
+from srtd_torchrl.envs import get_suite
+from srtd_torchrl.evaluation import SuiteEvaluator
+
+TASKS = ["reach-v3", "drawer-close-v3"]
+
+
+class ScriptedExperts(torch.nn.Module):
+    """Meta-World's scripted expert of each row's task, as a batched TorchRL policy."""
+
+    def __init__(self, tasks):
+        super().__init__()
+        from metaworld.policies import ENV_POLICY_MAP
+
+        self.experts = [ENV_POLICY_MAP[t]() for t in tasks]
+
+    def forward(self, observation, context):
+        return torch.stack([torch.as_tensor(e.get_action(o.numpy()), dtype=torch.float32)
+                            for e, o in zip(self.experts, observation, strict=True)])
+
+
+def evaluate(module):
+    evaluator = SuiteEvaluator("mt10", tasks=TASKS, episodes_per_task=5, env_kwargs={"max_episode_steps": 200})
+    policy = TensorDictModule(module, in_keys=["observation", "task_context"], out_keys=["action"])
+    return evaluator.evaluate(policy, OneHotConditioning(num_tasks=10).online())
+
+
+def test_scripted_experts_score_high_both_ways():
+    result = evaluate(ScriptedExperts(TASKS))
+    for score in result.tasks:
+        assert score.success_last >= 0.8 and score.success_any >= score.success_last
+    assert result.mean_success_last >= 0.8
+
+
+def test_a_random_policy_scores_low():
+    gen = torch.Generator().manual_seed(0)
+    result = evaluate(lambda obs, ctx: torch.rand(obs.shape[0], 4, generator=gen) * 2 - 1)
+    assert result.mean_success_last <= 0.2
+
+
+def test_every_task_sees_its_own_one_hot_and_configurations():
+    seen = []
+
+    def record(obs, ctx):
+        seen.append(ctx.argmax(-1).tolist())
+        return torch.zeros(obs.shape[0], 4)
+
+    evaluator = SuiteEvaluator(get_suite("mt10"), tasks=TASKS, episodes_per_task=2, env_kwargs={"max_episode_steps": 3})
+    evaluator.evaluate(TensorDictModule(record, ["observation", "task_context"], ["action"]),
+                       OneHotConditioning(num_tasks=10).online())
+    assert seen[0] == [0, 5] and len(seen) == 6
+    assert [env.config_index for env in evaluator.envs] == [1, 1]
+    assert np.isfinite(evaluator.evaluate(TensorDictModule(record, ["observation", "task_context"], ["action"]),
+                                          OneHotConditioning(num_tasks=10).online()).mean_return)

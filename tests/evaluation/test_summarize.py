@@ -1,0 +1,37 @@
+import json
+
+import pytest
+
+from srtd_torchrl.errors import SrtdError
+from srtd_torchrl.evaluation.summarize import main, summarize
+
+
+def write_result(root, method, mix, seed, success):
+    folder = root / method / mix / f"seed{seed}"
+    folder.mkdir(parents=True)
+    (folder / "results.json").write_text(json.dumps({
+        "method": method, "mix": {"name": mix, "label": mix.upper()}, "seed": seed, "suite": "mt10",
+        "mean_success_last": success, "per_task": {"a": {"success_last": success}, "b": {"success_last": success}},
+    }))
+
+
+def test_table_has_mean_ci_and_seed_count_per_method_and_mix(tmp_path, capsys):
+    for seed, value in enumerate([0.20, 0.22, 0.24]):
+        write_result(tmp_path, "td3bc", "mr10", seed, value)
+        write_result(tmp_path, "srtd", "mr10", seed, value + 0.1)
+    write_result(tmp_path, "td3bc", "me10", 0, 0.5)
+    main([str(tmp_path)])
+    out = capsys.readouterr().out
+    assert "| mr10 (MR10) | 32.00 ± 4.97 (n=3) | 22.00 ± 4.97 (n=3) |" in out
+    assert "| me10 (ME10) |  | 50.00 ± n/a (n=1) |" in out
+    assert (tmp_path / "summary.md").read_text() == out.rstrip("\n") + "\n"
+    assert (tmp_path / "summary.csv").read_text().splitlines()[0].startswith("mix,method,n,mean_success")
+
+
+def test_malformed_or_missing_results_are_named(tmp_path):
+    with pytest.raises(SrtdError, match="none found"):
+        summarize(tmp_path)
+    (tmp_path / "x").mkdir()
+    (tmp_path / "x" / "results.json").write_text('{"method": "td3bc"}')
+    with pytest.raises(SrtdError, match="x/results.json: mix: missing"):
+        summarize(tmp_path)

@@ -1,0 +1,26 @@
+"""srtd-run end to end at smoke scale: collects what the mix needs, trains, evaluates."""
+
+import json
+
+from hydra import compose, initialize_config_module
+
+from srtd_torchrl.config import CONFIG_MODULE
+from srtd_torchrl.data import DatasetStore
+from srtd_torchrl.run import run_pipeline
+
+
+def test_pipeline_collects_only_the_mix_and_reuses_it(tmp_path, capsys):
+    with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
+        cfg = compose("run", overrides=[f"data_root={tmp_path / 'data'}", "scale=smoke", "behavior=scripted",
+                                        "dataset=mr7_me3", "method.hidden=[32,32]", "logger=none"])
+    results = run_pipeline(cfg, tmp_path / "run")
+    store = DatasetStore(tmp_path / "data")
+    qualities = {(e.task, e.quality) for e in store.entries()}
+    assert len(qualities) == 10 and {q for _, q in qualities} == {"MR", "ME"}
+    assert json.loads((tmp_path / "run/results.json").read_text())["behavior_sources"] == ["scripted"]
+    assert results["updates"] == 30
+    out = capsys.readouterr().out
+    assert "mean" in out and "behaviour source: scripted, scale: smoke" in out
+    stamp = [(e.path / "dataset.json").stat().st_mtime_ns for e in store.entries()]
+    run_pipeline(cfg, tmp_path / "again")
+    assert stamp == [(e.path / "dataset.json").stat().st_mtime_ns for e in store.entries()]

@@ -1,0 +1,59 @@
+"""A training run interrupted mid-way resumes to the same final update count, without duplicated log rows."""
+
+import pytest
+import torch
+
+from srtd_torchrl.methods.base import OfflineMethod
+from srtd_torchrl.train import run_training
+from srtd_torchrl.trainers.checkpoint import CheckpointError
+from tests.train_fixtures import synthetic_mt10_store, train_cfg
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory):
+    return synthetic_mt10_store(tmp_path_factory.mktemp("store"))
+
+
+def test_interrupted_run_resumes_to_the_same_end(store, tmp_path, monkeypatch):
+    cfg = train_cfg(store.root, "scale.train.updates.default=40", "scale.train.checkpoint_every=10",
+                    "scale.train.log_every=1", "scale.train.eval_every=0")
+    reference = run_training(cfg, tmp_path / "reference", progress=False)
+    original = OfflineMethod.update
+
+    def killed_at_25(self, batch):
+        if int(self.num_updates) == 25:
+            raise KeyboardInterrupt("killed")
+        return original(self, batch)
+
+    monkeypatch.setattr(OfflineMethod, "update", killed_at_25)
+    with pytest.raises(KeyboardInterrupt):
+        run_training(cfg, tmp_path / "run", progress=False)
+    monkeypatch.setattr(OfflineMethod, "update", original)
+    rows = (tmp_path / "run/logs/scalars/loss_qvalue.csv").read_text().splitlines()
+    assert len(rows) == 25  # logged past the checkpoint at 20
+
+    resumed = run_training(cfg, tmp_path / "run", progress=False)
+    assert resumed["updates"] == 40 and resumed["resumed_from"] == 20
+    steps = [int(r.split(",")[0]) for r in (tmp_path / "run/logs/scalars/loss_qvalue.csv").read_text().splitlines()]
+    assert steps == list(range(1, 41))  # one row per update, none twice
+    # with the RNG and sampler states restored, the resumed run ends where the uninterrupted one does
+    assert resumed["last_losses"] == pytest.approx(reference["last_losses"], rel=1e-4)
+
+
+def test_a_damaged_checkpoint_is_refused_with_its_path(store, tmp_path):
+    cfg = train_cfg(store.root, "scale.train.updates.default=10", "scale.train.eval_every=0")
+    run_training(cfg, tmp_path, progress=False)
+    (tmp_path / "checkpoint.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(CheckpointError, match="checkpoint.pt: unreadable checkpoint"):
+        run_training(cfg, tmp_path, progress=False)
+
+
+def test_a_checkpoint_of_another_method_is_refused(store, tmp_path):
+    run_training(train_cfg(store.root, "scale.train.updates.default=10", "scale.train.eval_every=0"), tmp_path,
+                 progress=False)
+    payload = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
+    payload["updates"] = 5
+    torch.save(payload, tmp_path / "checkpoint.pt")
+    with pytest.raises(CheckpointError, match="method: does not fit"):
+        run_training(train_cfg(store.root, "scale.train.updates.default=10", "method.hidden=[16]"), tmp_path,
+                     progress=False)
