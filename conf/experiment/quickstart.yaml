@@ -1,5 +1,5 @@
 # @package _global_
-# The README's first run: MT10 with scripted behaviour data, TD3+BC, about 8 minutes on 2 CPU
+# The README's first run: MT10 with scripted behaviour data, TD3+BC, about 4 minutes on 2 CPU
 # cores. It shows the whole pipeline, not the paper's numbers (those need scale=paper).
 defaults:
   - override /scale: small

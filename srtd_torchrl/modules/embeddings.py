@@ -1,0 +1,92 @@
+"""The paper's four embedding networks (appendix Table 3, Algorithm 1).
+
+With ``n`` the sub-trajectory length and a window of positions ``t-n .. t+n-1`` (``t`` at
+position ``n``, see :mod:`srtd_torchrl.data.samplers`):
+
+* skill encoder ``q_phi``: the 2n-step ``d = (s, a)_{t-n..t+n-1}`` -> skill ``b``;
+* skill decoder ``p_phi``: ``(s, b)`` -> ``a``;
+* task encoder ``q_theta``: the n-step past ``tau_t = (s, a, r)_{t-n..t-1}`` and ``s_t`` -> ``z``;
+* task decoder ``p_theta``: ``(s, a, z)`` -> ``(s', r)``.
+
+Encoders are deterministic (the WAE view: the prior is matched by MMD, not by a KL term).
+Positions outside the episode (``window_mask`` False) are zeroed before encoding, which is
+also what the evaluation-time rolling window holds before an episode has ``n`` past steps.
+
+Example:
+    >>> import torch
+    >>> enc = TaskEncoder(observation_dim=3, action_dim=2, n=4, latent_dim=4, hidden=(16, 16))
+    >>> obs, act, rew = torch.zeros(5, 4, 3), torch.zeros(5, 4, 2), torch.zeros(5, 4, 1)
+    >>> enc(obs, act, rew, torch.ones(5, 4, dtype=torch.bool), torch.zeros(5, 3)).shape
+    torch.Size([5, 4])
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from torch import nn
+
+from srtd_torchrl.modules.mlp import make_mlp
+
+
+def _masked(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    return x * mask.unsqueeze(-1).to(x.dtype)
+
+
+class SkillEncoder(nn.Module):
+    """``q_phi``: ``b = MLP(flatten((s, a)_{t-n..t+n-1}))`` (3x256 in Table 3)."""
+
+    def __init__(self, *, observation_dim: int, action_dim: int, n: int, latent_dim: int = 4,
+                 hidden: Sequence[int] = (256, 256, 256)) -> None:
+        super().__init__()
+        self.n = n
+        self.net = make_mlp(2 * n * (observation_dim + action_dim), latent_dim, hidden=hidden)
+
+    def forward(self, observation: torch.Tensor, action: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        """``observation`` ``[B, 2n, obs]``, ``action`` ``[B, 2n, act]``, ``mask`` ``[B, 2n]`` -> ``[B, latent]``."""
+        x = torch.cat([_masked(observation, mask), _masked(action, mask)], dim=-1)
+        return self.net(x.flatten(-2))
+
+
+class SkillDecoder(nn.Module):
+    """``p_phi``: ``a = tanh(MLP(s ++ b))`` (3x256 in Table 3)."""
+
+    def __init__(self, *, observation_dim: int, action_dim: int, latent_dim: int = 4,
+                 hidden: Sequence[int] = (256, 256, 256)) -> None:
+        super().__init__()
+        self.net = make_mlp(observation_dim + latent_dim, action_dim, hidden=hidden)
+
+    def forward(self, observation: torch.Tensor, latent: torch.Tensor) -> torch.Tensor:
+        return torch.tanh(self.net(torch.cat([observation, latent], dim=-1)))
+
+
+class TaskEncoder(nn.Module):
+    """``q_theta``: ``z = MLP(flatten((s, a, r)_{t-n..t-1}) ++ s_t)`` (2x256 in Table 3)."""
+
+    def __init__(self, *, observation_dim: int, action_dim: int, n: int, latent_dim: int = 4,
+                 hidden: Sequence[int] = (256, 256)) -> None:
+        super().__init__()
+        self.n = n
+        self.net = make_mlp(n * (observation_dim + action_dim + 1) + observation_dim, latent_dim, hidden=hidden)
+
+    def forward(self, observation: torch.Tensor, action: torch.Tensor, reward: torch.Tensor, mask: torch.Tensor,
+                current_observation: torch.Tensor) -> torch.Tensor:
+        """Past ``[B, n, ...]`` tensors with ``mask`` ``[B, n]``, and ``s_t`` ``[B, obs]`` -> ``[B, latent]``."""
+        past = torch.cat([_masked(observation, mask), _masked(action, mask), _masked(reward, mask)], dim=-1)
+        return self.net(torch.cat([past.flatten(-2), current_observation], dim=-1))
+
+
+class TaskDecoder(nn.Module):
+    """``p_theta``: ``(s', r) = MLP(s ++ a ++ z)`` (2x256 in Table 3); returns ``(s', r)``."""
+
+    def __init__(self, *, observation_dim: int, action_dim: int, latent_dim: int = 4,
+                 hidden: Sequence[int] = (256, 256)) -> None:
+        super().__init__()
+        self.observation_dim = observation_dim
+        self.net = make_mlp(observation_dim + action_dim + latent_dim, observation_dim + 1, hidden=hidden)
+
+    def forward(self, observation: torch.Tensor, action: torch.Tensor, latent: torch.Tensor
+                ) -> tuple[torch.Tensor, torch.Tensor]:
+        out = self.net(torch.cat([observation, action, latent], dim=-1))
+        return out[..., : self.observation_dim], out[..., self.observation_dim:]
