@@ -11,6 +11,7 @@ behavior: sac                    # behaviour source of missing datasets: sac (pa
 collect_seed: 0                  # seed of the collection (datasets are shared across training seeds)
 seed: 0                          # seed of training and evaluation
 data_root: data
+zero_shot: null                  # as in train.yaml
 
 hydra:
   job:

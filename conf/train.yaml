@@ -9,6 +9,7 @@ defaults:
 
 seed: 0                          # seeds networks, sampling and evaluation
 data_root: data                  # the dataset store (see srtd-collect)
+zero_shot: null                  # e.g. mt50: also evaluate on that suite (embedding methods; appendix Table 4)
 
 hydra:
   job:

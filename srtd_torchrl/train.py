@@ -26,9 +26,12 @@ from torchrl.record.loggers import get_logger
 
 from srtd_torchrl.conditioning import Conditioning, make_conditioning
 from srtd_torchrl.config import HYDRA_CONFIG_PATH
-from srtd_torchrl.data import DatasetStore, MixData, MixSpec, load_mix, make_mix_buffer
+from srtd_torchrl.data import DatasetStore, MixData, MixSpec, load_mix
+from srtd_torchrl.data.buffer import memmap_buffer
 from srtd_torchrl.data.metadata import write_json_atomic
-from srtd_torchrl.errors import SrtdError, exit_on_bad_input
+from srtd_torchrl.embedding.imaginary import imaginary_demonstrations, with_imagined
+from srtd_torchrl.embedding.stage import run_embedding_stage
+from srtd_torchrl.errors import MixError, SrtdError, exit_on_bad_input
 from srtd_torchrl.evaluation import SuiteEvaluator
 from srtd_torchrl.methods import OfflineMethod
 from srtd_torchrl.modules import ObservationNormalizer
@@ -36,6 +39,7 @@ from srtd_torchrl.trainers import OfflineTrainer
 from srtd_torchrl.versions import package_versions
 
 RESULTS = "results.json"
+PIPELINE_KEYS = ("name", "conditioning", "n", "embedding", "quality", "imaginary", "hca")
 
 
 @dataclass
@@ -48,6 +52,8 @@ class TrainingSetup:
     method: OfflineMethod
     evaluator: SuiteEvaluator
     updates: int
+    zero_shot: SuiteEvaluator | None = None
+    imagined: int = 0
 
 
 def updates_for(cfg: DictConfig) -> int:
@@ -60,24 +66,39 @@ def build_method(cfg: DictConfig, *, observation_dim: int, context_dim: int, act
                  normalizer: ObservationNormalizer | None) -> OfflineMethod:
     """Instantiate ``conf/method`` (its ``_target_``, with its ``loss`` as a partial)."""
     spec = OmegaConf.to_container(cfg.method, resolve=True)
-    for key in ("name", "conditioning"):
-        spec.pop(key)
+    for key in PIPELINE_KEYS:  # read by the pipeline, not by the agent
+        spec.pop(key, None)
     return hydra.utils.instantiate(spec, observation_dim=observation_dim, context_dim=context_dim,
                                    action_dim=action_dim, normalizer=normalizer, _convert_="all")
 
 
-def prepare(cfg: DictConfig) -> TrainingSetup:
-    """Load and check everything; fails before any training on bad input."""
+def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> TrainingSetup:
+    """Load and check everything (and run an embedding method's embedding stage) before the agent."""
     torch.manual_seed(int(cfg.seed))
     spec = MixSpec.from_config(cfg.dataset, source=f"conf/dataset/{cfg.dataset.name}.yaml")
-    mix = load_mix(DatasetStore(cfg.data_root), spec, suite=cfg.env.name)
+    gamma = cfg.method.quality.gamma if "quality" in cfg.method else 0.99
+    mix = load_mix(DatasetStore(cfg.data_root), spec, suite=cfg.env.name, gamma=gamma)
     if mix.datasets[0].metadata.max_episode_steps != cfg.env.max_episode_steps:
         raise SrtdError(mix.datasets[0].path / "dataset.json", "max_episode_steps",
                         f"{mix.datasets[0].metadata.max_episode_steps}, but env.max_episode_steps is "
                         f"{cfg.env.max_episode_steps} (use the scale the data was collected at)")
-    conditioning = make_conditioning(cfg.method.conditioning, num_tasks=mix.suite.num_tasks)
+    if cfg.zero_shot and cfg.method.conditioning != "embedding":
+        raise SrtdError("train.yaml", "zero_shot", f"{cfg.method.name} conditions on one-hot task ids, which do not "
+                        "exist for unseen tasks; use an embedding method (te, srtd, srtd_id, srtd_hca)")
+    batch_size = int(cfg.scale.train.batch_size)
+    if batch_size > mix.data.batch_size[0]:
+        raise MixError(spec.source, "batch_size", f"got {batch_size}, expected 1..{mix.data.batch_size[0]} "
+                       "(the number of transitions in the mix)")
+    if cfg.method.conditioning == "embedding":
+        conditioning = run_embedding_stage(cfg, mix, run_dir / "embedding", progress=progress)
+    else:
+        conditioning = make_conditioning(cfg.method.conditioning, num_tasks=mix.suite.num_tasks)
     conditioning.annotate(mix.data)
-    buffer = make_mix_buffer(mix, batch_size=int(cfg.scale.train.batch_size), sampling="transition", seed=int(cfg.seed))
+    data, imagined = mix.data, None
+    if cfg.method.get("imaginary"):
+        imagined = imaginary_demonstrations(data, conditioning.learner, seed=int(cfg.seed), **cfg.method.imaginary)
+        data = with_imagined(data, imagined)
+    buffer = memmap_buffer(data, batch_size=batch_size, seed=int(cfg.seed))
     normalizer = None
     if cfg.scale.train.normalize_observations:
         normalizer = ObservationNormalizer.from_data(mix.data["observation"])
@@ -86,13 +107,18 @@ def prepare(cfg: DictConfig) -> TrainingSetup:
     env_kwargs = {k: cfg.env[k] for k in ("max_episode_steps", "reward_transform", "benchmark_seed")}
     evaluator = SuiteEvaluator(mix.suite, tasks=list(mix.assignment), env_kwargs=env_kwargs, seed=int(cfg.seed),
                                episodes_per_task=int(cfg.scale.train.eval_episodes))
-    return TrainingSetup(mix, conditioning, buffer, method, evaluator, updates_for(cfg))
+    zero_shot = None
+    if cfg.zero_shot:
+        zero_shot = SuiteEvaluator(cfg.zero_shot, env_kwargs=env_kwargs, seed=int(cfg.seed),
+                                   episodes_per_task=int(cfg.scale.train.eval_episodes))
+    return TrainingSetup(mix, conditioning, buffer, method, evaluator, updates_for(cfg), zero_shot,
+                         0 if imagined is None else imagined.batch_size[0])
 
 
 def run_training(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> dict[str, Any]:
     """Train, evaluate and write ``run_dir/results.json``; resumes from ``run_dir``'s checkpoint."""
     run_dir.mkdir(parents=True, exist_ok=True)
-    setup = prepare(cfg)
+    setup = prepare(cfg, run_dir, progress=progress)
     logger = None
     if cfg.logger.backend:
         extra = {"project": cfg.logger.project, "mode": cfg.logger.mode} if cfg.logger.backend == "wandb" else {}
@@ -118,6 +144,7 @@ def run_training(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> di
         "scale": cfg.scale.name,
         "behavior_sources": sorted({d.metadata.behavior_source for d in setup.mix.datasets}),
         **final.as_dict(),
+        "imagined_transitions": setup.imagined,
         "updates": outcome.updates,
         "resumed_from": outcome.resumed_from,
         "train_wall_time_s": outcome.wall_time_s,
@@ -127,6 +154,11 @@ def run_training(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> di
         "package_versions": package_versions(),
         "config": OmegaConf.to_container(cfg, resolve=True),
     }
+    if setup.zero_shot is not None:
+        zero_shot = setup.zero_shot.evaluate(setup.method.policy, setup.conditioning.online())
+        results["zero_shot"] = {"suite": cfg.zero_shot, **zero_shot.as_dict()}
+        print(f"\nzero-shot on {cfg.zero_shot}: {100 * zero_shot.mean_success_last:.1f}% success at the last step")
+        setup.zero_shot.close()
     write_json_atomic(run_dir / RESULTS, results)
     print(f"\n{cfg.method.name} on {setup.mix.spec.name} ({setup.mix.spec.label}), seed {cfg.seed}, "
           f"{outcome.updates} updates\n{final.format_table()}")

@@ -46,4 +46,4 @@ def test_scales_share_their_keys_and_paper_sizes_follow_the_authors_code():
     assert {frozenset(_keys(s)) for s in scales.values()} == {frozenset(_keys(scales["paper"]))}
     assert scales["paper"].sac.total_steps == 1_000_000
     assert dict(scales["paper"].episodes) == {"MR": 150, "RP": 100, "ME": 50, "MIX-EPI": 100}
-    assert scales["paper"].window.past == 4
+    assert scales["paper"].embedding.epochs == 300 and scales["paper"].embedding.batch_size == 2048

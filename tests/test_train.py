@@ -37,9 +37,9 @@ def test_critic_loss_falls_over_training(store, tmp_path):
     assert sum(rows[-5:]) < sum(rows[:5])
 
 
-def test_same_seed_same_first_losses(store):
+def test_same_seed_same_first_losses(store, tmp_path):
     def first_losses(seed):
-        setup = prepare(train_cfg(store.root, f"seed={seed}"))
+        setup = prepare(train_cfg(store.root, f"seed={seed}"), tmp_path / str(seed))
         return [float(setup.method.update(setup.buffer.sample())["loss_qvalue"]) for _ in range(3)]
 
     assert first_losses(3) == first_losses(3) != first_losses(4)
@@ -49,15 +49,76 @@ def test_bad_configs_fail_before_training(store, tmp_path):
     with pytest.raises(MissingConfigException, match="method/sac"):
         train_cfg(store.root, "method=sac")
     with pytest.raises(MixError, match="datasets: 7 dataset.s. missing"):
-        prepare(train_cfg(store.root, "dataset=rp10"))
-    with pytest.raises(MixError, match="batch_size: got 100000"):
-        prepare(train_cfg(store.root, "scale.train.batch_size=100000"))
+        prepare(train_cfg(store.root, "dataset=rp10"), tmp_path)
+    with pytest.raises(MixError, match="batch_size: got 100000, expected 1..400"):
+        prepare(train_cfg(store.root, "scale.train.batch_size=100000"), tmp_path)
     with pytest.raises(SrtdError, match="max_episode_steps"):
-        prepare(train_cfg(store.root, "env.max_episode_steps=50"))
-    assert not list(tmp_path.iterdir())
+        prepare(train_cfg(store.root, "env.max_episode_steps=50"), tmp_path)
+    assert not list(tmp_path.rglob("checkpoint.pt"))
 
 
 def test_a_custom_loss_target_from_the_command_line(store, tmp_path):
     results = run_training(train_cfg(store.root, "method.loss._target_=tests.methods.custom_loss.BCWeightedTD3",
                                      "+method.loss.bc_weight=0.5"), tmp_path, progress=False)
     assert results["config"]["method"]["loss"]["_target_"].endswith("BCWeightedTD3")
+
+
+@pytest.mark.parametrize("method", ["te", "srtd", "srtd_id", "srtd_hca"])
+def test_embedding_methods_run_end_to_end(store, tmp_path, method):
+    results = run_training(train_cfg(store.root, f"method={method}", "method.embedding.skill_hidden=[32]",
+                                     "method.embedding.task_hidden=[32]"), tmp_path, progress=False)
+    assert results["method"] == method and results["updates"] == 30
+    assert (tmp_path / "embedding" / "checkpoint.pt").exists()
+    assert results["imagined_transitions"] == (200 if method == "srtd_id" else 0)  # half of 400 real ones
+    assert results["config"]["method"]["conditioning"] == "embedding"
+
+
+def test_the_agent_does_not_move_the_frozen_task_encoder(store, tmp_path):
+    import torch
+
+    cfg = train_cfg(store.root, "method=srtd", "method.embedding.skill_hidden=[32]", "method.embedding.task_hidden=[32]")
+    run_training(cfg, tmp_path, progress=False)
+    embedding = torch.load(tmp_path / "embedding" / "checkpoint.pt", weights_only=False)["method"]
+    setup = prepare(cfg, tmp_path)  # reloads the finished embedding stage instead of retraining it
+    for name, value in setup.conditioning.encoder.state_dict().items():
+        assert torch.equal(value, embedding[f"task_encoder.{name}"])
+    for _ in range(5):
+        setup.method.update(setup.buffer.sample())
+    for name, value in setup.conditioning.encoder.state_dict().items():
+        assert torch.equal(value, embedding[f"task_encoder.{name}"])
+
+
+def test_zero_shot_evaluation_needs_an_embedding_method(store, tmp_path):
+    results = run_training(train_cfg(store.root, "method=te", "zero_shot=mt10", "method.embedding.task_hidden=[32]"),
+                           tmp_path, progress=False)
+    assert results["zero_shot"]["suite"] == "mt10" and len(results["zero_shot"]["per_task"]) == 10
+    with pytest.raises(SrtdError, match="zero_shot: td3bc conditions on one-hot"):
+        prepare(train_cfg(store.root, "zero_shot=mt50"), tmp_path / "x")
+
+
+def test_subtrajectory_length_is_one_override(store):
+    cfg = train_cfg(store.root, "method=srtd", "method.n=8")
+    assert cfg.method.n == 8 and cfg.method.name == "srtd" and cfg.method.loss.alpha == 2.5
+
+
+def test_embedding_maps_are_drawn_for_te_beside_srtd(store, tmp_path):
+    from srtd_torchrl.evaluation.embedding_map import main
+
+    runs = []
+    for method in ("te", "srtd"):
+        run = tmp_path / method
+        run_training(train_cfg(store.root, f"method={method}", "method.embedding.skill_hidden=[32]",
+                               "method.embedding.task_hidden=[32]"), run, progress=False)
+        runs.append(run)
+    main([str(r) for r in runs] + ["--output", str(tmp_path / "both.png"), "--samples", "200"])
+    for path in (runs[0] / "embedding_map.png", runs[1] / "embedding_map.png", tmp_path / "both.png"):
+        assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_embedding_map_refuses_a_one_hot_run(store, tmp_path, capsys):
+    from srtd_torchrl.evaluation.embedding_map import main
+
+    run_training(train_cfg(store.root), tmp_path, progress=False)
+    with pytest.raises(SystemExit) as exit_:
+        main([str(tmp_path)])
+    assert exit_.value.code == 2 and "has no task embeddings" in capsys.readouterr().err

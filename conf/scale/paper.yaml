@@ -3,7 +3,6 @@
 name: paper
 max_episode_steps: 200                               # authors' code
 episodes: {MR: 150, RP: 100, ME: 50, MIX-EPI: 100}   # authors' code (MIX-EPI: as RP)
-window: {past: 4, future: 4}                        # appendix Table 3: n = 4
 
 datasets:
   me_expert_fraction: 0.5        # ME = expert + medium-to-expert episodes (appendix A.1; split is ours)
@@ -40,3 +39,10 @@ train:                           # offline agents
   checkpoint_every: 10000
   log_every: 1000
   normalize_observations: false  # TD3_BC normalizes states; the paper does not say; opt in
+
+embedding:                       # SRTD / TE pre-training
+  epochs: 300  # Table 3: 300 epochs at batch 2048
+  batch_size: 2048
+  checkpoint_every: 5000
+  log_every: 500
+  hca_steps: 20000               # SRTD+HCA: fitting steps of its two policies

@@ -2,7 +2,6 @@
 name: small
 max_episode_steps: 200
 episodes: {MR: 30, RP: 20, ME: 10, MIX-EPI: 20}
-window: {past: 4, future: 4}
 
 datasets:
   me_expert_fraction: 0.5
@@ -39,3 +38,10 @@ train:
   checkpoint_every: 2000
   log_every: 200
   normalize_observations: false
+
+embedding:                       # SRTD / TE pre-training
+  epochs: 10
+  batch_size: 512
+  checkpoint_every: 1000
+  log_every: 100
+  hca_steps: 2000                # SRTD+HCA: fitting steps of its two policies

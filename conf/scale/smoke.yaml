@@ -2,7 +2,6 @@
 name: smoke
 max_episode_steps: 50
 episodes: {MR: 3, RP: 2, ME: 2, MIX-EPI: 2}
-window: {past: 2, future: 2}
 
 datasets:
   me_expert_fraction: 0.5
@@ -39,3 +38,10 @@ train:
   checkpoint_every: 10
   log_every: 5
   normalize_observations: false
+
+embedding:                       # SRTD / TE pre-training
+  epochs: 1
+  batch_size: 32
+  checkpoint_every: 10
+  log_every: 2
+  hca_steps: 10                  # SRTD+HCA: fitting steps of its two policies

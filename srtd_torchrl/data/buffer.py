@@ -20,7 +20,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import torch
+from tensordict import TensorDictBase
 from torchrl.data import LazyMemmapStorage, RandomSampler, TensorDictReplayBuffer
+from torchrl.data.replay_buffers.samplers import Sampler
 
 from srtd_torchrl.data.mix_data import MixData
 from srtd_torchrl.data.samplers import WindowSampler
@@ -59,16 +61,24 @@ def make_mix_buffer(
         raise MixError(
             mix.spec.source, "batch_size", f"got {batch_size}, expected 1..{size} (the mix holds {size} transitions)"
         )
+    sampler = None
     if sampling == "window":
         start, end = mix.episode_bounds
         sampler = WindowSampler(start, end, past=past, future=future)
-    else:
-        sampler = RandomSampler()
+    return memmap_buffer(mix.data, sampler=sampler, batch_size=batch_size, seed=seed, scratch_dir=scratch_dir)
+
+
+def memmap_buffer(
+    data: TensorDictBase, *, sampler: Sampler | None = None, batch_size: int, seed: int = 0,
+    scratch_dir: str | Path | None = None,
+) -> TensorDictReplayBuffer:
+    """A seeded ``TensorDictReplayBuffer`` over a ``LazyMemmapStorage`` holding ``data``
+    (uniform transitions unless a ``sampler`` is given)."""
     buffer = TensorDictReplayBuffer(
-        storage=LazyMemmapStorage(size, scratch_dir=scratch_dir),
-        sampler=sampler,
+        storage=LazyMemmapStorage(data.batch_size[0], scratch_dir=scratch_dir),
+        sampler=sampler or RandomSampler(),
         batch_size=batch_size,
         generator=torch.Generator().manual_seed(seed),
     )
-    buffer.extend(mix.data)
+    buffer.extend(data)
     return buffer

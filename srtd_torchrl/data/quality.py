@@ -35,3 +35,23 @@ def episode_discounted_return(
     discounted = reward.double() * torch.pow(torch.tensor(gamma, dtype=torch.float64), step_count.double())
     totals = torch.zeros(int(inverse.max()) + 1, dtype=torch.float64).index_add_(0, inverse, discounted)
     return totals[inverse].to(reward.dtype)
+
+
+def discounted_return_to_go(
+    reward: torch.Tensor, episode: torch.Tensor, *, gamma: float = 0.99
+) -> torch.Tensor:
+    """``sum_{k >= t} gamma^(k - t) r_k`` inside each transition's episode (episodes contiguous).
+
+    Example:
+        >>> discounted_return_to_go(torch.tensor([1.0, 1.0, 2.0]), torch.tensor([0, 0, 1]), gamma=0.5)
+        tensor([1.5000, 1.0000, 2.0000])
+    """
+    out = torch.empty_like(reward, dtype=torch.float64)
+    running = 0.0
+    last_episode = None
+    for i in range(len(reward) - 1, -1, -1):
+        if episode[i] != last_episode:
+            running, last_episode = 0.0, episode[i]
+        running = float(reward[i]) + gamma * running
+        out[i] = running
+    return out.to(reward.dtype)

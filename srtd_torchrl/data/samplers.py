@@ -44,6 +44,18 @@ def episode_bounds(episode: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     return starts[inverse], ends[inverse]
 
 
+def window_index(
+    centre: torch.Tensor, episode_start: torch.Tensor, episode_end: torch.Tensor, offsets: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Storage indices ``[B, W]`` of the windows ``centre + offsets``, clamped to each centre's
+    episode, and the mask of the positions that are really inside it (the rule above)."""
+    index = centre.unsqueeze(-1) + offsets
+    start = episode_start[centre].unsqueeze(-1)
+    end = episode_end[centre].unsqueeze(-1)
+    mask = (index >= start) & (index <= end)
+    return torch.maximum(torch.minimum(index, end), start), mask
+
+
 class WindowSampler(Sampler):
     """Uniform window centres; returns ``[B, past + future]`` indices and a ``window_mask``.
 
@@ -73,11 +85,8 @@ class WindowSampler(Sampler):
                 f"WindowSampler built for {len(self.episode_start)} transitions, storage holds {len(storage)}"
             )
         centre = torch.randint(0, len(storage), (batch_size,), generator=self._rng)
-        index = centre.unsqueeze(-1) + self._offsets
-        start = self.episode_start[centre].unsqueeze(-1)
-        end = self.episode_end[centre].unsqueeze(-1)
-        mask = (index >= start) & (index <= end)
-        return torch.maximum(torch.minimum(index, end), start), {WINDOW_MASK: mask}
+        index, mask = window_index(centre, self.episode_start, self.episode_end, self._offsets)
+        return index, {WINDOW_MASK: mask}
 
     def _empty(self) -> None:
         pass

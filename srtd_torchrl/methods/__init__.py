@@ -1,7 +1,7 @@
 """Offline multi-task methods: networks + a TorchRL loss + an update rule, built from ``conf/method``."""
 
-from srtd_torchrl.methods.base import OfflineMethod
+from srtd_torchrl.methods.base import Learner, OfflineMethod
 from srtd_torchrl.methods.cql import CQL
 from srtd_torchrl.methods.td3bc import TD3BC
 
-__all__ = ["CQL", "TD3BC", "OfflineMethod"]
+__all__ = ["CQL", "TD3BC", "Learner", "OfflineMethod"]

@@ -18,16 +18,13 @@ from torch import nn
 from torchrl.objectives import LossModule
 
 
-class OfflineMethod(nn.Module, ABC):
-    """Base class: holds ``loss_module`` (and so every network and target copy) and the optimizers.
+class Learner(nn.Module, ABC):
+    """Anything the trainer can train: a ``loss_module``, optimizers and an update rule.
 
     Attributes:
         loss_module: the TorchRL loss; its ``forward(td)`` returns the ``loss_*`` entries.
         optimizers: named optimizers, saved and restored with checkpoints.
-        conditioning: what fills ``task_context``: ``"one_hot"`` or ``"embedding"``.
     """
-
-    conditioning: str = "one_hot"
 
     def __init__(self) -> None:
         super().__init__()
@@ -35,11 +32,6 @@ class OfflineMethod(nn.Module, ABC):
         self.register_buffer("num_updates", torch.zeros((), dtype=torch.int64))
 
     loss_module: LossModule
-
-    @property
-    @abstractmethod
-    def policy(self) -> TensorDictModuleBase:
-        """The acting policy (reads ``observation`` and ``task_context``, writes ``action``)."""
 
     @abstractmethod
     def _update(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
@@ -57,6 +49,15 @@ class OfflineMethod(nn.Module, ABC):
     def load_optimizer_state(self, state: dict[str, Any]) -> None:
         for name, opt in self.optimizers.items():
             opt.load_state_dict(state[name])
+
+
+class OfflineMethod(Learner):
+    """An offline RL method: a :class:`Learner` with an acting policy."""
+
+    @property
+    @abstractmethod
+    def policy(self) -> TensorDictModuleBase:
+        """The acting policy (reads ``observation`` and ``task_context``, writes ``action``)."""
 
 
 def step(optimizer: torch.optim.Optimizer, loss: torch.Tensor) -> None:

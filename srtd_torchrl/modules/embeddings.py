@@ -67,7 +67,7 @@ class TaskEncoder(nn.Module):
     def __init__(self, *, observation_dim: int, action_dim: int, n: int, latent_dim: int = 4,
                  hidden: Sequence[int] = (256, 256)) -> None:
         super().__init__()
-        self.n = n
+        self.n, self.observation_dim, self.action_dim = n, observation_dim, action_dim
         self.net = make_mlp(n * (observation_dim + action_dim + 1) + observation_dim, latent_dim, hidden=hidden)
 
     def forward(self, observation: torch.Tensor, action: torch.Tensor, reward: torch.Tensor, mask: torch.Tensor,

@@ -38,7 +38,6 @@ from dataclasses import dataclass
 
 import torch
 from tensordict import TensorDict, TensorDictBase
-from tensordict.nn import TensorDictModule
 from tensordict.utils import NestedKey
 from torchrl.objectives import LossModule
 
@@ -225,7 +224,3 @@ class SkillRegularizedTaskLoss(LossModule):
             "loss_skill_regularization": self.sr_weight * regularization,
         }, batch_size=[])
 
-
-def embedding_modules(loss: LossModule) -> list[TensorDictModule]:
-    """The networks a loss trains (used to build its optimizer)."""
-    return [m for m in loss.modules() if isinstance(m, (SkillEncoder, SkillDecoder, TaskEncoder, TaskDecoder))]

@@ -19,7 +19,7 @@ from torchrl.record.loggers import Logger
 from tqdm import tqdm
 
 from srtd_torchrl.evaluation import EvaluationResult
-from srtd_torchrl.methods.base import OfflineMethod
+from srtd_torchrl.methods.base import Learner
 from srtd_torchrl.trainers.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from srtd_torchrl.trainers.csv_logs import trim_csv_scalars
 
@@ -41,7 +41,7 @@ class OfflineTrainer:
     """Runs ``method.update`` on batches of ``buffer`` until ``total_updates``.
 
     Keyword Args:
-        method: the offline method.
+        method: the learner (an offline method, or the embedding stage).
         buffer: the replay buffer (its generator is checkpointed too).
         total_updates: gradient updates of the whole run.
         run_dir: folder of the checkpoint (and of the logs).
@@ -51,17 +51,19 @@ class OfflineTrainer:
         checkpoint_every: updates between checkpoints (and at the end).
         log_every: updates between logged (and shown) losses.
         progress: show a progress bar.
+        description: the progress bar's label.
     """
 
     def __init__(
-        self, *, method: OfflineMethod, buffer: ReplayBuffer, total_updates: int, run_dir: Path,
-        logger: Logger | None = None, evaluate: Callable[[OfflineMethod], EvaluationResult] | None = None,
+        self, *, method: Learner, buffer: ReplayBuffer, total_updates: int, run_dir: Path,
+        logger: Logger | None = None, evaluate: Callable[[Learner], EvaluationResult] | None = None,
         eval_every: int = 0, checkpoint_every: int = 10_000, log_every: int = 100, progress: bool = True,
+        description: str = "train",
     ) -> None:
         self.method, self.buffer, self.total_updates = method, buffer, total_updates
         self.run_dir, self.logger, self.evaluate = Path(run_dir), logger, evaluate
         self.eval_every, self.checkpoint_every, self.log_every = eval_every, checkpoint_every, log_every
-        self.progress = progress
+        self.progress, self.description = progress, description
         self.evaluations: list[dict[str, Any]] = []
 
     @property
@@ -73,8 +75,8 @@ class OfflineTrainer:
         updates = start
         last: dict[str, float] = {}
         began = time.perf_counter()
-        bar = tqdm(total=self.total_updates, initial=start, unit="upd", desc="train", disable=not self.progress,
-                   dynamic_ncols=True)
+        bar = tqdm(total=self.total_updates, initial=start, unit="upd", desc=self.description,
+                   disable=not self.progress, dynamic_ncols=True)
         while updates < self.total_updates:
             losses = self.method.update(self.buffer.sample())
             updates += 1

@@ -1,0 +1,24 @@
+# SRTD (the paper's method): skill-regularized task embeddings, then TD3+BC on observation ++ z.
+# Embedding stage: appendix Table 3 and the authors' code (shared/paper/README.md).
+defaults:
+  - td3bc                        # the agent: TD3+BC, appendix Table 1
+  - _self_
+
+name: srtd
+conditioning: embedding          # task_context = z = q_theta(tau) of the agent's own last n steps
+n: 4                             # Table 3: sub-trajectory length (Table 6 sweeps 2..32)
+embedding:
+  latent_dim: 4                  # Table 3
+  skill_hidden: [256, 256, 256]  # Table 3: q_phi, p_phi
+  task_hidden: [256, 256]        # Table 3: q_theta, p_theta
+  lr: 1.0e-4                     # Table 3
+  weight_decay: 1.0e-3           # authors' code, on every embedding network
+  mmd_weight: 100.0              # authors' code: effective lambda
+  sr_weight: 0.01                # authors' code: weight of L_SR (0 gives TE)
+  kernel: imq                    # authors' code: inverse multiquadric
+  kernel_scale: 2.0              # authors' code: C = 2 * latent_dim * 2
+quality:                         # R(s, a) in L_SR
+  estimate: episode_return       # authors' code: discounted return of the episode, clipped at 0
+  gamma: 0.99                    # authors' code
+  normalize: false               # true: divide by the largest |R| of each dataset
+imaginary: null                  # SRTD+ID sets this

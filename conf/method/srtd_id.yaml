@@ -1,0 +1,11 @@
+# SRTD+ID: SRTD plus imaginary demonstrations from the skill and task decoders (appendix B.4).
+defaults:
+  - srtd
+  - _self_
+
+name: srtd_id
+imaginary:
+  mode: paper                    # paper: one step from amount * N real transitions | authors: noisy z, rollouts
+  amount: 0.5                    # appendix B.4: "half size to the offline dataset"
+  noise_std: 0.1                 # authors mode: z noise
+  rollout_steps: 4               # authors mode: imagined steps from every real transition

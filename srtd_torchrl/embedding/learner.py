@@ -1,0 +1,74 @@
+"""The embedding stage as a :class:`~srtd_torchrl.methods.base.Learner`: SRTD or TE pre-training.
+
+``sr_weight > 0`` trains SRTD (skill and task networks, L_SE + L_TE + L_PR + L_SR); ``sr_weight
+== 0`` trains TE (task networks only, L_TE + L_PR). One AdamW step on the sum of the ``loss_*``
+terms (each term only reaches the networks it should: L_SR sees the skill latent detached).
+Defaults are appendix Table 3 and the authors' code: latent 4, n = 4, skill 3x256, task 2x256,
+lr 1e-4, weight decay 1e-3, lambda 100, sr weight 1e-2.
+
+Example:
+    >>> learner = EmbeddingLearner(observation_dim=3, action_dim=2, n=2, skill_hidden=(8,), task_hidden=(8,))
+    >>> type(learner.loss_module).__name__, learner.skill_decoder is not None
+    ('SkillRegularizedTaskLoss', True)
+    >>> EmbeddingLearner(observation_dim=3, action_dim=2, n=2, sr_weight=0.0).skill_decoder is None
+    True
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from tensordict import TensorDictBase
+
+from srtd_torchrl.methods.base import Learner, step
+from srtd_torchrl.modules.embeddings import SkillDecoder, SkillEncoder, TaskDecoder, TaskEncoder
+from srtd_torchrl.objectives.embedding import SkillEmbeddingLoss, SkillRegularizedTaskLoss, TaskEmbeddingLoss
+
+
+class EmbeddingLearner(Learner):
+    """Skill and task embedding networks and their loss.
+
+    Keyword Args:
+        observation_dim: size of ``observation``.
+        action_dim: size of ``action``.
+        n: sub-trajectory length (windows of ``2n``, task encoder over ``n`` past steps).
+        latent_dim: size of ``b`` and ``z``.
+        skill_hidden: hidden sizes of ``q_phi`` and ``p_phi``.
+        task_hidden: hidden sizes of ``q_theta`` and ``p_theta``.
+        lr: AdamW learning rate.
+        weight_decay: AdamW weight decay on every embedding network.
+        mmd_weight: lambda of both prior terms.
+        sr_weight: weight of L_SR; 0 gives TE.
+        kernel: MMD kernel (``imq`` or ``rbf``).
+        kernel_scale: kernel constant scale.
+    """
+
+    def __init__(
+        self, *, observation_dim: int, action_dim: int, n: int = 4, latent_dim: int = 4,
+        skill_hidden: Sequence[int] = (256, 256, 256), task_hidden: Sequence[int] = (256, 256), lr: float = 1e-4,
+        weight_decay: float = 1e-3, mmd_weight: float = 100.0, sr_weight: float = 1e-2, kernel: str = "imq",
+        kernel_scale: float = 2.0,
+    ) -> None:
+        super().__init__()
+        sizes = dict(observation_dim=observation_dim, action_dim=action_dim, latent_dim=latent_dim)
+        prior = dict(mmd_weight=mmd_weight, kernel=kernel, kernel_scale=kernel_scale)
+        self.n, self.latent_dim = n, latent_dim
+        self.task_encoder = TaskEncoder(**sizes, n=n, hidden=tuple(task_hidden))
+        self.task_decoder = TaskDecoder(**sizes, hidden=tuple(task_hidden))
+        task_loss = TaskEmbeddingLoss(self.task_encoder, self.task_decoder, **prior)
+        self.skill_encoder = self.skill_decoder = None
+        if sr_weight > 0:
+            self.skill_encoder = SkillEncoder(**sizes, n=n, hidden=tuple(skill_hidden))
+            self.skill_decoder = SkillDecoder(**sizes, hidden=tuple(skill_hidden))
+            skill_loss = SkillEmbeddingLoss(self.skill_encoder, self.skill_decoder, **prior)
+            self.loss_module = SkillRegularizedTaskLoss(skill_loss, task_loss, sr_weight=sr_weight)
+        else:
+            self.loss_module = task_loss
+        self.optimizers = {"all": torch.optim.AdamW(self.loss_module.parameters(), lr=lr, weight_decay=weight_decay)}
+
+    def _update(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
+        out = self.loss_module(batch)
+        losses = {k: out.get(k) for k in out.keys() if k.startswith("loss_")}
+        step(self.optimizers["all"], sum(losses.values()))
+        return losses | {k: out.get(k) for k in out.keys() if k.startswith("mmd_")}

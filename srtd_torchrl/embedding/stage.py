@@ -1,0 +1,62 @@
+"""Run the embedding stage of an embedding method: quality estimate, pre-training, conditioning.
+
+Pre-training is resumable like any training run: it checkpoints into its own folder
+(``<run>/embedding/``), so a rerun of a killed SRTD run skips a finished embedding stage and
+goes on with the agent.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import torch
+from omegaconf import DictConfig
+from torchrl.record.loggers import get_logger
+
+from srtd_torchrl.data import MixData, make_mix_buffer
+from srtd_torchrl.data.mix_data import QUALITY_KEY
+from srtd_torchrl.embedding.conditioning import EmbeddingConditioning
+from srtd_torchrl.embedding.hca import hindsight_quality
+from srtd_torchrl.embedding.learner import EmbeddingLearner
+from srtd_torchrl.errors import SrtdError
+from srtd_torchrl.trainers import OfflineTrainer
+
+QUALITY_ESTIMATES = ("episode_return", "hca")
+
+
+def estimate_quality(cfg: DictConfig, mix: MixData) -> None:
+    """Overwrite ``mix.data["quality"]`` as ``method.quality`` says (episode return is already there)."""
+    quality = cfg.method.quality
+    if quality.estimate not in QUALITY_ESTIMATES:
+        raise SrtdError("conf/method", "quality.estimate", f"got {quality.estimate!r}, expected {QUALITY_ESTIMATES}")
+    if quality.estimate == "hca":
+        hca = cfg.method.hca
+        mix.data.set(QUALITY_KEY, hindsight_quality(mix.data, num_tasks=mix.suite.num_tasks, gamma=quality.gamma,
+                                                    hidden=tuple(hca.hidden), steps=int(hca.steps),
+                                                    batch_size=int(hca.batch_size), lr=hca.lr, seed=int(cfg.seed)))
+    if quality.normalize:  # per dataset (= per task in a mix): divide by the largest |R|
+        values, task_id = mix.data.get(QUALITY_KEY), mix.data.get("task_id")
+        for task in task_id.unique():
+            rows = task_id == task
+            values[rows] = values[rows] / values[rows].abs().max().clamp_min(1e-8)
+        mix.data.set(QUALITY_KEY, values)
+
+
+def run_embedding_stage(cfg: DictConfig, mix: MixData, folder: Path, *, progress: bool = True
+                        ) -> EmbeddingConditioning:
+    """Pre-train (or reload) the embeddings of ``cfg.method`` on ``mix``; returns the agent's conditioning."""
+    estimate_quality(cfg, mix)
+    with torch.random.fork_rng():
+        torch.manual_seed(int(cfg.seed))
+        learner = EmbeddingLearner(observation_dim=mix.observation_dim, action_dim=mix.action_dim,
+                                   n=int(cfg.method.n), **cfg.method.embedding)
+    stage = cfg.scale.embedding
+    buffer = make_mix_buffer(mix, batch_size=int(stage.batch_size), sampling="window", past=int(cfg.method.n),
+                             future=int(cfg.method.n), seed=int(cfg.seed))
+    updates = int(stage.epochs) * math.ceil(mix.data.batch_size[0] / int(stage.batch_size))
+    logger = get_logger("csv", logger_name=str(folder), experiment_name="logs") if cfg.logger.backend else None
+    OfflineTrainer(method=learner, buffer=buffer, total_updates=updates, run_dir=folder, logger=logger,
+                   checkpoint_every=int(stage.checkpoint_every), log_every=int(stage.log_every), progress=progress,
+                   description="embedding").train()
+    return EmbeddingConditioning(learner)

@@ -1,0 +1,103 @@
+"""``srtd-embed-map RUN [RUN ...]``: t-SNE maps of the task embeddings of trained runs (appendix Figure 2).
+
+For each run folder of an embedding method (``te``, ``srtd``, ...), the task encoder of its
+finished embedding stage embeds a seeded sample of the run's training mix; t-SNE
+(scikit-learn) maps ``z`` to 2-D, coloured by task. Each run gets ``embedding_map.png`` in
+its folder; with ``--output`` all runs are also drawn side by side in one figure (pass a TE
+run and an SRTD run to get Figure 2's comparison).
+
+Example::
+
+    srtd-embed-map outputs/train/te/mr10/seed0/<date> outputs/train/srtd/mr10/seed0/<date> --output te_vs_srtd.png
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+from omegaconf import OmegaConf
+
+from srtd_torchrl.data import DatasetStore, MixSpec, load_mix
+from srtd_torchrl.embedding import EmbeddingConditioning, EmbeddingLearner
+from srtd_torchrl.errors import SrtdError, exit_on_bad_input
+from srtd_torchrl.trainers import load_checkpoint
+
+MAP_FILE = "embedding_map.png"
+
+
+def run_embeddings(run_dir: Path, *, samples: int, seed: int, data_root: str | None = None
+                   ) -> tuple[np.ndarray, np.ndarray, list[str], str]:
+    """``(z [S, latent], task_id [S], task names, title)`` for a sample of the run's mix."""
+    results_file = run_dir / "results.json"
+    if not results_file.is_file():
+        raise SrtdError(results_file, None, "missing (is this a finished srtd-train run folder?)")
+    cfg = OmegaConf.create(json.loads(results_file.read_text())["config"])
+    if cfg.method.conditioning != "embedding":
+        raise SrtdError(results_file, "method", f"{cfg.method.name} has no task embeddings (one-hot method)")
+    spec = MixSpec.from_config(cfg.dataset, source=str(results_file))
+    mix = load_mix(DatasetStore(data_root or cfg.data_root), spec, suite=cfg.env.name)
+    learner = EmbeddingLearner(observation_dim=mix.observation_dim, action_dim=mix.action_dim, n=int(cfg.method.n),
+                               **cfg.method.embedding)
+    learner.load_state_dict(load_checkpoint(run_dir / "embedding" / "checkpoint.pt")["method"])
+    z, _ = EmbeddingConditioning(learner).embed(mix.data)
+    pick = torch.randperm(len(z), generator=torch.Generator().manual_seed(seed))[:samples].sort().values
+    title = f"{cfg.method.name} on {spec.name} ({spec.label})"
+    return z[pick].numpy(), mix.data["task_id"][pick].numpy(), list(mix.suite.tasks), title
+
+
+def draw_maps(panels: list[tuple[np.ndarray, np.ndarray, list[str], str]], output: Path, *, seed: int) -> None:
+    """One t-SNE scatter per panel, side by side, written to ``output``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from sklearn.manifold import TSNE
+
+    fig, axes = plt.subplots(1, len(panels), figsize=(6 * len(panels), 5.5), squeeze=False)
+    for axis, (z, task_id, tasks, title) in zip(axes[0], panels, strict=True):
+        tsne = TSNE(n_components=2, perplexity=min(30.0, len(z) - 1.0), random_state=seed, init="pca")
+        points = tsne.fit_transform(z)
+        colours = plt.get_cmap("tab10" if len(tasks) <= 10 else "tab20")
+        for index in np.unique(task_id):
+            rows = task_id == index
+            axis.scatter(points[rows, 0], points[rows, 1], s=4, color=colours(index % colours.N), label=tasks[index])
+        axis.set_title(title)
+        axis.set_xticks([])
+        axis.set_yticks([])
+    axes[0][-1].legend(markerscale=3, fontsize=7, loc="center left", bbox_to_anchor=(1.0, 0.5))
+    fig.tight_layout()
+    tmp = output.with_name(f".{output.name}.tmp.png")
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    tmp.replace(output)
+
+
+@exit_on_bad_input("srtd-embed-map")
+def _main(argv: list[str]) -> None:
+    parser = argparse.ArgumentParser(prog="srtd-embed-map", description=__doc__.split("\n\n")[0])
+    parser.add_argument("runs", nargs="+", type=Path, help="srtd-train run folders of embedding methods")
+    parser.add_argument("--output", type=Path, help="also draw all runs side by side here")
+    parser.add_argument("--samples", type=int, default=2000, help="transitions per map (default 2000)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--data-root", help="the store, when it moved since training")
+    args = parser.parse_args(argv)
+    panels = [run_embeddings(run, samples=args.samples, seed=args.seed, data_root=args.data_root) for run in args.runs]
+    for run, panel in zip(args.runs, panels, strict=True):
+        draw_maps([panel], run / MAP_FILE, seed=args.seed)
+        print(f"wrote {run / MAP_FILE}")
+    if args.output:
+        draw_maps(panels, args.output, seed=args.seed)
+        print(f"wrote {args.output}")
+
+
+def main(argv: list[str] | None = None) -> None:
+    _main(argv if argv is not None else sys.argv[1:])
+
+
+if __name__ == "__main__":
+    main()

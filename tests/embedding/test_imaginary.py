@@ -1,0 +1,52 @@
+import pytest
+import torch
+
+from srtd_torchrl.data import FIELDS
+from srtd_torchrl.embedding import IMAGINED, EmbeddingConditioning, EmbeddingLearner, imaginary_demonstrations
+from srtd_torchrl.embedding.imaginary import with_imagined
+from srtd_torchrl.errors import SrtdError
+from srtd_torchrl.modules import TASK_CONTEXT
+from tests.conftest import synthetic_episode
+
+
+@pytest.fixture
+def annotated():
+    from srtd_torchrl.data import episodes_to_tensordict
+
+    data = episodes_to_tensordict([synthetic_episode(10, seed=s) for s in range(3)], task_id=2)
+    torch.manual_seed(0)
+    learner = EmbeddingLearner(observation_dim=39, action_dim=4, n=2, skill_hidden=(16,), task_hidden=(16,))
+    EmbeddingConditioning(learner).annotate(data)
+    return data, learner
+
+
+def test_imagined_transitions_have_the_format_keys_and_shapes_and_are_flagged(annotated):
+    data, learner = annotated
+    fake = imaginary_demonstrations(data, learner, amount=0.5, seed=0)
+    assert fake.batch_size == (15,)
+    for spec in FIELDS:
+        assert fake.get(spec.key).dtype == spec.dtype, spec.name
+        assert fake.get(spec.key).shape == spec.shape(n=15, observation_dim=39, action_dim=4), spec.name
+    assert fake[IMAGINED].all() and (fake["task_id"] == 2).all() and (fake["action"].abs() <= 1).all()
+    torch.testing.assert_close(fake[TASK_CONTEXT], fake["next", TASK_CONTEXT])
+    joined = with_imagined(data, fake)
+    assert joined.batch_size == (45,) and int(joined[IMAGINED].sum()) == 15
+
+
+def test_authors_mode_rolls_from_every_transition(annotated):
+    data, learner = annotated
+    fake = imaginary_demonstrations(data, learner, mode="authors", rollout_steps=4, noise_std=0.1, seed=0)
+    assert fake.batch_size == (4 * 30,)
+    torch.testing.assert_close(fake["next", "observation"][:30], fake["observation"][30:60])  # a rollout
+
+
+def test_imagination_is_seeded_and_needs_skill_networks(annotated):
+    data, learner = annotated
+    a = imaginary_demonstrations(data, learner, seed=3)
+    b = imaginary_demonstrations(data, learner, seed=3)
+    assert torch.equal(a["observation"], b["observation"])
+    te = EmbeddingLearner(observation_dim=39, action_dim=4, n=2, sr_weight=0.0)
+    with pytest.raises(SrtdError, match="needs the skill decoder"):
+        imaginary_demonstrations(data, te)
+    with pytest.raises(SrtdError, match="imaginary.mode"):
+        imaginary_demonstrations(data, learner, mode="dream")
