@@ -14,10 +14,13 @@ data_root: data
 zero_shot: null                  # as in train.yaml
 
 hydra:
-  job:
-    chdir: false
   run:
     dir: outputs/run/${method.name}/${dataset.name}/seed${seed}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
     dir: multirun/run/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${method.name}/${dataset.name}/seed${seed}
+    subdir: ${hydra.job.override_dirname}   # one folder per override set: a rerun resumes each job
+  job:
+    chdir: false
+    config:
+      override_dirname:
+        exclude_keys: [data_root, logger, hydra/launcher]

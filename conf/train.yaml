@@ -12,10 +12,13 @@ data_root: data                  # the dataset store (see srtd-collect)
 zero_shot: null                  # e.g. mt50: also evaluate on that suite (embedding methods; appendix Table 4)
 
 hydra:
-  job:
-    chdir: false
   run:
     dir: outputs/train/${method.name}/${dataset.name}/seed${seed}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
     dir: multirun/train/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${method.name}/${dataset.name}/seed${seed}
+    subdir: ${hydra.job.override_dirname}   # one folder per override set: a rerun resumes each job
+  job:
+    chdir: false
+    config:
+      override_dirname:
+        exclude_keys: [data_root, logger, hydra/launcher]

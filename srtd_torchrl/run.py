@@ -23,7 +23,7 @@ from srtd_torchrl.config import HYDRA_CONFIG_PATH
 from srtd_torchrl.data import DatasetStore, MixSpec
 from srtd_torchrl.envs import get_suite
 from srtd_torchrl.errors import SrtdError, exit_on_bad_input
-from srtd_torchrl.train import run_training
+from srtd_torchrl.train import method_label, run_training
 
 
 def collect_mix(cfg: DictConfig) -> DatasetStore:
@@ -38,10 +38,10 @@ def collect_mix(cfg: DictConfig) -> DatasetStore:
     return store
 
 
-def run_pipeline(cfg: DictConfig, run_dir: Path) -> dict:
+def run_pipeline(cfg: DictConfig, run_dir: Path, *, label: str | None = None) -> dict:
     """Collect, then train and evaluate; returns the results written to ``run_dir``."""
     collect_mix(cfg)
-    results = run_training(cfg, run_dir)
+    results = run_training(cfg, run_dir, label=label)
     print(f"\nbehaviour source: {cfg.behavior}, scale: {cfg.scale.name}, data: {cfg.data_root}, results: {run_dir}")
     if cfg.scale.name != "paper":
         print("the paper's scale: srtd-run behavior=sac scale=paper (days of CPU; see README, 'Paper tables')")
@@ -51,7 +51,8 @@ def run_pipeline(cfg: DictConfig, run_dir: Path) -> dict:
 @hydra.main(config_path=HYDRA_CONFIG_PATH, config_name="run", version_base="1.3")
 @exit_on_bad_input("srtd-run")
 def main(cfg: DictConfig) -> None:
-    run_pipeline(cfg, Path(HydraConfig.get().runtime.output_dir))
+    hydra_cfg = HydraConfig.get()
+    run_pipeline(cfg, Path(hydra_cfg.runtime.output_dir), label=method_label(cfg, list(hydra_cfg.overrides.task)))
 
 
 if __name__ == "__main__":

@@ -115,8 +115,21 @@ def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> Trainin
                          0 if imagined is None else imagined.batch_size[0])
 
 
-def run_training(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> dict[str, Any]:
-    """Train, evaluate and write ``run_dir/results.json``; resumes from ``run_dir``'s checkpoint."""
+def method_label(cfg: DictConfig, overrides: list[str]) -> str:
+    """The method's name plus its command-line ``method.*`` overrides, e.g. ``srtd[n=8]``.
+
+    ``srtd-summarize`` groups runs by this label, so a sweep over ``method.n`` gives one column per ``n``.
+    """
+    changed = sorted(o.split("method.", 1)[1] for o in overrides if o.lstrip("+~").startswith("method."))
+    return f"{cfg.method.name}[{','.join(changed)}]" if changed else str(cfg.method.name)
+
+
+def run_training(cfg: DictConfig, run_dir: Path, *, progress: bool = True, label: str | None = None
+                 ) -> dict[str, Any]:
+    """Train, evaluate and write ``run_dir/results.json``; resumes from ``run_dir``'s checkpoint.
+
+    ``label`` names the method in summaries (default: ``cfg.method.name``).
+    """
     run_dir.mkdir(parents=True, exist_ok=True)
     setup = prepare(cfg, run_dir, progress=progress)
     logger = None
@@ -137,6 +150,7 @@ def run_training(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> di
     final = evaluate(setup.method)
     results = {
         "method": cfg.method.name,
+        "method_label": label or str(cfg.method.name),
         "mix": {"name": setup.mix.spec.name, "label": setup.mix.spec.label, "rule": setup.mix.spec.rule,
                 "assignment": setup.mix.assignment},
         "suite": setup.mix.suite.name,
@@ -169,7 +183,8 @@ def run_training(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> di
 @hydra.main(config_path=HYDRA_CONFIG_PATH, config_name="train", version_base="1.3")
 @exit_on_bad_input("srtd-train")
 def main(cfg: DictConfig) -> None:
-    run_training(cfg, Path(HydraConfig.get().runtime.output_dir))
+    hydra_cfg = HydraConfig.get()
+    run_training(cfg, Path(hydra_cfg.runtime.output_dir), label=method_label(cfg, list(hydra_cfg.overrides.task)))
 
 
 if __name__ == "__main__":

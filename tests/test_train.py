@@ -122,3 +122,27 @@ def test_embedding_map_refuses_a_one_hot_run(store, tmp_path, capsys):
     with pytest.raises(SystemExit) as exit_:
         main([str(tmp_path)])
     assert exit_.value.code == 2 and "has no task embeddings" in capsys.readouterr().err
+
+
+def test_method_label_names_the_method_overrides(store):
+    from srtd_torchrl.train import method_label
+
+    cfg = train_cfg(store.root, "method=srtd", "method.n=8")
+    assert method_label(cfg, ["method=srtd", "method.n=8", "seed=1"]) == "srtd[n=8]"
+    assert method_label(cfg, ["seed=1"]) == "srtd"
+
+
+def test_a_multirun_sweep_writes_one_result_per_run_then_a_summary(store, tmp_path):
+    import subprocess
+    import sys
+
+    from srtd_torchrl.evaluation.summarize import summarize
+
+    command = [sys.executable, "-m", "srtd_torchrl.train", "-m", "method=td3bc,cql", "seed=0,1", "scale=smoke",
+               f"data_root={store.root}", "logger=none", "method.hidden=[32,32]", "scale.train.eval_episodes=1",
+               "env.max_episode_steps=10", f"hydra.sweep.dir={tmp_path}"]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert len(list(tmp_path.rglob("results.json"))) == 4
+    text = summarize(tmp_path)
+    assert "(n=2)" in text and (tmp_path / "summary.csv").exists()

@@ -1,8 +1,9 @@
 """``srtd-summarize FOLDER``: one table over every ``results.json`` of a sweep.
 
-Rows are mixes, columns methods; each cell is the mean success (at the last step, as the
-paper's tables) over seeds with its 95% Student-t interval, and the number of seeds. A second
-table gives the interquartile mean over all (seed, task) scores with a 95% bootstrap interval.
+Rows are mixes, columns methods (with their ``method.*`` overrides, e.g. ``srtd[n=8]``); each
+cell is the mean success (at the last step, as the paper's tables) over seeds with its 95%
+Student-t interval, and the number of seeds. A second table gives the interquartile mean over
+all (seed, task) scores with a 95% bootstrap interval.
 Both are printed and written as ``summary.md`` and ``summary.csv`` in FOLDER.
 
 Example:
@@ -53,7 +54,7 @@ def group_results(results: Iterable[dict[str, Any]]) -> dict[Key, list[dict[str,
     groups: dict[Key, list[dict[str, Any]]] = defaultdict(list)
     for result in results:
         mix = result["mix"]
-        groups[(f"{mix['name']} ({mix['label']})", result["method"])].append(result)
+        groups[(f"{mix['name']} ({mix['label']})", result.get("method_label", result["method"]))].append(result)
     return dict(groups)
 
 

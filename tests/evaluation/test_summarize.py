@@ -35,3 +35,14 @@ def test_malformed_or_missing_results_are_named(tmp_path):
     (tmp_path / "x" / "results.json").write_text('{"method": "td3bc"}')
     with pytest.raises(SrtdError, match="x/results.json: mix: missing"):
         summarize(tmp_path)
+
+
+def test_method_labels_split_a_sweep_over_method_options(tmp_path):
+    for n, value in ((2, 0.1), (8, 0.3)):
+        folder = tmp_path / f"n{n}"
+        folder.mkdir()
+        (folder / "results.json").write_text(json.dumps({
+            "method": "srtd", "method_label": f"srtd[n={n}]", "mix": {"name": "mr10", "label": "MR 10"}, "seed": 0,
+            "mean_success_last": value, "per_task": {"a": {"success_last": value}}}))
+    text = summarize(tmp_path)
+    assert "| mix | srtd[n=2] | srtd[n=8] |" in text
