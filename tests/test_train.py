@@ -15,10 +15,14 @@ def store(tmp_path_factory):
     return synthetic_mt10_store(tmp_path_factory.mktemp("store"))
 
 
-@pytest.mark.parametrize("method", ["td3bc", "cql"])
+SMALL = {"td3bc": [], "cql": ["method.loss.num_random=2"], "pcgrad": [],
+         "softmod": ["method.body.hidden=32", "method.body.representation=16", "method.loss.num_random=2"],
+         "softmod_td3bc": ["method.body.hidden=32", "method.body.representation=16"]}
+
+
+@pytest.mark.parametrize("method", sorted(SMALL))
 def test_smoke_training_writes_complete_results(store, tmp_path, method):
-    results = run_training(train_cfg(store.root, f"method={method}", "method.loss.num_random=2" if method == "cql" else "seed=0"),
-                           tmp_path, progress=False)
+    results = run_training(train_cfg(store.root, f"method={method}", *SMALL[method]), tmp_path, progress=False)
     on_disk = json.loads((tmp_path / "results.json").read_text())
     assert on_disk["method"] == method and on_disk["updates"] == 30 and on_disk["suite"] == "mt10"
     assert set(on_disk["per_task"]) == set(on_disk["mix"]["assignment"]) and len(on_disk["per_task"]) == 10

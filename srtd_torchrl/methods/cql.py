@@ -30,7 +30,8 @@ from torchrl.modules import ProbabilisticActor
 from torchrl.objectives import CQLLoss, LossModule, SoftUpdate
 
 from srtd_torchrl.methods.base import OfflineMethod, step
-from srtd_torchrl.modules import ObservationNormalizer, make_qvalue, make_tanh_gaussian_actor
+from srtd_torchrl.modules import ObservationNormalizer
+from srtd_torchrl.modules.agents import BodyFactory, make_qvalue, make_tanh_gaussian_actor
 
 DEFAULT_CQL_LOSS = partial(CQLLoss, loss_function="l2", num_random=10, temperature=1.0, min_q_weight=1.0,
                            with_lagrange=False, lagrange_thresh=5.0, deterministic_backup=True, max_q_backup=False)
@@ -54,6 +55,8 @@ class CQL(OfflineMethod):
         gamma: discount.
         tau: Polyak coefficient of the target critics.
         normalizer: observation normalization inside the networks.
+        body: the networks' body factory (default: an MLP with ``hidden``); e.g. a partial of
+            :class:`~srtd_torchrl.modules.SoftModularBody` for Soft Modularization.
     """
 
     def __init__(
@@ -69,10 +72,11 @@ class CQL(OfflineMethod):
         gamma: float = 0.99,
         tau: float = 0.005,
         normalizer: ObservationNormalizer | None = None,
+        body: BodyFactory | None = None,
     ) -> None:
         super().__init__()
         sizes = dict(observation_dim=observation_dim, context_dim=context_dim, action_dim=action_dim,
-                     hidden=tuple(hidden), normalizer=normalizer)
+                     hidden=tuple(hidden), normalizer=normalizer, body=body)
         self.actor = make_tanh_gaussian_actor(**sizes)
         self.loss_module = loss(actor_network=self.actor, qvalue_network=make_qvalue(**sizes),
                                 action_spec=self.actor.spec)

@@ -30,7 +30,8 @@ from tensordict.nn import TensorDictModule
 from torchrl.objectives import LossModule, SoftUpdate, TD3BCLoss
 
 from srtd_torchrl.methods.base import OfflineMethod, step
-from srtd_torchrl.modules import ObservationNormalizer, make_deterministic_actor, make_qvalue
+from srtd_torchrl.modules import ObservationNormalizer
+from srtd_torchrl.modules.agents import BodyFactory, make_deterministic_actor, make_qvalue
 
 DEFAULT_TD3BC_LOSS = partial(TD3BCLoss, bounds=(-1.0, 1.0), alpha=2.5, policy_noise=0.2, noise_clip=0.5,
                              loss_function="l2")
@@ -51,6 +52,8 @@ class TD3BC(OfflineMethod):
         policy_delay: critic steps per actor step.
         tau: Polyak coefficient of the target networks.
         normalizer: observation normalization inside the networks.
+        body: the networks' body factory (default: an MLP with ``hidden``); e.g. a partial of
+            :class:`~srtd_torchrl.modules.SoftModularBody` for Soft Modularization.
     """
 
     def __init__(
@@ -66,10 +69,11 @@ class TD3BC(OfflineMethod):
         policy_delay: int = 2,
         tau: float = 0.005,
         normalizer: ObservationNormalizer | None = None,
+        body: BodyFactory | None = None,
     ) -> None:
         super().__init__()
         sizes = dict(observation_dim=observation_dim, context_dim=context_dim, action_dim=action_dim,
-                     hidden=tuple(hidden), normalizer=normalizer)
+                     hidden=tuple(hidden), normalizer=normalizer, body=body)
         self.actor = make_deterministic_actor(**sizes)
         self.loss_module = loss(actor_network=self.actor, qvalue_network=make_qvalue(**sizes))
         self.loss_module.make_value_estimator(gamma=gamma)

@@ -6,15 +6,18 @@ from srtd_torchrl.modules.agents import (
     make_qvalue,
     make_tanh_gaussian_actor,
 )
-from srtd_torchrl.modules.mlp import ConcatMLP, ObservationNormalizer, he_init, make_mlp
+from srtd_torchrl.modules.mlp import ConcatMLP, ObservationNormalizer, he_init, make_mlp, mlp_body
+from srtd_torchrl.modules.softmod import SoftModularBody
 
 __all__ = [
     "TASK_CONTEXT",
     "ConcatMLP",
     "ObservationNormalizer",
+    "SoftModularBody",
     "he_init",
     "make_deterministic_actor",
     "make_mlp",
     "make_qvalue",
+    "mlp_body",
     "make_tanh_gaussian_actor",
 ]

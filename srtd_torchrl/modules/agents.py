@@ -16,46 +16,68 @@ Example:
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from functools import partial
 
+import torch
 from tensordict.nn import NormalParamExtractor, TensorDictModule, TensorDictSequential
+from torch import nn
 from torchrl.data import Bounded
 from torchrl.modules import ProbabilisticActor, TanhNormal
 
-from srtd_torchrl.modules.mlp import ConcatMLP, ObservationNormalizer, make_mlp
+from srtd_torchrl.modules.mlp import ObservationNormalizer, mlp_body
 
 TASK_CONTEXT = "task_context"
+
+
+BodyFactory = Callable[..., nn.Module]
+"""``body(input_dim=, context_dim=, output_dim=, normalizer=) -> module(observation, task_context, *rest)``."""
 
 
 def _action_spec(action_dim: int) -> Bounded:
     return Bounded(low=-1.0, high=1.0, shape=(action_dim,))
 
 
+def _body(body: BodyFactory | None, hidden: Sequence[int]) -> BodyFactory:
+    return body if body is not None else partial(mlp_body, hidden=tuple(hidden))
+
+
+class _Tanh(nn.Module):
+    def __init__(self, body: nn.Module) -> None:
+        super().__init__()
+        self.body = body
+
+    def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
+        return torch.tanh(self.body(*inputs))
+
+
 def make_deterministic_actor(
     *, observation_dim: int, context_dim: int, action_dim: int, hidden: Sequence[int] = (256, 256, 256),
-    normalizer: ObservationNormalizer | None = None,
+    normalizer: ObservationNormalizer | None = None, body: BodyFactory | None = None,
 ) -> TensorDictModule:
-    """``action = tanh(MLP(observation ++ task_context))`` (TD3+BC's actor; 3x256 in appendix Table 1)."""
-    mlp = make_mlp(observation_dim + context_dim, action_dim, hidden=hidden)
-    net = ConcatMLP(mlp, normalizer=normalizer, squash=True)
-    return TensorDictModule(net, in_keys=["observation", TASK_CONTEXT], out_keys=["action"])
+    """``action = tanh(body(observation, task_context))`` (TD3+BC's actor; a 3x256 MLP in appendix Table 1)."""
+    net = _body(body, hidden)(input_dim=observation_dim, context_dim=context_dim, output_dim=action_dim,
+                              normalizer=normalizer)
+    return TensorDictModule(_Tanh(net), in_keys=["observation", TASK_CONTEXT], out_keys=["action"])
 
 
 def make_qvalue(
     *, observation_dim: int, context_dim: int, action_dim: int, hidden: Sequence[int] = (256, 256, 256),
-    normalizer: ObservationNormalizer | None = None,
+    normalizer: ObservationNormalizer | None = None, body: BodyFactory | None = None,
 ) -> TensorDictModule:
-    """``state_action_value = MLP(observation ++ task_context ++ action)``."""
-    net = ConcatMLP(make_mlp(observation_dim + context_dim + action_dim, 1, hidden=hidden), normalizer=normalizer)
+    """``state_action_value = body(observation, task_context, action)``."""
+    net = _body(body, hidden)(input_dim=observation_dim + action_dim, context_dim=context_dim, output_dim=1,
+                              normalizer=normalizer)
     return TensorDictModule(net, in_keys=["observation", TASK_CONTEXT, "action"], out_keys=["state_action_value"])
 
 
 def make_tanh_gaussian_actor(
     *, observation_dim: int, context_dim: int, action_dim: int, hidden: Sequence[int] = (256, 256, 256),
-    normalizer: ObservationNormalizer | None = None,
+    normalizer: ObservationNormalizer | None = None, body: BodyFactory | None = None,
 ) -> ProbabilisticActor:
-    """A tanh-squashed Gaussian policy (CQL's actor): the MLP gives loc and a softplus scale."""
-    net = ConcatMLP(make_mlp(observation_dim + context_dim, 2 * action_dim, hidden=hidden), normalizer=normalizer)
+    """A tanh-squashed Gaussian policy (CQL's actor): the body gives loc and a softplus scale."""
+    net = _body(body, hidden)(input_dim=observation_dim, context_dim=context_dim, output_dim=2 * action_dim,
+                              normalizer=normalizer)
     params = TensorDictSequential(
         TensorDictModule(net, in_keys=["observation", TASK_CONTEXT], out_keys=["policy_params"]),
         TensorDictModule(NormalParamExtractor(scale_mapping="biased_softplus_1.0"), in_keys=["policy_params"],

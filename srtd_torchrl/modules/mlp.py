@@ -63,20 +63,21 @@ class ConcatMLP(nn.Module):
 
     Keyword Args:
         normalizer: applied to the first input (the observation) first, when given.
-        squash: apply ``tanh`` to the output (deterministic actors).
     """
 
-    def __init__(
-        self, net: nn.Module, *, normalizer: ObservationNormalizer | None = None, squash: bool = False
-    ) -> None:
+    def __init__(self, net: nn.Module, *, normalizer: ObservationNormalizer | None = None) -> None:
         super().__init__()
         self.net = net
         self.normalizer = normalizer
-        self.squash = squash
 
     def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
         first, *rest = inputs
         if self.normalizer is not None:
             first = self.normalizer(first)
-        out = self.net(torch.cat([first, *rest], dim=-1))
-        return torch.tanh(out) if self.squash else out
+        return self.net(torch.cat([first, *rest], dim=-1))
+
+
+def mlp_body(*, input_dim: int, context_dim: int, output_dim: int, hidden: Sequence[int] = (256, 256, 256),
+             normalizer: ObservationNormalizer | None = None) -> ConcatMLP:
+    """The default body of actors and critics: an MLP over ``observation ++ task_context ++ rest``."""
+    return ConcatMLP(make_mlp(input_dim + context_dim, output_dim, hidden=hidden), normalizer=normalizer)

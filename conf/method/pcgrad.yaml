@@ -1,0 +1,12 @@
+# PCGrad (Yu et al. 2020) over per-task TD3+BC losses (appendix B.2): 6x160 networks, else Table 1.
+defaults:
+  - td3bc
+  - _self_
+
+name: pcgrad
+_target_: srtd_torchrl.methods.PCGradTD3BC
+hidden: [160, 160, 160, 160, 160, 160]   # appendix B.2
+gradient_mode: batched           # one vmapped backward for all task gradients | loop: one per task
+seed: ${seed}                    # order of the projections
+loss:
+  reduction: none                # per-sample losses, averaged per task by PCGrad

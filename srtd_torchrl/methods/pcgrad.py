@@ -1,0 +1,138 @@
+"""PCGrad (Yu et al. 2020): gradient surgery over per-task losses, and PCGrad on TD3+BC.
+
+:class:`PCGrad` is optimizer-side and works with any loss that can give per-sample values
+(a TorchRL loss built with ``reduction="none"``): the per-task losses are the means of each
+task's samples in the batch; their gradients come from **one** batched backward pass
+(``torch.autograd.grad(..., is_grads_batched=True)``, a vmap over the task weightings of the
+same graph; exact, since each task loss is a weighted sum of per-sample losses), or from one
+backward per task with ``mode="loop"`` (same numbers, for losses vmap cannot trace). Each
+task gradient is projected off every other task gradient it conflicts with (negative dot
+product), the others visited in random order, and the projections are summed.
+
+Example:
+    >>> import torch
+    >>> g = torch.tensor([[1.0, 0.0], [-1.0, 1.0]])
+    >>> project_conflicting(g, generator=torch.Generator().manual_seed(0))
+    tensor([0.5000, 1.5000])
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Sequence
+from functools import partial
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.objectives import LossModule, TD3BCLoss
+
+from srtd_torchrl.methods.td3bc import TD3BC
+
+GRADIENT_MODES = ("batched", "loop")
+
+
+def project_conflicting(grads: torch.Tensor, *, generator: torch.Generator) -> torch.Tensor:
+    """PCGrad's combined update from per-task gradients ``[T, P]``."""
+    projected = grads.clone()
+    for i in range(len(grads)):
+        for j in torch.randperm(len(grads), generator=generator).tolist():
+            if j == i:
+                continue
+            dot = projected[i] @ grads[j]
+            if dot < 0:
+                projected[i] -= dot / grads[j].pow(2).sum().clamp_min(1e-20) * grads[j]
+    return projected.sum(0)
+
+
+def per_task_gradients(per_sample: torch.Tensor, task_id: torch.Tensor, params: Sequence[torch.Tensor], *,
+                       mode: str = "batched") -> torch.Tensor:
+    """``[T, P]`` gradients of each present task's mean loss w.r.t. ``params`` (flattened)."""
+    tasks = task_id.unique()
+    weights = (task_id.unsqueeze(0) == tasks.unsqueeze(1)).to(per_sample.dtype)
+    weights = weights / weights.sum(1, keepdim=True)
+    if mode == "batched":
+        grads = torch.autograd.grad(per_sample, params, grad_outputs=weights, is_grads_batched=True,
+                                    allow_unused=True)
+        return torch.cat([_flat(g, p, batch=len(tasks)) for g, p in zip(grads, params, strict=True)], dim=1)
+    if mode != "loop":
+        raise ValueError(f"mode must be one of {GRADIENT_MODES}, got {mode!r}")
+    rows = []
+    for k in range(len(tasks)):
+        grads = torch.autograd.grad(per_sample @ weights[k], params, retain_graph=True, allow_unused=True)
+        rows.append(torch.cat([_flat(g, p) for g, p in zip(grads, params, strict=True)]))
+    return torch.stack(rows)
+
+
+def _flat(grad: torch.Tensor | None, param: torch.Tensor, *, batch: int | None = None) -> torch.Tensor:
+    if grad is None:
+        return torch.zeros(param.numel() if batch is None else (batch, param.numel()))
+    return grad.reshape(-1) if batch is None else grad.reshape(batch, -1)
+
+
+class PCGrad:
+    """Applies PCGrad to ``params`` and steps ``optimizer``.
+
+    Args:
+        optimizer: the optimizer of ``params``.
+        params: the parameters the per-task losses are differentiated against.
+
+    Keyword Args:
+        mode: ``"batched"`` (one vmapped backward) or ``"loop"`` (one backward per task).
+        seed: seed of the random projection order.
+    """
+
+    def __init__(self, optimizer: torch.optim.Optimizer, params: Iterable[torch.Tensor], *, mode: str = "batched",
+                 seed: int = 0) -> None:
+        self.optimizer, self.params, self.mode = optimizer, list(params), mode
+        self.generator = torch.Generator().manual_seed(seed)
+
+    def step(self, per_sample: torch.Tensor, task_id: torch.Tensor) -> torch.Tensor:
+        """Projected step on the per-sample losses ``[B]`` of tasks ``task_id`` ``[B]``; returns the mean loss."""
+        combined = project_conflicting(per_task_gradients(per_sample, task_id, self.params, mode=self.mode),
+                                       generator=self.generator)
+        offset = 0
+        for param in self.params:
+            param.grad = combined[offset: offset + param.numel()].view_as(param).clone()
+            offset += param.numel()
+        self.optimizer.step()
+        return per_sample.detach().mean()
+
+
+DEFAULT_PCGRAD_LOSS = partial(TD3BCLoss, bounds=(-1.0, 1.0), alpha=2.5, policy_noise=0.2, noise_clip=0.5,
+                              loss_function="l2", reduction="none")
+
+
+class PCGradTD3BC(TD3BC):
+    """TD3+BC whose critic and actor steps go through :class:`PCGrad` over the batch's tasks.
+
+    Takes :class:`TD3BC`'s arguments; the loss must use ``reduction="none"``. Appendix B.2:
+    6x160 networks, otherwise Table 1.
+
+    Keyword Args:
+        gradient_mode: ``"batched"`` or ``"loop"`` (see :func:`per_task_gradients`).
+        seed: seed of the projection order.
+    """
+
+    def __init__(self, *, loss: Callable[..., LossModule] = DEFAULT_PCGRAD_LOSS,
+                 hidden: Sequence[int] = (160,) * 6, gradient_mode: str = "batched", seed: int = 0, **kwargs) -> None:
+        super().__init__(loss=loss, hidden=hidden, **kwargs)
+        if getattr(self.loss_module, "reduction", "none") != "none":
+            raise ValueError("PCGrad needs per-sample losses: build the loss with reduction='none'")
+        module = self.loss_module
+        self.pcgrad = {
+            "critic": PCGrad(self.optimizers["critic"], module.qvalue_network_params.values(True, True),
+                             mode=gradient_mode, seed=seed),
+            "actor": PCGrad(self.optimizers["actor"], module.actor_network_params.values(True, True),
+                            mode=gradient_mode, seed=seed + 1),
+        }
+
+    def _update(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
+        task_id = batch.get("task_id")
+        loss_qvalue, _ = self.loss_module.qvalue_loss(batch)
+        self.optimizers["critic"].zero_grad(set_to_none=True)
+        losses = {"loss_qvalue": self.pcgrad["critic"].step(loss_qvalue, task_id)}
+        if int(self.num_updates + 1) % self.policy_delay == 0:
+            loss_actor, _ = self.loss_module.actor_loss(batch)
+            self.optimizers["actor"].zero_grad(set_to_none=True)
+            losses["loss_actor"] = self.pcgrad["actor"].step(loss_actor, task_id)
+            self.target_updater.step()
+        return losses

@@ -1,0 +1,65 @@
+import pytest
+import torch
+
+from srtd_torchrl.methods import PCGradTD3BC
+from srtd_torchrl.methods.pcgrad import per_task_gradients, project_conflicting
+from tests.methods.test_td3bc import make_batch
+
+GEN = torch.Generator
+
+
+def test_known_projection_of_two_conflicting_gradients():
+    g = torch.tensor([[1.0, 0.0], [-1.0, 1.0]])
+    # g1 - (g1.g2 / |g2|^2) g2 = [0.5, 0.5];  g2 - (g2.g1 / |g1|^2) g1 = [0, 1]
+    torch.testing.assert_close(project_conflicting(g, generator=GEN().manual_seed(0)), torch.tensor([0.5, 1.5]))
+
+
+def test_agreeing_gradients_are_summed_unchanged():
+    g = torch.tensor([[1.0, 2.0, 0.0], [0.5, 0.1, 3.0], [2.0, 0.0, 1.0]])
+    torch.testing.assert_close(project_conflicting(g, generator=GEN().manual_seed(0)), g.sum(0))
+
+
+def test_no_projected_gradient_conflicts_with_an_original_one_it_was_projected_on():
+    g = torch.randn(6, 20, generator=GEN().manual_seed(1))
+    projected = g.clone()
+    gen = GEN().manual_seed(2)
+    for i in range(len(g)):  # the same loop, checking after each projection
+        for j in torch.randperm(len(g), generator=gen).tolist():
+            if j != i and projected[i] @ g[j] < 0:
+                projected[i] -= (projected[i] @ g[j]) / g[j].pow(2).sum() * g[j]
+                assert abs(float(projected[i] @ g[j])) < 1e-4
+    torch.testing.assert_close(project_conflicting(g, generator=GEN().manual_seed(2)), projected.sum(0))
+
+
+def _method(mode):
+    torch.manual_seed(0)
+    return PCGradTD3BC(observation_dim=3, context_dim=2, action_dim=2, hidden=(16, 16), gradient_mode=mode)
+
+
+def test_batched_task_gradients_equal_one_backward_per_task():
+    batch = make_batch()
+    batch["task_id"] = torch.arange(64) % 3
+    method = _method("batched")
+    params = list(method.loss_module.qvalue_network_params.values(True, True))
+    grads = []
+    for mode in ("batched", "loop"):
+        torch.manual_seed(7)
+        loss, _ = method.loss_module.qvalue_loss(batch)
+        grads.append(per_task_gradients(loss, batch["task_id"], params, mode=mode))
+    assert grads[0].shape[0] == 3
+    torch.testing.assert_close(grads[0], grads[1])
+
+
+def test_pcgrad_td3bc_trains_and_refuses_reduced_losses():
+    batch = make_batch()
+    batch["task_id"] = torch.arange(64) % 2
+    method = _method("batched")
+    losses = [method.update(batch) for _ in range(4)]
+    assert "loss_actor" in losses[1].keys() and all(torch.isfinite(v) for v in losses[-1].values())
+    from functools import partial
+
+    from torchrl.objectives import TD3BCLoss
+
+    with pytest.raises(ValueError, match="reduction='none'"):
+        PCGradTD3BC(observation_dim=3, context_dim=2, action_dim=2, hidden=(8,),
+                    loss=partial(TD3BCLoss, bounds=(-1.0, 1.0), reduction="mean"))

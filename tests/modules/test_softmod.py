@@ -1,0 +1,33 @@
+import torch
+
+from srtd_torchrl.modules import SoftModularBody
+
+
+def body():
+    torch.manual_seed(0)
+    return SoftModularBody(input_dim=6, context_dim=3, output_dim=2, layers=3, modules=4, hidden=16, representation=8)
+
+
+def test_routing_weights_are_a_distribution_per_layer_and_module():
+    net = body()
+    obs, ctx = torch.randn(5, 6), torch.eye(3)[[0, 1, 2, 0, 1]]
+    routes = net.routing(obs, ctx)
+    assert len(routes) == 2
+    for route in routes:
+        assert route.shape == (5, 4, 4) and (route >= 0).all()
+        torch.testing.assert_close(route.sum(-1), torch.ones(5, 4))
+
+
+def test_routing_and_output_change_with_the_task():
+    net = body()
+    obs = torch.randn(1, 6).expand(3, 6)
+    ctx = torch.eye(3)
+    routes = net.routing(obs, ctx)[0]
+    assert not torch.allclose(routes[0], routes[1]) and not torch.allclose(routes[1], routes[2])
+    out = net(obs, ctx)
+    assert out.shape == (3, 2) and not torch.allclose(out[0], out[1])
+
+
+def test_critic_call_reads_the_action_too():
+    net = SoftModularBody(input_dim=6 + 2, context_dim=3, output_dim=1, hidden=8, representation=4)
+    assert net(torch.randn(4, 6), torch.eye(3)[[0, 1, 2, 0]], torch.randn(4, 2)).shape == (4, 1)
