@@ -1,0 +1,142 @@
+"""D4RL-style HDF5: the flat layout d3rlpy and CORL-style loaders read.
+
+Datasets ``observations``, ``actions``, ``rewards``, ``next_observations``, ``terminals``,
+``timeouts``, ``infos/success``, ``infos/task_id``, ``infos/env_reward``,
+``infos/behavior_id``, ``infos/episode``; metadata as ``metadata/<key>`` (scalars and JSON
+strings). A whole mix goes into one file, transitions of each task after the other.
+Importing splits episodes at ``terminals | timeouts`` (the last transition ends an episode).
+
+Example:
+    >>> export_hdf5([dataset], "reach_mr.hdf5")  # doctest: +SKIP
+    >>> import_hdf5("reach_mr.hdf5", store=store, suite="mt10", task="reach-v3", quality="MR")  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+
+from srtd_torchrl.data.dataset import Dataset
+from srtd_torchrl.data.metadata import BehaviorPolicy, DatasetMetadata
+from srtd_torchrl.data.store import DatasetStore
+from srtd_torchrl.errors import DatasetError
+from srtd_torchrl.versions import package_versions
+
+_COLUMNS = {
+    "observations": "observation",
+    "actions": "action",
+    "rewards": ("next", "reward"),
+    "next_observations": ("next", "observation"),
+    "terminals": ("next", "terminated"),
+    "timeouts": ("next", "truncated"),
+    "infos/success": ("next", "success"),
+    "infos/env_reward": ("next", "env_reward"),
+    "infos/task_id": "task_id",
+    "infos/behavior_id": "behavior_id",
+    "infos/episode": "episode",
+}
+
+
+def export_hdf5(datasets: Sequence[Dataset], path: str | Path) -> Path:
+    """Write ``datasets`` (one, or a whole mix) to one D4RL-style HDF5 file, atomically."""
+    import h5py
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    offset = 0
+    columns: dict[str, list[np.ndarray]] = {name: [] for name in _COLUMNS}
+    for dataset in datasets:
+        data = dataset.data
+        for name, key in _COLUMNS.items():
+            value = data.get(key).numpy()
+            if name == "infos/episode":
+                value = value + offset
+            columns[name].append(value.squeeze(-1) if value.ndim == 2 and value.shape[-1] == 1 else value)
+        offset += dataset.metadata.num_episodes
+    with h5py.File(tmp, "w") as handle:
+        for name, parts in columns.items():
+            handle.create_dataset(name, data=np.concatenate(parts), compression="gzip")
+        handle["metadata/format"] = "srtd-torchrl d4rl-style v1"
+        handle["metadata/datasets"] = json.dumps([d.metadata.to_dict() for d in datasets])
+        handle["metadata/package_versions"] = json.dumps(package_versions())
+    os.replace(tmp, path)
+    return path
+
+
+def import_hdf5(path: str | Path, *, store: DatasetStore, suite: str, task: str, quality: str,
+                reward_transform: str = "relative", source_name: str = "imported-hdf5") -> Dataset:
+    """Read a D4RL-style file and write it into ``store`` as one dataset of ``task`` at ``quality``.
+
+    Only the required D4RL keys must be present; ``infos/*`` are used when there. Every
+    transition is assigned to ``task`` (import a mix file task by task with its ``infos/task_id``
+    filter, :func:`read_hdf5_transitions`).
+    """
+    from srtd_torchrl.envs import get_suite
+
+    data = read_hdf5_transitions(path)
+    suite_obj = get_suite(suite)
+    episodes = _episodes_from_flags(data, path)
+    meta = DatasetMetadata(
+        suite=suite, task=task, task_id=suite_obj.task_id(task), quality=quality,
+        observation_dim=data["observation"].shape[-1], action_dim=data["action"].shape[-1],
+        max_episode_steps=max(e.batch_size[0] for e in episodes), reward_transform=reward_transform,
+        behavior_source=source_name, seed=0,
+        behavior_policies=tuple(BehaviorPolicy(id=int(i), name=f"{source_name}-{int(i)}")
+                                for i in data["behavior_id"].unique()),
+        extra={"imported_from": str(path)},
+    )
+    return store.write(episodes, meta)
+
+
+def read_hdf5_transitions(path: str | Path) -> TensorDict:
+    """The file's transitions as a flat TensorDict in the project's keys (missing infos filled)."""
+    import h5py
+
+    path = Path(path)
+    if not path.is_file():
+        raise DatasetError(path, None, "no such file")
+    try:
+        handle = h5py.File(path, "r")
+    except OSError as err:
+        raise DatasetError(path, None, f"not an HDF5 file ({err})") from None
+    with handle:
+        for name in ("observations", "actions", "rewards", "terminals"):
+            if name not in handle:
+                raise DatasetError(path, name, "missing (a D4RL-style file needs it)")
+        n = handle["observations"].shape[0]
+        read = lambda name: torch.as_tensor(np.asarray(handle[name])) if name in handle else None  # noqa: E731
+        observation = read("observations").float()
+        next_observation = read("next_observations")
+        if next_observation is None:
+            next_observation = torch.cat([observation[1:], observation[-1:]])
+        terminals = read("terminals").bool().reshape(n, 1)
+        timeouts = read("timeouts")
+        timeouts = torch.zeros(n, 1, dtype=torch.bool) if timeouts is None else timeouts.bool().reshape(n, 1)
+        timeouts[-1] |= ~terminals[-1]
+        reward = read("rewards").float().reshape(n, 1)
+        env_reward, success = read("infos/env_reward"), read("infos/success")
+        behavior = read("infos/behavior_id")
+        return TensorDict({
+            "observation": observation, "action": read("actions").float(),
+            "behavior_id": torch.zeros(n, dtype=torch.int64) if behavior is None else behavior.long(),
+            "next": {"observation": next_observation.float(), "reward": reward,
+                     "env_reward": reward.clone() if env_reward is None else env_reward.float().reshape(n, 1),
+                     "terminated": terminals, "truncated": timeouts & ~terminals,
+                     "success": (torch.zeros(n, 1, dtype=torch.bool) if success is None
+                                 else success.bool().reshape(n, 1))},
+        }, batch_size=[n])
+
+
+def _episodes_from_flags(data: TensorDict, path: str | Path) -> list[TensorDict]:
+    ends = (data["next", "terminated"] | data["next", "truncated"]).squeeze(-1).nonzero().squeeze(-1).tolist()
+    if not ends:
+        raise DatasetError(path, "terminals", "no episode end (terminals or timeouts) found")
+    starts = [0] + [e + 1 for e in ends[:-1]]
+    return [data[s: e + 1] for s, e in zip(starts, ends, strict=True)]

@@ -1,0 +1,117 @@
+"""Minari (Farama) datasets from the project's datasets, and back.
+
+Export: one Minari episode per episode, with the observation and action spaces, rewards,
+terminations vs truncations, and per-step ``infos`` (``success``, ``env_reward``,
+``task_id``, ``behavior_id``); the dataset metadata names the suite, task(s), quality and
+behaviour policies (as JSON in ``description``). Needs ``pip install -e ".[export]"``
+(``minari`` and ``h5py``; Minari's ``create`` extra, which pulls JAX, is not needed). The
+result loads with ``minari.load_dataset`` and with TorchRL's
+``MinariExperienceReplay(..., load_from_local_minari=True)``.
+
+Example:
+    >>> export_minari([dataset], "srtd/mt10-reach-v3-mr-v0", root="minari_datasets")  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import torch
+from tensordict import TensorDict
+
+from srtd_torchrl.data.dataset import Dataset
+from srtd_torchrl.data.exchange.episodes import split_episodes
+from srtd_torchrl.data.metadata import BehaviorPolicy, DatasetMetadata
+from srtd_torchrl.data.store import DatasetStore
+from srtd_torchrl.errors import DatasetError
+
+
+def _root(root: str | Path | None) -> None:
+    if root is not None:
+        os.environ["MINARI_DATASETS_PATH"] = str(Path(root).resolve())
+
+
+def export_minari(datasets: Sequence[Dataset], dataset_id: str, *, root: str | Path | None = None):
+    """Create the Minari dataset ``dataset_id`` (e.g. ``srtd/mt10-mr10-v0``) from ``datasets``."""
+    import minari
+    from minari.data_collector import EpisodeBuffer
+
+    _root(root)
+    first = datasets[0].metadata
+    buffers = []
+    for dataset in datasets:
+        for episode in split_episodes(dataset.data):
+            step = {key: episode["next", key].squeeze(-1).numpy()
+                    for key in ("reward", "terminated", "truncated", "success", "env_reward")}
+            obs = torch.cat([episode["observation"], episode["next", "observation"][-1:]]).numpy()
+            buffers.append(EpisodeBuffer(
+                id=len(buffers), observations=obs, actions=episode["action"].numpy(),
+                rewards=step["reward"].astype(np.float64), terminations=step["terminated"],
+                truncations=step["truncated"],
+                infos={"success": _with_reset(step["success"]), "env_reward": _with_reset(step["env_reward"]),
+                       "task_id": _with_reset(episode["task_id"].numpy()),
+                       "behavior_id": _with_reset(episode["behavior_id"].numpy())},
+            ))
+    description = json.dumps({"srtd_torchrl": [d.metadata.to_dict() for d in datasets]})
+    return minari.create_dataset_from_buffers(
+        dataset_id, buffers,
+        observation_space=gym.spaces.Box(-np.inf, np.inf, (first.observation_dim,), np.float32),
+        action_space=gym.spaces.Box(-1.0, 1.0, (first.action_dim,), np.float32),
+        algorithm_name=f"{first.behavior_source} behaviour policies ({first.quality})",
+        author="srtd-torchrl", author_email="srtd-torchrl@users.noreply", code_permalink="srtd-torchrl",
+        description=description, data_format="hdf5",
+    )
+
+
+def _with_reset(values: np.ndarray) -> np.ndarray:
+    """Minari's infos have one entry per observation: the reset's first (zero), then each step's."""
+    return np.concatenate([np.zeros_like(values[:1]), values])
+
+
+def import_minari(dataset_id: str, *, store: DatasetStore, suite: str, task: str, quality: str,
+                  root: str | Path | None = None, reward_transform: str = "relative") -> Dataset:
+    """Write the Minari dataset ``dataset_id`` into ``store`` as ``task`` at ``quality``."""
+    import minari
+
+    from srtd_torchrl.envs import get_suite
+
+    _root(root)
+    try:
+        source = minari.load_dataset(dataset_id)
+    except Exception as err:  # minari raises several types for a missing or unreadable dataset
+        raise DatasetError(dataset_id, None, f"cannot be loaded by Minari ({err})") from None
+    episodes = [_episode(e) for e in source.iterate_episodes()]
+    if not episodes:
+        raise DatasetError(dataset_id, None, "holds no episodes")
+    ids = sorted({int(i) for e in episodes for i in e["behavior_id"].unique()})
+    meta = DatasetMetadata(
+        suite=suite, task=task, task_id=get_suite(suite).task_id(task), quality=quality,
+        observation_dim=episodes[0]["observation"].shape[-1], action_dim=episodes[0]["action"].shape[-1],
+        max_episode_steps=max(e.batch_size[0] for e in episodes), reward_transform=reward_transform,
+        behavior_source="imported-minari", seed=0,
+        behavior_policies=tuple(BehaviorPolicy(id=i, name=f"minari-{i}") for i in ids),
+        extra={"imported_from": dataset_id},
+    )
+    return store.write(episodes, meta)
+
+
+def _episode(source) -> TensorDict:
+    n = len(source.actions)
+    obs = torch.as_tensor(np.asarray(source.observations), dtype=torch.float32)
+    infos = source.infos if isinstance(source.infos, dict) else {}
+    info = lambda key, default: torch.as_tensor(np.asarray(infos[key])[1:]) if key in infos else default  # noqa: E731
+    reward = torch.as_tensor(np.asarray(source.rewards), dtype=torch.float32).reshape(n, 1)
+    return TensorDict({
+        "observation": obs[:-1], "action": torch.as_tensor(np.asarray(source.actions), dtype=torch.float32),
+        "behavior_id": info("behavior_id", torch.zeros(n)).long(),
+        "next": {"observation": obs[1:], "reward": reward,
+                 "env_reward": info("env_reward", reward.squeeze(-1)).float().reshape(n, 1),
+                 "terminated": torch.as_tensor(np.asarray(source.terminations)).bool().reshape(n, 1),
+                 "truncated": torch.as_tensor(np.asarray(source.truncations)).bool().reshape(n, 1),
+                 "success": info("success", torch.zeros(n)).bool().reshape(n, 1)},
+    }, batch_size=[n])

@@ -1,0 +1,109 @@
+"""Export, load with the target library, compare every transition; import back."""
+
+import json
+
+import pytest
+import torch
+
+from srtd_torchrl.data import DatasetStore, load_dataset
+from srtd_torchrl.data.exchange import export_hdf5, export_minari, export_replay_buffer, import_hdf5, import_minari
+from tests.conftest import write_synthetic
+
+h5py = pytest.importorskip("h5py")
+KEYS = ["observation", "action", ("next", "observation"), ("next", "reward"), ("next", "env_reward"),
+        ("next", "terminated"), ("next", "truncated"), ("next", "success"), "behavior_id"]
+
+
+@pytest.fixture
+def two(store):
+    a = write_synthetic(store, "reach-v3", "MR", episodes=3)
+    b = write_synthetic(store, "push-v3", "ME", episodes=2, seed=5)
+    # the first push episode ends in a terminal state, not a time limit: the distinction must survive
+    data = b.data
+    data["next", "terminated"][6] = True
+    data["next", "truncated"][6] = False
+    return [a, load_dataset(b.path, verify_checksum=False)]
+
+
+def same(a, b):
+    for key in KEYS:
+        assert torch.equal(a.get(key), b.get(key)), key
+
+
+def test_hdf5_round_trip_keeps_every_transition_and_the_mix_task_ids(two, tmp_path):
+    path = export_hdf5(two, tmp_path / "mix.hdf5")
+    with h5py.File(path, "r") as f:
+        assert f["observations"].shape == (21 + 12, 39) and set(f["infos/task_id"][:]) == {0, 1}
+        assert f["terminals"][21 + 6] and not f["timeouts"][21 + 6] and f["timeouts"][20]
+        meta = json.loads(f["metadata/datasets"][()])
+        assert [m["task"] for m in meta] == ["reach-v3", "push-v3"]
+    single = export_hdf5(two[:1], tmp_path / "reach.hdf5")
+    back = import_hdf5(single, store=DatasetStore(tmp_path / "imported"), suite="mt10", task="reach-v3", quality="MR")
+    assert back.metadata.num_episodes == 3 and back.metadata.behavior_source == "imported-hdf5"
+    same(back.data, two[0].data)
+
+
+def test_hdf5_import_refuses_a_file_without_required_keys(tmp_path):
+    from srtd_torchrl.errors import DatasetError
+
+    with h5py.File(tmp_path / "bad.hdf5", "w") as f:
+        f["observations"] = torch.zeros(3, 2).numpy()
+    with pytest.raises(DatasetError, match="bad.hdf5: actions: missing"):
+        import_hdf5(tmp_path / "bad.hdf5", store=DatasetStore(tmp_path / "s"), suite="mt10", task="reach-v3", quality="MR")
+
+
+def test_minari_round_trip_with_minari_and_torchrl(two, tmp_path):
+    minari = pytest.importorskip("minari")
+    root = tmp_path / "minari"
+    export_minari(two, "srtd/mt10-test-v0", root=root)
+    loaded = minari.load_dataset("srtd/mt10-test-v0")
+    assert loaded.total_episodes == 5 and loaded.total_steps == 33
+    episodes = list(loaded.iterate_episodes())
+    assert episodes[3].terminations[-1] and not episodes[3].truncations[-1] and episodes[2].truncations[-1]
+    assert json.loads(loaded.storage.metadata["description"])["srtd_torchrl"][1]["task"] == "push-v3"
+    back = import_minari("srtd/mt10-test-v0", store=DatasetStore(tmp_path / "imported"), suite="mt10",
+                         task="reach-v3", quality="MR", root=root)
+    same(back.data[:21], two[0].data)
+    from torchrl.data.datasets import MinariExperienceReplay
+
+    rb = MinariExperienceReplay("srtd/mt10-test-v0", batch_size=8, root=tmp_path / "torchrl",
+                                load_from_local_minari=True, download=False)
+    assert len(rb) == 33 and rb.sample()["observation"].shape == (8, 39)
+
+
+def test_replay_buffer_dump_opens_with_loads(two, tmp_path):
+    from torchrl.data import LazyMemmapStorage, TensorDictReplayBuffer
+
+    path = export_replay_buffer(two[0].data, tmp_path / "dump")
+    rb = TensorDictReplayBuffer(storage=LazyMemmapStorage(21))
+    rb.loads(path)
+    assert len(rb) == 21
+    same(rb[:], two[0].data)
+    with pytest.raises(FileExistsError):
+        export_replay_buffer(two[0].data, tmp_path / "dump")
+
+
+def test_command_line_export_and_import(two, tmp_path, capsys):
+    from srtd_torchrl.data.exchange.cli import export_main, import_main
+
+    root = str(two[0].path.parents[2])
+    export_main(["hdf5", root, str(tmp_path / "r.hdf5"), "--task", "reach-v3", "--quality", "MR"])
+    import_main(["hdf5", str(tmp_path / "r.hdf5"), str(tmp_path / "new"), "--task", "reach-v3", "--quality", "RP"])
+    assert DatasetStore(tmp_path / "new").load("mt10", "reach-v3", "RP").metadata.num_transitions == 21
+    export_main(["torchrl", root, str(tmp_path / "dump"), "--task", "reach-v3", "--quality", "MR"])
+    assert (tmp_path / "dump" / "buffer").is_dir()
+    with pytest.raises(SystemExit) as exit_:
+        export_main(["hdf5", root, str(tmp_path / "x.hdf5"), "--task", "reach-v3"])
+    assert exit_.value.code == 2 and "give --mix NAME" in capsys.readouterr().err
+
+
+def test_a_whole_mix_exports_with_its_task_ids(tmp_path):
+    from srtd_torchrl.data.exchange.cli import export_main
+    from tests.train_fixtures import synthetic_mt10_store
+
+    store = synthetic_mt10_store(tmp_path / "store")
+    export_main(["hdf5", str(store.root), str(tmp_path / "mix.hdf5"), "--mix", "mr5_rp3_me2"])
+    with h5py.File(tmp_path / "mix.hdf5", "r") as f:
+        task_id = f["infos/task_id"][:]
+        assert sorted(set(task_id)) == list(range(10)) and len(task_id) == 400
+        assert len(set(f["infos/episode"][:])) == 40  # episode ids stay unique across the mix
