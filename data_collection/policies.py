@@ -18,8 +18,22 @@ import numpy as np
 from srtd_torchrl.errors import EnvError
 
 
+def scripted_expert(task: str):
+    """The scripted controller of ``task``: Meta-World's own policy, or the drone suite's goal seeker."""
+    from metaworld.policies import ENV_POLICY_MAP
+
+    from srtd_torchrl.envs.drone.env import DRONE_TASKS
+    from srtd_torchrl.envs.drone.heuristic import goal_seeking_action
+
+    if task in ENV_POLICY_MAP:
+        return ENV_POLICY_MAP[task]().get_action
+    if task in DRONE_TASKS:
+        return goal_seeking_action
+    raise EnvError("behavior=scripted", "task", f"no scripted policy for {task!r}")
+
+
 class ScriptedPolicy:
-    """Meta-World's scripted policy for ``task`` plus ``N(0, noise^2)`` action noise, clipped to [-1, 1].
+    """A scripted controller for ``task`` plus ``N(0, noise^2)`` action noise, clipped to [-1, 1].
 
     Args:
         task: a Meta-World ``-v3`` task name.
@@ -30,16 +44,12 @@ class ScriptedPolicy:
     """
 
     def __init__(self, task: str, *, noise: float, seed: int) -> None:
-        from metaworld.policies import ENV_POLICY_MAP
-
-        if task not in ENV_POLICY_MAP:
-            raise EnvError("behavior=scripted", "task", f"no scripted policy for {task!r} (Meta-World tasks only)")
-        self.expert = ENV_POLICY_MAP[task]()
+        self.expert = scripted_expert(task)
         self.noise = float(noise)
         self.rng = np.random.default_rng(seed)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        action = np.asarray(self.expert.get_action(obs), dtype=np.float32)
+        action = np.asarray(self.expert(obs), dtype=np.float32)
         if self.noise > 0:
             action = action + self.noise * self.rng.standard_normal(action.shape).astype(np.float32)
         return np.clip(action, -1.0, 1.0)

@@ -124,6 +124,24 @@ def method_label(cfg: DictConfig, overrides: list[str]) -> str:
     return f"{cfg.method.name}[{','.join(changed)}]" if changed else str(cfg.method.name)
 
 
+def headline(final, mix: MixData) -> dict[str, Any]:
+    """The number a table reports: MT10's success rate at the last step, or, on the drone suite, the
+    normalized return (return / the task's best online return recorded at collection; main Table 2).
+    A task whose best online return is not positive cannot be normalized; it is listed, not averaged."""
+    if mix.suite.name.startswith("drone"):
+        best = {d.metadata.task: d.metadata.extra.get("best_online_return") for d in mix.datasets}
+        missing = [task for task, value in best.items() if value is None]
+        if missing:
+            raise SrtdError(mix.datasets[0].path / "dataset.json", "extra.best_online_return",
+                            f"missing for {missing}: normalized returns need it (collect with srtd-collect)")
+        per_task = {t.task: 100.0 * t.mean_return / best[t.task] for t in final.tasks if best[t.task] > 0}
+        skipped = sorted(task for task, value in best.items() if value <= 0)  # nothing to normalize by
+        value = sum(per_task.values()) / len(per_task) if per_task else float("nan")
+        return {"metric": "normalized_return", "value": value, "per_task": per_task, "not_normalized": skipped}
+    per_task = {t.task: 100.0 * t.success_last for t in final.tasks}
+    return {"metric": "success_last", "value": 100.0 * final.mean_success_last, "per_task": per_task}
+
+
 def run_training(cfg: DictConfig, run_dir: Path, *, progress: bool = True, label: str | None = None
                  ) -> dict[str, Any]:
     """Train, evaluate and write ``run_dir/results.json``; resumes from ``run_dir``'s checkpoint.
@@ -158,6 +176,7 @@ def run_training(cfg: DictConfig, run_dir: Path, *, progress: bool = True, label
         "scale": cfg.scale.name,
         "behavior_sources": sorted({d.metadata.behavior_source for d in setup.mix.datasets}),
         **final.as_dict(),
+        "headline": headline(final, setup.mix),
         "imagined_transitions": setup.imagined,
         "updates": outcome.updates,
         "resumed_from": outcome.resumed_from,

@@ -2,6 +2,7 @@
 
 import json
 
+import pytest
 from hydra import compose, initialize_config_module
 
 from srtd_torchrl.config import CONFIG_MODULE
@@ -24,3 +25,24 @@ def test_pipeline_collects_only_the_mix_and_reuses_it(tmp_path, capsys):
     stamp = [(e.path / "dataset.json").stat().st_mtime_ns for e in store.entries()]
     run_pipeline(cfg, tmp_path / "again")
     assert stamp == [(e.path / "dataset.json").stat().st_mtime_ns for e in store.entries()]
+
+
+def test_drone_pipeline_reports_normalized_return(tmp_path):
+    with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
+        cfg = compose("run", overrides=[f"data_root={tmp_path / 'data'}", "scale=smoke", "behavior=scripted",
+                                        "env=drone", "dataset=drone_mr2_rp2_me2", "method.hidden=[32,32]",
+                                        "logger=none"])
+    results = run_pipeline(cfg, tmp_path / "run")
+    assert results["suite"] == "drone" and len(results["per_task"]) == 6
+    headline = results["headline"]
+    assert headline["metric"] == "normalized_return"
+    assert set(headline["per_task"]) | set(headline["not_normalized"]) == set(results["per_task"])
+    store = DatasetStore(tmp_path / "data")
+    for entry in store.entries():
+        best = entry.metadata.extra["best_online_return"]
+        task = results["per_task"][entry.task]
+        if best > 0:
+            assert headline["per_task"][entry.task] == pytest.approx(100 * task["mean_return"] / best)
+        else:
+            assert entry.task in headline["not_normalized"]
+    assert headline["per_task"], "at least one task should be normalizable"

@@ -1,4 +1,4 @@
-"""The registry of environment suites (MT10, MT50; the drone suite registers itself the same way).
+"""The registry of environment suites: MT10, MT50 and the drone-navigation suite.
 
 A :class:`Suite` names its tasks in a fixed order (the order defines ``task_id``) and builds one
 Gymnasium env per task. Suites are built lazily, once per process.
@@ -110,5 +110,21 @@ def _mt50_tasks() -> tuple[str, ...]:
     return tuple(MT50_V3)
 
 
+def _drone_suite() -> Suite:
+    from srtd_torchrl.envs.drone.env import DRONE_TASKS, DroneNavigationEnv
+
+    return Suite(name="drone", tasks=DRONE_TASKS, env_factory=DroneNavigationEnv, observation_dim=28, action_dim=3)
+
+
+def _drone_airsim_suite() -> Suite:
+    from srtd_torchrl.envs.drone.airsim_backend import AirSimDroneEnv
+    from srtd_torchrl.envs.drone.env import DRONE_TASKS
+
+    return Suite(name="drone_airsim", tasks=DRONE_TASKS, env_factory=AirSimDroneEnv, observation_dim=28,
+                 action_dim=3)
+
+
 register_suite("mt10", lambda: _metaworld_suite("mt10", MT10_TASKS))
+register_suite("drone", _drone_suite)
+register_suite("drone_airsim", _drone_airsim_suite)
 register_suite("mt50", lambda: _metaworld_suite("mt50", _mt50_tasks()))

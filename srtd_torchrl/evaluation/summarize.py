@@ -63,11 +63,30 @@ def _cells(groups: dict[Key, list[dict[str, Any]]]) -> tuple[list[str], list[str
     methods = sorted({method for _, method in groups})
     cells = {}
     for key, runs in groups.items():
-        mean, half = mean_ci95([100 * r["mean_success_last"] for r in runs])
-        scores = np.array([[100 * t["success_last"] for t in r["per_task"].values()] for r in runs])
+        mean, half = mean_ci95([_headline(r) for r in runs])
+        scores = np.array([_headline_per_task(r) for r in runs])
         value, low, high = bootstrap_iqm_ci(scores)
         cells[key] = {"mean": mean, "ci95": half, "n": len(runs), "iqm": value, "iqm_low": low, "iqm_high": high}
     return mixes, methods, cells
+
+
+def _headline(result: dict[str, Any]) -> float:
+    """The run's reported number in percent: success at the last step, or the drone's normalized return."""
+    if "headline" in result:
+        return float(result["headline"]["value"])
+    return 100.0 * result["mean_success_last"]
+
+
+def _headline_per_task(result: dict[str, Any]) -> list[float]:
+    if "headline" in result:
+        return [float(v) for v in result["headline"]["per_task"].values()]
+    return [100.0 * t["success_last"] for t in result["per_task"].values()]
+
+
+def _metric_names(results: list[dict[str, Any]]) -> str:
+    names = sorted({r.get("headline", {}).get("metric", "success_last") for r in results})
+    return " / ".join({"success_last": "success rate (%) at the last step",
+                       "normalized_return": "normalized return (%)"}.get(n, n) for n in names)
 
 
 def summary_markdown(groups: dict[Key, list[dict[str, Any]]]) -> str:
@@ -117,7 +136,7 @@ def summarize(folder: Path) -> str:
     if not results:
         raise SrtdError(folder, RESULTS, "none found under this folder")
     groups = group_results(results)
-    text = (f"Success rate (%) at the last step, mean ± 95% CI over seeds ({len(results)} runs)\n\n"
+    text = (f"{_metric_names(results).capitalize()}, mean ± 95% CI over seeds ({len(results)} runs)\n\n"
             f"{summary_markdown(groups)}\n\nIQM over (seed, task) [95% bootstrap CI]\n\n{iqm_markdown(groups)}\n")
     (folder / "summary.md").write_text(text)
     (folder / "summary.csv").write_text(summary_csv(groups))

@@ -1,0 +1,81 @@
+"""Env steps/s of every MT10 and drone task, and the wall time of one MT10 evaluation.
+
+Random actions, one env at a time, after a warm-up episode. Prints a table and writes
+``benchmarks/results/env_steps-<date>.json``.
+
+    python benchmarks/env_steps.py                 # 1000 steps per task, a 10-episode MT10 evaluation
+    python benchmarks/env_steps.py --steps 200 --eval-episodes 1
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from tensordict.nn import TensorDictModule
+
+from srtd_torchrl.conditioning import OneHotConditioning
+from srtd_torchrl.envs import get_suite
+from srtd_torchrl.evaluation import SuiteEvaluator
+from srtd_torchrl.versions import package_versions
+
+RESULTS = Path(__file__).resolve().parent / "results"
+
+
+def steps_per_second(env, steps: int, seed: int = 0) -> float:
+    rng = np.random.default_rng(seed)
+    env.reset(seed=seed)
+    shape = env.action_space.shape
+    start, done = time.perf_counter(), 0
+    while done < steps:
+        _, _, terminated, truncated, _ = env.step(rng.uniform(-1, 1, shape).astype(np.float32))
+        done += 1
+        if terminated or truncated:
+            env.reset()
+    return steps / (time.perf_counter() - start)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--steps", type=int, default=1000)
+    parser.add_argument("--eval-episodes", type=int, default=10, help="episodes per task of the timed MT10 evaluation")
+    parser.add_argument("--output-dir", type=Path, default=RESULTS)
+    args = parser.parse_args()
+    rows = []
+    for suite_name in ("mt10", "drone"):
+        suite = get_suite(suite_name)
+        for task in suite.tasks:
+            env = suite.make_env(task)
+            steps_per_second(env, min(200, args.steps))  # warm-up
+            rate = steps_per_second(env, args.steps)
+            rows.append({"suite": suite_name, "task": task, "steps_per_s": rate})
+            print(f"{suite_name:<6} {task:<26} {rate:9.0f} steps/s", flush=True)
+    zero = TensorDictModule(lambda obs, ctx: torch.zeros(obs.shape[0], 4), ["observation", "task_context"], ["action"])
+    evaluator = SuiteEvaluator("mt10", episodes_per_task=args.eval_episodes)
+    start = time.perf_counter()
+    evaluator.evaluate(zero, OneHotConditioning(num_tasks=10).online())
+    eval_seconds = time.perf_counter() - start
+    print("\n| suite | task | env steps/s |\n|---|---|---|")
+    for row in rows:
+        print(f"| {row['suite']} | {row['task']} | {row['steps_per_s']:.0f} |")
+    print(f"\nMT10 evaluation, {args.eval_episodes} episodes x 10 tasks x 200 steps: {eval_seconds:.1f} s")
+    stamp = datetime.datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
+    args.output_dir.mkdir(parents=True, exist_ok=True)
+    out = args.output_dir / f"env_steps-{stamp}.json"
+    tmp = out.with_name(f".{out.name}.tmp")
+    tmp.write_text(json.dumps({"rows": rows, "mt10_eval_seconds": eval_seconds, "eval_episodes": args.eval_episodes,
+                               "steps": args.steps, "cpu_count": os.cpu_count(), "machine": platform.machine(),
+                               "package_versions": package_versions(), "date": stamp}, indent=2))
+    tmp.replace(out)
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
