@@ -7,12 +7,14 @@ snapshotted at the first successful training episode (the medium policy) and eve
 ``snapshot_every`` steps; each snapshot is evaluated on ``eval_episodes`` configurations.
 Each snapshot closes a learner span, so the pool alternates learner spans and snapshots.
 
-Checkpoints (SB3 model and replay buffer, the stream chunk, then ``state.json``) are taken at
-episode boundaries every ``checkpoint_every`` steps; a rerun resumes from the last one.
+Checkpoints (SB3 model and replay buffer, the global RNG states, the stream chunk, then
+``state.json``) are taken at episode boundaries every ``checkpoint_every`` steps; a rerun
+resumes from the last one and, on one machine, records exactly what an uninterrupted run would.
 """
 
 from __future__ import annotations
 
+import random
 from collections.abc import Callable
 from pathlib import Path
 
@@ -133,14 +135,27 @@ class _SacRun:
             state.chunks = self.stream.append(self.pending)
             self.pending = []
         tag = f"{state.chunks:06d}"
-        files = {"model": f"checkpoints/model_{tag}.zip", "replay": f"checkpoints/replay_{tag}.pkl"}
+        files = {"model": f"checkpoints/model_{tag}.zip", "replay": f"checkpoints/replay_{tag}.pkl",
+                 "rng": f"checkpoints/rng_{tag}.pt"}
         model.save(self.work_dir / files["model"])
         model.save_replay_buffer(self.work_dir / files["replay"])
+        torch.save(_global_rng_state(), self.work_dir / files["rng"])
         old, state.checkpoint = state.checkpoint, files
         self.save_state()
         for name, path in old.items():
             if files.get(name) != path:
                 (self.work_dir / path).unlink(missing_ok=True)
+
+
+def _global_rng_state() -> dict:
+    """The global RNGs SB3 draws from (actions: torch; replay sampling: numpy; and Python's)."""
+    return {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()}
+
+
+def _restore_global_rng_state(state: dict) -> None:
+    torch.set_rng_state(state["torch"])
+    np.random.set_state(state["numpy"])
+    random.setstate(state["python"])
 
 
 def _episode_from_rows(rows: list[tuple], *, behavior_id: int) -> TensorDict:
@@ -184,6 +199,10 @@ def run_sac(
                     **dict(cfg.hyperparameters))
     vec_env.seed(state.seed)
     vec_env.set_options({"episode_index": state.episodes})
+    if state.checkpoint.get("rng"):
+        # SAC.load reseeds the global RNGs; put back where the killed run was, so the resumed
+        # run continues exactly as an uninterrupted one would have.
+        _restore_global_rng_state(torch.load(work_dir / state.checkpoint["rng"], weights_only=False))
     remaining = cfg.total_steps - state.num_timesteps
     if remaining > 0 and not run.stop:
         model.learn(total_timesteps=remaining, reset_num_timesteps=False, callback=_Recorder(run), progress_bar=False)

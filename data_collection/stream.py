@@ -22,6 +22,7 @@ from pathlib import Path
 import torch
 from tensordict import TensorDict
 
+from srtd_torchrl.data.metadata import temporary_sibling
 from srtd_torchrl.errors import DatasetError
 
 
@@ -39,7 +40,7 @@ class EpisodeStream:
         """Write one chunk; returns the number of chunks."""
         index = len(self.chunks())
         target = self.folder / f"chunk_{index:06d}.pt"
-        tmp = target.with_name(f".{target.name}.tmp-{os.getpid()}")
+        tmp = temporary_sibling(target)
         torch.save([(episode.batch_size[0], episode.to_dict()) for episode in episodes], tmp)
         os.replace(tmp, target)
         return index + 1

@@ -42,8 +42,9 @@ class EnvError(SrtdError):
 def exit_on_bad_input(prog: str) -> Callable[[Callable[..., T]], Callable[..., T]]:
     """Decorate a command's main: bad input prints ``prog: error: <one line>`` and exits with 2.
 
-    ``SystemExit`` passes through Hydra's own error reporting, so this works inside
-    ``@hydra.main`` apps too.
+    Bad input is an :class:`SrtdError`, or an ``OSError`` from the file system (a full disk, a
+    read-only or unwritable folder), reported with the file it concerns. ``SystemExit`` passes
+    through Hydra's own error reporting, so this works inside ``@hydra.main`` apps too.
     """
 
     def wrap(fn: Callable[..., T]) -> Callable[..., T]:
@@ -53,6 +54,11 @@ def exit_on_bad_input(prog: str) -> Callable[[Callable[..., T]], Callable[..., T
                 return fn(*args, **kwargs)
             except SrtdError as err:
                 print(f"{prog}: error: {err}", file=sys.stderr)
+                raise SystemExit(2) from None
+            except OSError as err:
+                where = f"{err.filename}: " if err.filename else ""
+                print(f"{prog}: error: {where}{err.strerror or err} (nothing already written was changed)",
+                      file=sys.stderr)
                 raise SystemExit(2) from None
 
         return run

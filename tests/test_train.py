@@ -82,7 +82,9 @@ def test_the_agent_does_not_move_the_frozen_task_encoder(store, tmp_path):
 
     cfg = train_cfg(store.root, "method=srtd", "method.embedding.skill_hidden=[32]", "method.embedding.task_hidden=[32]")
     run_training(cfg, tmp_path, progress=False)
-    embedding = torch.load(tmp_path / "embedding" / "checkpoint.pt", weights_only=False)["method"]
+    from srtd_torchrl.trainers import load_checkpoint
+
+    embedding = load_checkpoint(tmp_path / "embedding" / "checkpoint.pt")["method"]
     setup = prepare(cfg, tmp_path)  # reloads the finished embedding stage instead of retraining it
     for name, value in setup.conditioning.encoder.state_dict().items():
         assert torch.equal(value, embedding[f"task_encoder.{name}"])

@@ -68,6 +68,9 @@ def main(argv: list[str] | None = None) -> int:
     except SrtdError as err:
         print(f"srtd-data: error: {err}", file=sys.stderr)
         return 2
+    except OSError as err:
+        print(f"srtd-data: error: {err.filename or ''}: {err.strerror or err}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

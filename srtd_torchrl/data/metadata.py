@@ -157,9 +157,16 @@ def read_metadata(path: Path) -> DatasetMetadata:
     return DatasetMetadata.from_dict(raw, source=path)
 
 
+def temporary_sibling(path: Path) -> Path:
+    """A fresh temporary name next to ``path``, after deleting any that a killed writer left."""
+    for stale in path.parent.glob(f".{path.name}.tmp-*"):
+        stale.unlink(missing_ok=True)
+    return path.with_name(f".{path.name}.tmp-{os.getpid()}")
+
+
 def write_json_atomic(path: Path, payload: Any) -> None:
     """Write ``payload`` as JSON to ``path`` through a temporary file and a rename."""
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp = temporary_sibling(path)
     with open(tmp, "w") as handle:
         json.dump(payload, handle, indent=2, sort_keys=False)
         handle.write("\n")

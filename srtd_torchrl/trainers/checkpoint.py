@@ -1,17 +1,21 @@
 """Checkpoints of a training run: method (networks, targets, optimizers), counters and RNG states.
 
-Written atomically (temporary file, then rename); a damaged checkpoint is refused with its
-path, never half-loaded.
+Written atomically (temporary file, then rename). The payload is stored with its SHA-256
+(``torch.load`` alone does not notice a flipped byte inside a tensor), so a damaged
+checkpoint is refused with its path, never half-loaded.
 """
 
 from __future__ import annotations
 
+import hashlib
+import io
 import os
 from pathlib import Path
 from typing import Any
 
 import torch
 
+from srtd_torchrl.data.metadata import temporary_sibling
 from srtd_torchrl.errors import SrtdError
 
 REQUIRED = ("method", "optimizers", "updates", "torch_rng", "sampler_rng")
@@ -22,17 +26,24 @@ class CheckpointError(SrtdError):
 
 
 def save_checkpoint(path: Path, payload: dict[str, Any]) -> None:
-    """Write ``payload`` to ``path`` atomically."""
+    """Write ``payload`` (with its checksum) to ``path`` atomically."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    torch.save(payload, tmp)
+    buffer = io.BytesIO()
+    torch.save(payload, buffer)
+    blob = buffer.getvalue()
+    tmp = temporary_sibling(path)
+    torch.save({"sha256": hashlib.sha256(blob).hexdigest(), "payload": blob}, tmp)
     os.replace(tmp, path)
 
 
 def load_checkpoint(path: Path) -> dict[str, Any]:
     """Read a checkpoint, checking it has every part a resume needs."""
     try:
-        payload = torch.load(path, weights_only=False)
+        outer = torch.load(path, weights_only=False)
+        blob = outer["payload"]
+        if hashlib.sha256(blob).hexdigest() != outer["sha256"]:
+            raise ValueError("checksum mismatch")
+        payload = torch.load(io.BytesIO(blob), weights_only=False)
     except Exception as err:  # torch raises several types for damaged files
         problem = f"unreadable checkpoint ({type(err).__name__}: {err}); delete it to restart"
         raise CheckpointError(path, None, problem) from None

@@ -1,7 +1,6 @@
 """A training run interrupted mid-way resumes to the same final update count, without duplicated log rows."""
 
 import pytest
-import torch
 
 from srtd_torchrl.methods.base import OfflineMethod
 from srtd_torchrl.train import run_training
@@ -51,9 +50,11 @@ def test_a_damaged_checkpoint_is_refused_with_its_path(store, tmp_path):
 def test_a_checkpoint_of_another_method_is_refused(store, tmp_path):
     run_training(train_cfg(store.root, "scale.train.updates.default=10", "scale.train.eval_every=0"), tmp_path,
                  progress=False)
-    payload = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
+    from srtd_torchrl.trainers import load_checkpoint, save_checkpoint
+
+    payload = load_checkpoint(tmp_path / "checkpoint.pt")
     payload["updates"] = 5
-    torch.save(payload, tmp_path / "checkpoint.pt")
+    save_checkpoint(tmp_path / "checkpoint.pt", payload)
     with pytest.raises(CheckpointError, match="method: does not fit"):
         run_training(train_cfg(store.root, "scale.train.updates.default=10", "method.hidden=[16]"), tmp_path,
                      progress=False)

@@ -23,7 +23,7 @@ import torch
 from tensordict import TensorDict
 
 from srtd_torchrl.data.dataset import Dataset
-from srtd_torchrl.data.metadata import BehaviorPolicy, DatasetMetadata
+from srtd_torchrl.data.metadata import BehaviorPolicy, DatasetMetadata, temporary_sibling
 from srtd_torchrl.data.store import DatasetStore
 from srtd_torchrl.errors import DatasetError
 from srtd_torchrl.versions import package_versions
@@ -49,7 +49,7 @@ def export_hdf5(datasets: Sequence[Dataset], path: str | Path) -> Path:
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp = temporary_sibling(path)
     offset = 0
     columns: dict[str, list[np.ndarray]] = {name: [] for name in _COLUMNS}
     for dataset in datasets:

@@ -1,0 +1,63 @@
+"""Helpers of the reliability suite: run a command as a subprocess, SIGKILL it at a chosen moment."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from srtd_torchrl.data import QUALITIES, DatasetStore
+
+
+def command(module: str, *args: str) -> list[str]:
+    return [sys.executable, "-m", module, *args]
+
+
+def kill_after(cmd: list[str], seconds: float, *, cwd: Path | None = None) -> bool:
+    """Start ``cmd``, SIGKILL it after ``seconds``; True when it was still running (really killed)."""
+    process = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=cwd)
+    deadline = time.time() + seconds
+    while time.time() < deadline:
+        if process.poll() is not None:
+            return False
+        time.sleep(0.02)
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait()
+    return True
+
+
+def run_ok(cmd: list[str], *, cwd: Path | None = None, timeout: int = 600) -> subprocess.CompletedProcess:
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, timeout=timeout)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return done
+
+
+def checksums(root: Path, suite: str = "mt10") -> dict[tuple[str, str], str]:
+    store = DatasetStore(root)
+    return {(e.task, e.quality): store.load(suite, e.task, e.quality).metadata.checksum
+            for e in store.entries() if e.quality in QUALITIES}
+
+
+def leftovers(root: Path) -> list[Path]:
+    """Temporary files or folders of interrupted writes, anywhere under ``root``."""
+    return [p for p in root.rglob("*") if ".tmp" in p.name]
+
+
+@pytest.fixture
+def bad_input():
+    """Run a command that must fail on bad input: exit status 2 and one error line, no traceback."""
+
+    def check(cmd: list[str], match: str, *, cwd: Path | None = None) -> str:
+        done = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, timeout=300)
+        lines = [line for line in done.stderr.splitlines() if "error:" in line]
+        assert done.returncode == 2, (done.returncode, done.stderr[-2000:])
+        assert "Traceback" not in done.stderr, done.stderr[-2000:]
+        assert len(lines) == 1 and match in lines[0], done.stderr[-2000:]
+        return lines[0]
+
+    return check

@@ -1,0 +1,99 @@
+"""Bad input gives one clear error line (file, key, expected) and exit status 2, and loses nothing."""
+
+import errno
+
+import pytest
+
+from tests.conftest import write_synthetic
+from tests.reliability.conftest import command
+from tests.train_fixtures import synthetic_mt10_store
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory):
+    return synthetic_mt10_store(tmp_path_factory.mktemp("store"))
+
+
+def train(store, *overrides):
+    return command("srtd_torchrl.train", f"data_root={store.root}", "scale=smoke", "env.max_episode_steps=10",
+                   "logger=none", *overrides)
+
+
+def test_mix_that_does_not_add_up(store, bad_input, tmp_path):
+    bad_input(train(store, "dataset.counts.MR=6", f"hydra.run.dir={tmp_path}"), "counts: MR 6, RP 3, ME 2 adds up to 11")
+
+
+def test_unknown_quality_in_a_mix(store, bad_input, tmp_path):
+    bad_input(train(store, "+dataset.counts.GOOD=1", f"hydra.run.dir={tmp_path}"), "counts.GOOD: unknown quality")
+
+
+def test_wrong_suite_for_the_datasets(store, bad_input, tmp_path):
+    bad_input(train(store, "env=drone", f"hydra.run.dir={tmp_path}"), "the mix is for 'mt10', the run uses env 'drone'")
+
+
+def test_observation_dimension_mismatch(tmp_path, bad_input):
+    from srtd_torchrl.data import DatasetStore
+
+    store = synthetic_mt10_store(tmp_path / "store")
+    write_synthetic(DatasetStore(store.root), "push-v3", "MR", overwrite=True, obs_dim=12, max_episode_steps=10)
+    bad_input(train(store, f"hydra.run.dir={tmp_path / 'run'}"), "observation_dim: got 12, expected 39")
+
+
+def test_nan_in_the_data(tmp_path, bad_input):
+    from tensordict import TensorDict
+
+    store = synthetic_mt10_store(tmp_path / "store")
+    data = TensorDict.load_memmap(store.path("mt10", "door-open-v3", "MR") / "data")
+    data["next", "reward"][3] = float("nan")
+    bad_input(train(store, f"hydra.run.dir={tmp_path / 'run'}"), "next.reward: non-finite value")
+
+
+def test_an_empty_dataset_cannot_be_written(tmp_path):
+    from srtd_torchrl.data import DatasetStore
+    from srtd_torchrl.errors import DatasetError
+    from tests.conftest import metadata_for
+
+    with pytest.raises(DatasetError, match="no episodes to write"):
+        DatasetStore(tmp_path).write([], metadata_for("reach-v3", "MR"))
+    assert not any(tmp_path.iterdir())
+
+
+def test_a_data_root_that_is_a_file(tmp_path, bad_input):
+    (tmp_path / "file").write_text("")
+    bad_input(command("data_collection.collect", f"data_root={tmp_path / 'file'}", "behavior=scripted",
+                      "tasks=[reach-v3]", f"hydra.run.dir={tmp_path / 'run'}"), "data_root: is a file")
+    bad_input(command("srtd_torchrl.data.cli", "list", str(tmp_path / "file")), "data_root: is a file")
+
+
+def test_a_full_disk_during_a_dataset_write_loses_nothing(tmp_path, monkeypatch, capsys):
+    import srtd_torchrl.data.dataset as module
+    from srtd_torchrl.data import DatasetStore, load_dataset
+    from srtd_torchrl.errors import exit_on_bad_input
+
+    store = DatasetStore(tmp_path)
+    old = write_synthetic(store, "reach-v3", "MR")
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device", str(store.path("mt10", "reach-v3", "MR")))
+
+    monkeypatch.setattr(module, "_swap_into_place", full)
+
+    @exit_on_bad_input("srtd-collect")
+    def rewrite():
+        write_synthetic(store, "reach-v3", "MR", seed=9, overwrite=True)
+
+    with pytest.raises(SystemExit) as exit_:
+        rewrite()
+    err = capsys.readouterr().err.strip().splitlines()
+    assert exit_.value.code == 2 and len(err) == 1 and "No space left on device" in err[0] and "reach-v3/MR" in err[0]
+    assert load_dataset(old.path).metadata.checksum == old.metadata.checksum
+    assert not [p for p in old.path.parent.iterdir() if p.name != "MR"]
+
+
+def test_a_second_collector_on_the_same_task_is_refused(tmp_path, bad_input):
+    from data_collection.lock import TaskLock
+
+    work = tmp_path / "data/.collect/mt10/reach-v3/scripted-seed0"
+    with TaskLock(work):
+        bad_input(command("data_collection.collect", f"data_root={tmp_path / 'data'}", "behavior=scripted",
+                          "tasks=[reach-v3]", f"hydra.run.dir={tmp_path / 'run'}"), "another collector is working")

@@ -1,0 +1,120 @@
+"""SIGKILL each long command at seeded random moments, rerun it, compare with an uninterrupted run.
+
+The default part kills each command once (the export three times); ``pytest -m slow`` runs the
+kill loops (at least five seeded random moments per command) and the kill during SRTD+ID's
+embedding stage.
+"""
+
+import json
+import random
+
+import pytest
+
+from tests.reliability.conftest import checksums, command, kill_after, leftovers, run_ok
+
+SCRIPTED = ["behavior=scripted", "tasks=[reach-v3,drawer-close-v3]"]
+SAC = ["behavior=sac", "tasks=[reach-v3]", "scale.sac.total_steps=700", "scale.sac.checkpoint_every=100"]
+
+
+def _collect(root, *extra):
+    return command("data_collection.collect", f"data_root={root / 'data'}", f"hydra.run.dir={root / 'run'}", *extra)
+
+
+def _kill_loop(cmd, moments, root):
+    killed = 0
+    for moment in moments:
+        killed += kill_after(cmd, moment)
+    run_ok(cmd)
+    return killed
+
+
+@pytest.mark.parametrize("behavior", [SCRIPTED, SAC], ids=["scripted", "sac"])
+def test_collect_killed_once_gives_the_uninterrupted_datasets(tmp_path, behavior):
+    run_ok(_collect(tmp_path / "ref", *behavior))
+    killed = _kill_loop(_collect(tmp_path / "run", *behavior), [4.0 if behavior is SAC else 2.5], tmp_path / "run")
+    assert killed == 1
+    assert checksums(tmp_path / "run" / "data") == checksums(tmp_path / "ref" / "data")
+    assert not leftovers(tmp_path / "run" / "data")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("behavior", [SCRIPTED, SAC], ids=["scripted", "sac"])
+def test_collect_kill_loop(tmp_path, behavior):
+    rng = random.Random(0)
+    run_ok(_collect(tmp_path / "ref", *behavior))
+    moments = [rng.uniform(1.5, 8.0) for _ in range(5)]
+    assert _kill_loop(_collect(tmp_path / "run", *behavior), moments, tmp_path / "run") >= 3
+    assert checksums(tmp_path / "run" / "data") == checksums(tmp_path / "ref" / "data")
+    assert not leftovers(tmp_path / "run" / "data")
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory):
+    from tests.train_fixtures import synthetic_mt10_store
+
+    return synthetic_mt10_store(tmp_path_factory.mktemp("store"))
+
+
+def _train(store, run_dir, method="td3bc", updates=300):
+    return command("srtd_torchrl.train", f"data_root={store.root}", "scale=smoke", f"method={method}",
+                   f"scale.train.updates.default={updates}", "scale.train.checkpoint_every=20",
+                   "scale.train.log_every=1", "scale.train.eval_every=0", "scale.train.eval_episodes=1",
+                   "env.max_episode_steps=10", "method.hidden=[32,32]", f"hydra.run.dir={run_dir}",
+                   *(["method.embedding.skill_hidden=[32]", "method.embedding.task_hidden=[32]",
+                      "scale.embedding.epochs=20"] if method != "td3bc" else []))
+
+
+def _check_train(reference, run):
+    ref = json.loads((reference / "results.json").read_text())
+    got = json.loads((run / "results.json").read_text())
+    assert got["updates"] == ref["updates"]
+    steps = [int(r.split(",")[0]) for r in (run / "logs/scalars/loss_qvalue.csv").read_text().splitlines()]
+    assert steps == list(range(1, ref["updates"] + 1))
+    assert got["last_losses"] == pytest.approx(ref["last_losses"], rel=1e-3)
+    assert not leftovers(run)
+
+
+@pytest.fixture(scope="module")
+def references(store, tmp_path_factory):
+    """Uninterrupted runs, one per method, shared by the kill tests."""
+    root = tmp_path_factory.mktemp("references")
+    for method in ("td3bc", "srtd_id"):
+        run_ok(_train(store, root / method, method))
+    return root
+
+
+@pytest.mark.parametrize("method, moment", [
+    ("td3bc", 6.0),
+    pytest.param("srtd_id", 5.0, marks=pytest.mark.slow),  # during the embedding stage
+    ("srtd_id", 9.0),  # during the agent stage
+], ids=["td3bc", "srtd_id-embedding-stage", "srtd_id-agent-stage"])
+def test_train_killed_once_resumes_to_the_same_end(store, references, tmp_path, method, moment):
+    cmd = _train(store, tmp_path / "run", method)
+    assert kill_after(cmd, moment)
+    run_ok(cmd)
+    _check_train(references / method, tmp_path / "run")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", ["td3bc", "srtd_id"])
+def test_train_kill_loop(store, tmp_path, method):
+    rng = random.Random(1)
+    run_ok(_train(store, tmp_path / "ref", method, updates=1500))
+    cmd = _train(store, tmp_path / "run", method, updates=1500)
+    assert _kill_loop(cmd, [rng.uniform(4.0, 12.0) for _ in range(5)], tmp_path / "run") >= 3
+    _check_train(tmp_path / "ref", tmp_path / "run")
+
+
+def test_export_killed_leaves_no_partial_file(store, tmp_path):
+    import h5py
+
+    cmd = command("srtd_torchrl.data.exchange.cli", "hdf5", str(store.root), str(tmp_path / "mix.hdf5"),
+                  "--mix", "mr5_rp3_me2")
+    cmd = [cmd[0], "-c", "from srtd_torchrl.data.exchange.cli import export_main; export_main()", *cmd[3:]]
+    for moment in (1.0, 2.0, 3.0):
+        kill_after(cmd, moment)
+        assert not (tmp_path / "mix.hdf5").exists() or h5py.is_hdf5(tmp_path / "mix.hdf5")
+    run_ok(cmd)
+    with h5py.File(tmp_path / "mix.hdf5", "r") as f:
+        assert f["observations"].shape[0] == 400
+    assert not leftovers(tmp_path)  # the rerun removed what the killed writers left

@@ -1,0 +1,45 @@
+"""Property tests: the mix parser, the window sampler and the reward transforms."""
+
+import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from srtd_torchrl.data import QUALITIES, MixSpec
+from srtd_torchrl.data.samplers import episode_bounds, window_index
+from srtd_torchrl.envs.rewards import make_reward_transform
+
+counts = st.dictionaries(st.sampled_from(QUALITIES), st.integers(0, 6), min_size=1)
+
+
+@given(counts, st.sampled_from(["ordered", "shuffled"]), st.integers(0, 99))
+def test_a_mix_assigns_exactly_its_counts(mix_counts, rule, seed):
+    tasks = [f"task{i}" for i in range(sum(mix_counts.values()))]
+    spec = MixSpec.parse(", ".join(f"{q} {c}" for q, c in mix_counts.items()), suite="s", rule=rule, seed=seed)
+    assert spec.counts == mix_counts
+    assignment = spec.assign(tasks)
+    assert list(assignment) == tasks
+    for quality, count in mix_counts.items():
+        assert list(assignment.values()).count(quality) == count
+    assert spec.assign(tasks) == assignment  # deterministic
+
+
+@settings(max_examples=60)
+@given(st.lists(st.integers(1, 12), min_size=1, max_size=8), st.integers(0, 5), st.integers(1, 5))
+def test_windows_never_cross_episodes_and_reach_every_transition(lengths, past, future):
+    episode = torch.repeat_interleave(torch.arange(len(lengths)), torch.tensor(lengths))
+    start, end = episode_bounds(episode)
+    centre = torch.arange(len(episode))  # every transition as a centre
+    index, mask = window_index(centre, start, end, torch.arange(-past, future))
+    assert (episode[index] == episode[centre].unsqueeze(-1)).all()
+    assert mask[:, past].all()  # the centre itself is always inside
+    offsets = torch.arange(-past, future)
+    assert torch.equal(index[mask], (centre.unsqueeze(-1) + offsets)[mask])
+
+
+@given(st.lists(st.floats(-100, 100, allow_nan=False), min_size=1, max_size=50))
+def test_reward_transforms(rewards):
+    scaled, relative = make_reward_transform("scaled"), make_reward_transform("relative")
+    relative.reset()
+    out = [relative(r) for r in rewards]
+    assert abs(sum(out) - rewards[-1] / 10) < 1e-6 * (1 + max(abs(r) for r in rewards))
+    assert all(abs(scaled(r) - r / 10) < 1e-12 for r in rewards)
