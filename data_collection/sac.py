@@ -14,6 +14,7 @@ resumes from the last one and, on one machine, records exactly what an uninterru
 
 from __future__ import annotations
 
+import hashlib
 import random
 from collections.abc import Callable
 from pathlib import Path
@@ -32,6 +33,7 @@ from data_collection.evaluation import evaluate_policy
 from data_collection.policies import SB3Policy
 from data_collection.state import CollectionState, PoolEntry
 from data_collection.stream import EpisodeStream
+from srtd_torchrl.errors import DatasetError
 
 
 def sac_policy(work_dir: Path, entry: PoolEntry, *, seed: int) -> SB3Policy:
@@ -140,11 +142,39 @@ class _SacRun:
         model.save(self.work_dir / files["model"])
         model.save_replay_buffer(self.work_dir / files["replay"])
         torch.save(_global_rng_state(), self.work_dir / files["rng"])
+        files |= {f"{name}_sha256": _sha256(self.work_dir / path) for name, path in list(files.items())}
         old, state.checkpoint = state.checkpoint, files
         self.save_state()
         for name, path in old.items():
-            if files.get(name) != path:
+            if not name.endswith("_sha256") and files.get(name) != path:
                 (self.work_dir / path).unlink(missing_ok=True)
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _load_checkpoint(work_dir: Path, files: dict[str, str], vec_env: DummyVecEnv) -> SAC:
+    """The SB3 model and replay buffer of a checkpoint; a damaged file is named, not half-loaded."""
+    for name in ("model", "replay", "rng"):
+        path = work_dir / files[name]
+        expected = files.get(f"{name}_sha256")
+        if not path.is_file() or (expected and _sha256(path) != expected):
+            raise DatasetError(path, None, f"unreadable SAC checkpoint (missing or checksum mismatch); delete "
+                               f"{work_dir / 'state.json'} to restart this task's collection")
+    current = work_dir / files["model"]
+    try:
+        model = SAC.load(current, env=vec_env, device="cpu")
+        current = work_dir / files["replay"]
+        model.load_replay_buffer(current)
+        return model
+    except Exception as err:  # zipfile, pickle and torch raise many types for a damaged file
+        raise DatasetError(current, None, f"unreadable SAC checkpoint ({type(err).__name__}: {err}); delete "
+                           f"{work_dir / 'state.json'} to restart this task's collection") from None
 
 
 def _global_rng_state() -> dict:
@@ -192,8 +222,7 @@ def run_sac(
     run = _SacRun(task=task, make_env=make_env, work_dir=work_dir, state=state, cfg=cfg, save=save)
     vec_env = DummyVecEnv([make_env])
     if state.checkpoint:
-        model = SAC.load(work_dir / state.checkpoint["model"], env=vec_env, device="cpu")
-        model.load_replay_buffer(work_dir / state.checkpoint["replay"])
+        model = _load_checkpoint(work_dir, state.checkpoint, vec_env)
     else:
         model = SAC("MlpPolicy", vec_env, seed=state.seed, device="cpu", verbose=0, tensorboard_log=None,
                     **dict(cfg.hyperparameters))
@@ -202,7 +231,10 @@ def run_sac(
     if state.checkpoint.get("rng"):
         # SAC.load reseeds the global RNGs; put back where the killed run was, so the resumed
         # run continues exactly as an uninterrupted one would have.
-        _restore_global_rng_state(torch.load(work_dir / state.checkpoint["rng"], weights_only=False))
+        try:
+            _restore_global_rng_state(torch.load(work_dir / state.checkpoint["rng"], weights_only=False))
+        except Exception as err:  # torch raises several types for a damaged file
+            raise DatasetError(work_dir / state.checkpoint["rng"], None, f"unreadable RNG state ({err})") from None
     remaining = cfg.total_steps - state.num_timesteps
     if remaining > 0 and not run.stop:
         model.learn(total_timesteps=remaining, reset_num_timesteps=False, callback=_Recorder(run), progress_bar=False)

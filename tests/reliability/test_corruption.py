@@ -54,3 +54,45 @@ def test_a_damaged_checkpoint_is_named_and_kept(tmp_path, damage):
     with pytest.raises(CheckpointError, match="checkpoint.pt: unreadable checkpoint"):
         run_training(cfg, tmp_path / "run", progress=False)
     assert checkpoint.read_bytes() == damaged and (tmp_path / "run" / "results.json").read_bytes() == results
+
+
+@pytest.mark.parametrize("part, damage", [
+    ("replay", "flip"),  # pickle would load the flipped bytes silently: the SHA-256 catches them
+    ("model", "truncate"),
+    pytest.param("model", "flip", marks=pytest.mark.slow),
+    pytest.param("replay", "truncate", marks=pytest.mark.slow),
+    pytest.param("model", "delete", marks=pytest.mark.slow),
+    pytest.param("replay", "delete", marks=pytest.mark.slow),
+])
+def test_a_damaged_sac_checkpoint_is_named_on_resume(tmp_path, damage, part):
+    import json
+
+    from hydra import compose, initialize_config_module
+
+    import data_collection.sac as sac
+    from data_collection.collect import run_collection
+    from srtd_torchrl.config import CONFIG_MODULE
+
+    with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
+        cfg = compose("collect", overrides=[f"data_root={tmp_path}", "behavior=sac", "tasks=[reach-v3]"])
+    original, calls = sac._SacRun.checkpoint, {"n": 0}
+
+    def killed_after_second_checkpoint(self, model):
+        original(self, model)
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise KeyboardInterrupt
+
+    sac._SacRun.checkpoint = killed_after_second_checkpoint
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            run_collection(cfg)
+    finally:
+        sac._SacRun.checkpoint = original
+    work = tmp_path / ".collect/mt10/reach-v3/sac-seed0"
+    target = work / json.loads((work / "state.json").read_text())["checkpoint"][part]
+    DAMAGES[damage](target)
+    stream = sorted(p.name for p in (work / "stream").iterdir())
+    with pytest.raises(DatasetError, match=f"{target.name}: unreadable SAC checkpoint"):
+        run_collection(cfg)
+    assert sorted(p.name for p in (work / "stream").iterdir()) == stream  # the recorded stream is kept

@@ -105,16 +105,32 @@ def test_train_kill_loop(store, tmp_path, method):
     _check_train(tmp_path / "ref", tmp_path / "run")
 
 
-def test_export_killed_leaves_no_partial_file(store, tmp_path):
+def _export(store, path):
+    return [command("x")[0], "-c", "from srtd_torchrl.data.exchange.cli import export_main; export_main()",
+            "hdf5", str(store.root), str(path), "--mix", "mr5_rp3_me2"]
+
+
+def _check_export(reference, path):
+    import h5py
+    import numpy as np
+
+    with h5py.File(reference, "r") as ref, h5py.File(path, "r") as got:
+        for name in ("observations", "actions", "rewards", "terminals", "timeouts", "infos/task_id"):
+            np.testing.assert_array_equal(ref[name][:], got[name][:])
+
+
+@pytest.mark.parametrize("moments", [
+    (1.0, 2.5),
+    pytest.param((0.5, 1.0, 1.5, 2.0, 3.0), marks=pytest.mark.slow),
+], ids=["twice", "loop"])
+def test_export_killed_leaves_no_partial_file(store, tmp_path, moments):
     import h5py
 
-    cmd = command("srtd_torchrl.data.exchange.cli", "hdf5", str(store.root), str(tmp_path / "mix.hdf5"),
-                  "--mix", "mr5_rp3_me2")
-    cmd = [cmd[0], "-c", "from srtd_torchrl.data.exchange.cli import export_main; export_main()", *cmd[3:]]
-    for moment in (1.0, 2.0, 3.0):
+    run_ok(_export(store, tmp_path / "ref.hdf5"))
+    cmd = _export(store, tmp_path / "mix.hdf5")
+    for moment in moments:
         kill_after(cmd, moment)
         assert not (tmp_path / "mix.hdf5").exists() or h5py.is_hdf5(tmp_path / "mix.hdf5")
     run_ok(cmd)
-    with h5py.File(tmp_path / "mix.hdf5", "r") as f:
-        assert f["observations"].shape[0] == 400
+    _check_export(tmp_path / "ref.hdf5", tmp_path / "mix.hdf5")
     assert not leftovers(tmp_path)  # the rerun removed what the killed writers left
