@@ -49,10 +49,16 @@ def record_episode(
         acting = behavior_id(len(rows)) if callable(behavior_id) else behavior_id
         rows.append((obs, action, next_obs, reward, info["raw_reward"], terminated, truncated, info["success"], acting))
         obs, done = next_obs, terminated or truncated
-    obs_, act, nxt, rew, raw, term, trunc, succ, bid = (np.asarray(column) for column in zip(*rows, strict=True))
+    return episode_from_steps(rows)
+
+
+def episode_from_steps(rows: list[tuple]) -> TensorDict:
+    """A ``[T]`` episode from per-step ``(obs, action, next_obs, reward, raw_reward, terminated,
+    truncated, success, behavior_id)`` tuples, in the dataset format's per-episode layout."""
+    obs, act, nxt, rew, raw, term, trunc, succ, bid = (np.asarray(column) for column in zip(*rows, strict=True))
     return TensorDict(
         {
-            "observation": _tensor(obs_, torch.float32),
+            "observation": _tensor(obs, torch.float32),
             "action": _tensor(act, torch.float32),
             "behavior_id": _tensor(bid, torch.int64),
             "next": {

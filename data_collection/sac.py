@@ -29,6 +29,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from tensordict import TensorDict
 from tqdm import tqdm
 
+from data_collection.episodes import episode_from_steps
 from data_collection.evaluation import evaluate_policy
 from data_collection.policies import SB3Policy
 from data_collection.state import CollectionState, PoolEntry
@@ -84,7 +85,7 @@ class _SacRun:
         next_obs = info["terminal_observation"] if done else local["new_obs"][0]
         truncated = bool(info.get("TimeLimit.truncated", done))
         self.rows.append((model._last_obs[0], local["actions"][0], next_obs, float(local["rewards"][0]),
-                          float(info["raw_reward"]), truncated, bool(info["success"])))
+                          float(info["raw_reward"]), False, truncated, bool(info["success"]), self.learner.id))
         self.state.num_timesteps = model.num_timesteps
         self.bar.update(1)
         if done:
@@ -94,7 +95,7 @@ class _SacRun:
         return not (done and self.stop)
 
     def _close_episode(self, model: SAC) -> None:
-        episode = _episode_from_rows(self.rows, behavior_id=self.learner.id)
+        episode = episode_from_steps(self.rows)
         self.rows = []
         self.pending.append(episode)
         self.state.episodes += 1
@@ -186,27 +187,6 @@ def _restore_global_rng_state(state: dict) -> None:
     torch.set_rng_state(state["torch"])
     np.random.set_state(state["numpy"])
     random.setstate(state["python"])
-
-
-def _episode_from_rows(rows: list[tuple], *, behavior_id: int) -> TensorDict:
-    obs, act, nxt, rew, raw, trunc, succ = (np.asarray(c) for c in zip(*rows, strict=True))
-    column = lambda v, dtype: torch.as_tensor(v, dtype=dtype).reshape(len(rows), -1)  # noqa: E731
-    return TensorDict(
-        {
-            "observation": column(obs, torch.float32),
-            "action": column(act, torch.float32),
-            "behavior_id": torch.full((len(rows),), behavior_id, dtype=torch.int64),
-            "next": {
-                "observation": column(nxt, torch.float32),
-                "reward": column(rew, torch.float32),
-                "env_reward": column(raw, torch.float32),
-                "terminated": torch.zeros(len(rows), 1, dtype=torch.bool),
-                "truncated": column(trunc, torch.bool),
-                "success": column(succ, torch.bool),
-            },
-        },
-        batch_size=[len(rows)],
-    )
 
 
 def run_sac(
