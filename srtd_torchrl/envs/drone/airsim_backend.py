@@ -34,7 +34,6 @@ import gymnasium as gym
 import numpy as np
 
 from srtd_torchrl.envs.drone.env import DroneNavigationEnv
-from srtd_torchrl.envs.drone.physics import GRAVITY
 from srtd_torchrl.errors import EnvError
 
 STEP_SECONDS = 0.5
@@ -122,9 +121,8 @@ class AirSimDroneEnv(gym.Env):
         cloud = np.asarray(self.client.getLidarData(lidar_name=self.lidar_name, vehicle_name=self.vehicle).point_cloud)
         points = ned_to_suite(cloud.reshape(-1, 3)) if cloud.size >= 3 else np.zeros((0, 3))
         lidar = bin_lidar(points, rays=sim.rays, max_range=sim.max_range) / sim.max_range
-        a = sim.max_acceleration * np.clip(action, -1.0, 1.0)
-        attitude = np.array([math.atan2(-a[1], GRAVITY), math.atan2(a[0], GRAVITY), 0.0])
-        return np.concatenate([lidar, position, velocity, attitude, self.embedded.goal - position]).astype(np.float32)
+        return np.concatenate([lidar, position, velocity, sim.attitude(action),
+                               self.embedded.goal - position]).astype(np.float32)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         _, info = self.embedded.reset(seed=seed, options=options)
@@ -138,7 +136,6 @@ class AirSimDroneEnv(gym.Env):
                                  vehicle_name=self.vehicle)
         client.simPause(True)
         self._collision_stamp = client.simGetCollisionInfo(vehicle_name=self.vehicle).time_stamp
-        self._t = 0
         return self._observation(np.zeros(3)), info
 
     def step(self, action: np.ndarray):
@@ -156,12 +153,5 @@ class AirSimDroneEnv(gym.Env):
         self._collision_stamp = collision.time_stamp
         position, _ = self._state()
         after = float(np.linalg.norm(position - goal))
-        raw = before - after if not collided else min(before - after - 0.1, 0.0)  # eq. (1)
-        reached = after < self.embedded.goal_radius
-        if reached:
-            self.embedded._goal_index += 1
-        self._t += 1
-        reward = self.embedded.reward_transform(raw)
-        info = {"raw_reward": np.float32(raw), "success": np.bool_(reached), "collision": np.bool_(collided),
-                "task_id": np.int64(self.embedded.task_id), "goals_reached": np.int64(self.embedded._goal_index)}
-        return self._observation(action), reward, False, self._t >= self.embedded.max_episode_steps, info
+        reward, truncated, info = self.embedded.account(before, after, collided)
+        return self._observation(action), reward, False, truncated, info

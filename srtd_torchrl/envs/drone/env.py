@@ -116,6 +116,14 @@ class DroneNavigationEnv(gym.Env):
         before = float(np.linalg.norm(self.sim.position - self.goal))
         collided = self.sim.step(action)
         after = float(np.linalg.norm(self.sim.position - self.goal))
+        self._last_action = action
+        reward, truncated, info = self.account(before, after, collided)
+        return self._observation(), reward, False, truncated, info
+
+    def account(self, before: float, after: float, collided: bool) -> tuple[float, bool, dict[str, Any]]:
+        """The bookkeeping of one step, shared with the AirSim backend: the reward of eq. (1) from the
+        goal distances ``before`` and ``after`` (``min(delta - 0.1, 0)`` on a collision), a new goal when
+        this one was reached, the step count; returns ``(reward, truncated, info)``."""
         raw = before - after  # eq. (1)
         if collided:
             raw = min(raw - 0.1, 0.0)
@@ -124,10 +132,7 @@ class DroneNavigationEnv(gym.Env):
             self._goal_index += 1
             self.sim.set_goal(self.goal)
         self._t += 1
-        self._last_action = action
-        reward = self.reward_transform(raw)
-        return (self._observation(), reward, False, self._t >= self.max_episode_steps,
-                self._info(raw, reached, collided))
+        return self.reward_transform(raw), self._t >= self.max_episode_steps, self._info(raw, reached, collided)
 
     def _observation(self) -> np.ndarray:
         sim = self.sim
