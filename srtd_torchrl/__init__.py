@@ -6,9 +6,10 @@ The public surface, one name per pipeline stage (each has a docstring with an ex
 * datasets: :class:`DatasetStore`, :func:`load_dataset`, :func:`write_dataset`, :class:`MixSpec`,
   :func:`named_mix`, :func:`load_mix`, :func:`make_mix_buffer`
 * networks: :func:`make_deterministic_actor`, :func:`make_qvalue`, :class:`EnsembleMLP`, :class:`SoftModularBody`
-* losses: :class:`FusedTD3BCLoss`, :class:`SkillRegularizedTaskLoss`, :class:`SkillEmbeddingLoss`,
-  :class:`TaskEmbeddingLoss` (the reference TD3+BC and CQL use TorchRL's ``TD3BCLoss`` and ``CQLLoss``)
-* methods: :class:`FusedTD3BC`, :class:`TD3BC`, :class:`CQL`, :class:`CDS`, :class:`PCGradTD3BC`,
+* losses: :class:`FusedTD3BCLoss`, :class:`FusedCQLLoss`, :class:`SkillRegularizedTaskLoss`,
+  :class:`SkillEmbeddingLoss`, :class:`TaskEmbeddingLoss` (the reference TD3+BC and CQL use TorchRL's
+  ``TD3BCLoss`` and ``CQLLoss``)
+* methods: :class:`FusedTD3BC`, :class:`TD3BC`, :class:`FusedCQL`, :class:`CQL`, :class:`CDS`, :class:`PCGradTD3BC`,
   :class:`EmbeddingLearner`
 * training and evaluation: :class:`OfflineTrainer`, :class:`SuiteEvaluator`,
   :class:`OneHotConditioning`, :class:`EmbeddingConditioning`
@@ -30,9 +31,15 @@ from srtd_torchrl.data import DatasetStore, MixSpec, load_dataset, load_mix, mak
 from srtd_torchrl.embedding import EmbeddingConditioning, EmbeddingLearner
 from srtd_torchrl.envs import get_suite, make_suite_env, make_torchrl_env
 from srtd_torchrl.evaluation import SuiteEvaluator
-from srtd_torchrl.methods import CDS, CQL, TD3BC, FusedTD3BC, OfflineMethod, PCGradTD3BC
+from srtd_torchrl.methods import CDS, CQL, TD3BC, FusedCQL, FusedTD3BC, OfflineMethod, PCGradTD3BC
 from srtd_torchrl.modules import EnsembleMLP, SoftModularBody, make_deterministic_actor, make_qvalue
-from srtd_torchrl.objectives import FusedTD3BCLoss, SkillEmbeddingLoss, SkillRegularizedTaskLoss, TaskEmbeddingLoss
+from srtd_torchrl.objectives import (
+    FusedCQLLoss,
+    FusedTD3BCLoss,
+    SkillEmbeddingLoss,
+    SkillRegularizedTaskLoss,
+    TaskEmbeddingLoss,
+)
 from srtd_torchrl.trainers import OfflineTrainer
 
 __version__ = "0.1.0"
@@ -41,6 +48,8 @@ __all__ = [
     "CDS",
     "CQL",
     "EnsembleMLP",
+    "FusedCQL",
+    "FusedCQLLoss",
     "FusedTD3BC",
     "FusedTD3BCLoss",
     "TD3BC",

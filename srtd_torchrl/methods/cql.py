@@ -1,5 +1,9 @@
 """CQL (Kumar et al. 2020) on ``observation ++ task_context``, with TorchRL's ``CQLLoss``.
 
+The loop over TorchRL's own loss (``method=cql_torchrl``): the reference the fused default
+(:class:`~srtd_torchrl.methods.FusedCQL`, ``method=cql``) is measured against, and the base of
+Soft-Mod, whose critics are modular bodies rather than one ensemble network.
+
 A tanh-Gaussian actor and twin critics (3x256, He init); the entropy temperature alpha is
 learned unless ``fixed_alpha``; ``with_lagrange`` turns on the Lagrange variant that tunes the
 conservative weight to keep the CQL gap near ``lagrange_thresh``. As in TorchRL's offline CQL

@@ -1,7 +1,18 @@
-"""Loss modules written here (the reference baselines use TorchRL's own ``TD3BCLoss`` and ``CQLLoss``)."""
+"""Loss modules written here (the reference baselines, ``method=td3bc_torchrl`` / ``cql_torchrl``, use TorchRL's own
+``TD3BCLoss`` and ``CQLLoss``)."""
 
 from srtd_torchrl.objectives.embedding import SkillEmbeddingLoss, SkillRegularizedTaskLoss, TaskEmbeddingLoss
+from srtd_torchrl.objectives.ensemble_critic import EnsembleCriticLoss
+from srtd_torchrl.objectives.fused_cql import FusedCQLLoss
 from srtd_torchrl.objectives.fused_td3bc import FusedTD3BCLoss
 from srtd_torchrl.objectives.mmd import mmd
 
-__all__ = ["FusedTD3BCLoss", "SkillEmbeddingLoss", "SkillRegularizedTaskLoss", "TaskEmbeddingLoss", "mmd"]
+__all__ = [
+    "EnsembleCriticLoss",
+    "FusedCQLLoss",
+    "FusedTD3BCLoss",
+    "SkillEmbeddingLoss",
+    "SkillRegularizedTaskLoss",
+    "TaskEmbeddingLoss",
+    "mmd",
+]

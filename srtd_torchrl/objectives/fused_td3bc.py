@@ -33,21 +33,16 @@ Example:
 from __future__ import annotations
 
 import copy
-from contextlib import AbstractContextManager
-from dataclasses import dataclass
 
 import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModule
-from tensordict.utils import NestedKey
 
 from srtd_torchrl.modules.ensemble import EnsembleMLP
-from srtd_torchrl.objectives.keyed import KeyedLoss
-
-PRECISIONS = {"fp32": None, "bf16": torch.bfloat16}
+from srtd_torchrl.objectives.ensemble_critic import EnsembleCriticLoss
 
 
-class FusedTD3BCLoss(KeyedLoss):
+class FusedTD3BCLoss(EnsembleCriticLoss):
     """TD3+BC over ``observation ++ task_context`` with an ensemble critic.
 
     Keyword Args:
@@ -62,26 +57,6 @@ class FusedTD3BCLoss(KeyedLoss):
         precision: ``"fp32"`` or ``"bf16"`` (networks under autocast, losses in float32).
     """
 
-    @dataclass
-    class _AcceptedKeys:
-        """Keys of the transition batch; change them with :meth:`set_keys`.
-
-        Attributes:
-            observation: Defaults to ``"observation"`` (also read under ``"next"``).
-            task_context: Defaults to ``"task_context"`` (also read under ``"next"``).
-            action: Defaults to ``"action"``.
-            reward: read under ``"next"``. Defaults to ``"reward"``.
-            terminated: read under ``"next"``. Defaults to ``"terminated"``.
-        """
-
-        observation: NestedKey = "observation"
-        task_context: NestedKey = "task_context"
-        action: NestedKey = "action"
-        reward: NestedKey = "reward"
-        terminated: NestedKey = "terminated"
-
-    default_keys = _AcceptedKeys
-    tensor_keys: _AcceptedKeys
     out_keys = ["loss_actor", "loss_qvalue", "bc_loss", "lmbd"]
 
     def __init__(
@@ -89,32 +64,13 @@ class FusedTD3BCLoss(KeyedLoss):
         bounds: tuple[float, float] = (-1.0, 1.0), alpha: float = 2.5, policy_noise: float = 0.2,
         noise_clip: float = 0.5, gamma: float = 0.99, precision: str = "fp32",
     ) -> None:
-        super().__init__()
-        if precision not in PRECISIONS:
-            raise ValueError(f"precision: got {precision!r}, expected one of {sorted(PRECISIONS)}")
+        super().__init__(precision=precision)
         self.actor_network = actor_network
         self.qvalue_network = qvalue_network
         self.target_actor_network = copy.deepcopy(actor_network).requires_grad_(False)
         self.target_qvalue_network = copy.deepcopy(qvalue_network).requires_grad_(False)
         self.min_action, self.max_action = float(bounds[0]), float(bounds[1])
         self.alpha, self.policy_noise, self.noise_clip, self.gamma = alpha, policy_noise, noise_clip, gamma
-        self.precision = precision
-        self._set_in_keys()
-
-    def _set_in_keys(self) -> None:
-        keys = self.tensor_keys
-        now = [keys.observation, keys.task_context, keys.action]
-        self._in_keys = [*now, *(("next", k) for k in (keys.observation, keys.task_context, keys.reward,
-                                                       keys.terminated))]
-
-    def _autocast(self) -> AbstractContextManager:
-        dtype = PRECISIONS[self.precision]
-        device = self.qvalue_network.weights[0].device.type
-        return torch.autocast(device, dtype=dtype or torch.bfloat16, enabled=dtype is not None)
-
-    def _state(self, td: TensorDictBase, *prefix: str) -> tuple[torch.Tensor, torch.Tensor]:
-        keys = self.tensor_keys
-        return td.get((*prefix, keys.observation)), td.get((*prefix, keys.task_context))
 
     @torch.compiler.disable
     def _smoothing_noise(self, action: torch.Tensor) -> torch.Tensor:

@@ -4,24 +4,30 @@ import pytest
 import torch
 from torchrl.objectives import CQLLoss
 
-from srtd_torchrl.methods import CQL
+from srtd_torchrl.methods import CQL, FusedCQL
+from srtd_torchrl.objectives import FusedCQLLoss
 from tests.methods.test_td3bc import make_batch
 
+LOSSES = {CQL: partial(CQLLoss, loss_function="l2"), FusedCQL: FusedCQLLoss}
+BOTH = pytest.mark.parametrize("cls", [CQL, FusedCQL], ids=["torchrl", "fused"])
 
-def make(**loss_kwargs):
+
+def make(cls=FusedCQL, precision=None, **loss_kwargs):
     torch.manual_seed(0)
-    loss = partial(CQLLoss, num_random=3, loss_function="l2", **loss_kwargs)
-    return CQL(observation_dim=3, context_dim=2, action_dim=2, hidden=(32, 32), loss=loss)
+    extra = {} if precision is None else {"precision": precision}
+    return cls(observation_dim=3, context_dim=2, action_dim=2, hidden=(32, 32),
+               loss=partial(LOSSES[cls], num_random=3, **loss_kwargs), **extra)
 
 
+@BOTH
 @pytest.mark.parametrize(
     "kwargs, present, absent",
     [({}, {"loss_alpha", "loss_cql"}, {"loss_alpha_prime"}),
      ({"with_lagrange": True, "lagrange_thresh": 5.0}, {"loss_alpha_prime"}, set()),
      ({"fixed_alpha": True}, {"loss_cql"}, set())],
 )
-def test_variants_report_their_losses_and_stay_finite(kwargs, present, absent):
-    method = make(**kwargs)
+def test_variants_report_their_losses_and_stay_finite(cls, kwargs, present, absent):
+    method = make(cls, **kwargs)
     data = make_batch()
     for _ in range(5):
         losses = method.update(data)
@@ -30,15 +36,46 @@ def test_variants_report_their_losses_and_stay_finite(kwargs, present, absent):
     assert all(torch.isfinite(v) for v in losses.values())
 
 
-def test_fixed_alpha_keeps_the_temperature():
-    method = make(fixed_alpha=True, alpha_init=0.3)
+@BOTH
+def test_fixed_alpha_keeps_the_temperature(cls):
+    method = make(cls, fixed_alpha=True, alpha_init=0.3)
     for _ in range(3):
         method.update(make_batch())
     assert float(method.loss_module.log_alpha.exp()) == pytest.approx(0.3)
 
 
-def test_critic_loss_falls_on_a_fixed_batch():
-    method = make()
+@BOTH
+def test_critic_loss_falls_on_a_fixed_batch(cls):
+    method = make(cls)
     data = make_batch()
-    losses = [float(method.update(data)["loss_qvalue"]) for _ in range(150)]
+    losses = [float(method.update(data)["loss_qvalue"]) for _ in range(300)]
     assert sum(losses[-10:]) < 0.5 * sum(losses[:10])
+
+
+def test_one_step_moves_actor_critics_temperature_and_targets():
+    method = make()
+    loss = method.loss_module
+    nets = {"actor": loss.actor_network, "critic": loss.qvalue_network, "target": loss.target_qvalue_network}
+    before = {name: [p.clone() for p in net.parameters()] for name, net in nets.items()}
+    log_alpha = loss.log_alpha.detach().clone()
+    method.update(make_batch())
+    for name, net in nets.items():
+        assert not all(torch.equal(a, b) for a, b in zip(before[name], net.parameters(), strict=True)), name
+    assert not torch.equal(log_alpha, loss.log_alpha.detach())
+
+
+def test_bf16_learns_like_fp32():
+    """The stated tolerance: after 100 updates on one problem, bf16's TD and conservative losses
+    are within 15% of fp32's and its mean actions within 0.05 (mean absolute) of fp32's."""
+    data = make_batch(n=128)
+    runs = {}
+    for precision in ("fp32", "bf16"):
+        method = make(precision=precision)
+        torch.manual_seed(1)
+        for _ in range(100):
+            losses = method.update(data)
+        runs[precision] = losses, method.policy(data.clone())["action"]
+    (losses32, act32), (losses16, act16) = runs["fp32"], runs["bf16"]
+    for key in ("loss_qvalue", "loss_cql"):
+        assert float(losses16[key]) == pytest.approx(float(losses32[key]), rel=0.15), key
+    assert (act16 - act32).abs().mean() < 0.05

@@ -1,0 +1,96 @@
+"""CQL on the fused loss (:class:`~srtd_torchrl.objectives.FusedCQLLoss`): the fast default.
+
+Same networks, hyperparameters and update rule as :class:`~srtd_torchrl.methods.CQL` (the loop
+over TorchRL's ``CQLLoss``, ``method=cql_torchrl``): a tanh-Gaussian actor, twin critics (here
+one ensemble network), a learned temperature, and one Adam step (PyTorch's fused kernel) on the
+sum of the losses, each of which detaches what it must not move. The conservative term is the
+reference CQL(H) one (see the loss for how TorchRL's differs).
+
+Example:
+    >>> import torch
+    >>> from tensordict import TensorDict
+    >>> method = FusedCQL(observation_dim=3, context_dim=2, action_dim=2, hidden=(16,))
+    >>> n = 8
+    >>> batch = TensorDict({"observation": torch.randn(n, 3), "task_context": torch.zeros(n, 2),
+    ...     "action": torch.rand(n, 2) * 2 - 1, "next": {"observation": torch.randn(n, 3),
+    ...     "task_context": torch.zeros(n, 2), "reward": torch.randn(n, 1),
+    ...     "done": torch.zeros(n, 1, dtype=torch.bool), "terminated": torch.zeros(n, 1, dtype=torch.bool)}}, [n])
+    >>> sorted(k for k in method.update(batch).keys() if k.startswith("loss"))
+    ['loss_actor', 'loss_alpha', 'loss_cql', 'loss_qvalue']
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.modules import ProbabilisticActor
+
+from srtd_torchrl.methods.base import OfflineMethod, step
+from srtd_torchrl.modules import ObservationNormalizer
+from srtd_torchrl.modules.agents import make_tanh_gaussian_actor
+from srtd_torchrl.modules.ensemble import EnsembleMLP
+from srtd_torchrl.objectives.fused_cql import FusedCQLLoss
+
+OPTIMIZED_LOSSES = ("loss_actor", "loss_qvalue", "loss_cql", "loss_alpha", "loss_alpha_prime")
+
+
+class FusedCQL(OfflineMethod):
+    """CQL with a learned temperature; fixed-alpha and Lagrange variants through ``loss``.
+
+    Keyword Args:
+        observation_dim: size of ``observation``.
+        context_dim: size of ``task_context``.
+        action_dim: size of ``action``.
+        loss: ``(actor_network=, qvalue_network=, gamma=, precision=) -> FusedCQLLoss`` (or a subclass);
+            ``fixed_alpha=True`` or ``with_lagrange=True`` select the variants.
+        hidden: hidden layer sizes of actor and critics.
+        actor_lr: Adam learning rate of the actor (and alpha).
+        critic_lr: Adam learning rate of the critics (and alpha').
+        gamma: discount.
+        tau: Polyak coefficient of the target critics.
+        normalizer: observation normalization inside the networks.
+        precision: ``"fp32"`` or ``"bf16"`` (critics under autocast, float32 losses and weights).
+    """
+
+    def __init__(
+        self,
+        *,
+        observation_dim: int,
+        context_dim: int,
+        action_dim: int,
+        loss: Callable[..., FusedCQLLoss] = FusedCQLLoss,
+        hidden: Sequence[int] = (256, 256, 256),
+        actor_lr: float = 1e-4,
+        critic_lr: float = 3e-4,
+        gamma: float = 0.99,
+        tau: float = 0.005,
+        normalizer: ObservationNormalizer | None = None,
+        precision: str = "fp32",
+    ) -> None:
+        super().__init__()
+        self.actor = make_tanh_gaussian_actor(observation_dim=observation_dim, context_dim=context_dim,
+                                              action_dim=action_dim, hidden=tuple(hidden), normalizer=normalizer)
+        critics = EnsembleMLP(members=2, in_features=observation_dim + context_dim + action_dim, out_features=1,
+                              hidden=tuple(hidden), normalizer=normalizer)
+        self.loss_module = loss(actor_network=self.actor, qvalue_network=critics, gamma=gamma, precision=precision)
+        self.tau = tau
+        module = self.loss_module
+        groups = [{"params": list(self.actor.parameters()), "lr": actor_lr},
+                  {"params": list(critics.parameters()), "lr": critic_lr}]
+        if not module.fixed_alpha:
+            groups.append({"params": [module.log_alpha], "lr": actor_lr})
+        if module.with_lagrange:
+            groups.append({"params": [module.log_alpha_prime], "lr": critic_lr})
+        self.optimizers = {"all": torch.optim.Adam(groups, fused=True)}
+
+    @property
+    def policy(self) -> ProbabilisticActor:
+        return self.actor
+
+    def _update(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
+        out = self.loss_module(batch)
+        step(self.optimizers["all"], sum(out.get(k) for k in OPTIMIZED_LOSSES if k in out.keys()))
+        self.loss_module.update_targets(self.tau)
+        return {k: out.get(k) for k in out.keys() if k.startswith("loss_") or k == "alpha"}

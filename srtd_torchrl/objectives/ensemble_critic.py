@@ -1,0 +1,74 @@
+"""What the fused losses share: transition-batch keys, the ensemble critic and the precision.
+
+A subclass reads ``observation`` / ``task_context`` (now and under ``"next"``), ``action`` and
+``("next", reward | terminated)`` through :meth:`set_keys`, keeps its critics in
+``self.qvalue_network`` (an :class:`~srtd_torchrl.modules.EnsembleMLP`) and runs them under
+:meth:`_autocast`, which is bfloat16 autocast when ``precision="bf16"`` and a no-op for fp32.
+
+Example:
+    >>> from srtd_torchrl.objectives import FusedTD3BCLoss
+    >>> issubclass(FusedTD3BCLoss, EnsembleCriticLoss)
+    True
+"""
+
+from __future__ import annotations
+
+from contextlib import AbstractContextManager
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.utils import NestedKey
+
+from srtd_torchrl.modules.ensemble import EnsembleMLP
+from srtd_torchrl.objectives.keyed import KeyedLoss
+
+PRECISIONS = {"fp32": None, "bf16": torch.bfloat16}
+
+
+class EnsembleCriticLoss(KeyedLoss):
+    """Base of the losses whose critics are one ensemble network over ``obs ++ context ++ action``."""
+
+    @dataclass
+    class _AcceptedKeys:
+        """Keys of the transition batch; change them with :meth:`set_keys`.
+
+        Attributes:
+            observation: Defaults to ``"observation"`` (also read under ``"next"``).
+            task_context: Defaults to ``"task_context"`` (also read under ``"next"``).
+            action: Defaults to ``"action"``.
+            reward: read under ``"next"``. Defaults to ``"reward"``.
+            terminated: read under ``"next"``. Defaults to ``"terminated"``.
+        """
+
+        observation: NestedKey = "observation"
+        task_context: NestedKey = "task_context"
+        action: NestedKey = "action"
+        reward: NestedKey = "reward"
+        terminated: NestedKey = "terminated"
+
+    default_keys = _AcceptedKeys
+    tensor_keys: _AcceptedKeys
+    qvalue_network: EnsembleMLP
+
+    def __init__(self, *, precision: str) -> None:
+        super().__init__()
+        if precision not in PRECISIONS:
+            raise ValueError(f"precision: got {precision!r}, expected one of {sorted(PRECISIONS)}")
+        self.precision = precision
+        self._set_in_keys()
+
+    def _set_in_keys(self) -> None:
+        keys = self.tensor_keys
+        now = [keys.observation, keys.task_context, keys.action]
+        self._in_keys = [*now, *(("next", k) for k in (keys.observation, keys.task_context, keys.reward,
+                                                       keys.terminated))]
+
+    def _autocast(self) -> AbstractContextManager:
+        dtype = PRECISIONS[self.precision]
+        device = self.qvalue_network.weights[0].device.type
+        return torch.autocast(device, dtype=dtype or torch.bfloat16, enabled=dtype is not None)
+
+    def _state(self, td: TensorDictBase, *prefix: str) -> tuple[torch.Tensor, torch.Tensor]:
+        keys = self.tensor_keys
+        return td.get((*prefix, keys.observation)), td.get((*prefix, keys.task_context))
