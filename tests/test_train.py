@@ -15,7 +15,8 @@ def store(tmp_path_factory):
     return synthetic_mt10_store(tmp_path_factory.mktemp("store"))
 
 
-SMALL = {"td3bc": [], "td3bc_torchrl": [], "cql": ["method.loss.num_random=2"], "pcgrad": [],
+SMALL = {"td3bc": [], "td3bc_torchrl": [], "cql": ["method.loss.num_random=2"], "cql_torchrl": ["method.loss.num_random=2"],
+         "pcgrad": [],
          "softmod": ["method.body.hidden=32", "method.body.representation=16", "method.loss.num_random=2"],
          "softmod_td3bc": ["method.body.hidden=32", "method.body.representation=16"]}
 

@@ -1,18 +1,21 @@
-# CQL with one-hot task conditioning, on torchrl.objectives.CQLLoss (tanh-Gaussian actor).
-# Variants: method.loss.fixed_alpha=true (fixed temperature), method.loss.with_lagrange=true.
+# CQL(H) with one-hot task conditioning (tanh-Gaussian actor, twin critics, learned temperature):
+# the fused fast step (srtd_torchrl.objectives.FusedCQLLoss, every Q-value of an update in one
+# batched ensemble pass), with the reference code's conservative term. method=cql_torchrl runs
+# TorchRL's CQLLoss. Variants: method.loss.fixed_alpha=true, method.loss.with_lagrange=true.
 name: cql
 conditioning: one_hot
-_target_: srtd_torchrl.methods.CQL
+_target_: srtd_torchrl.methods.FusedCQL
 hidden: [256, 256, 256]          # as TD3+BC (Table 1)
 actor_lr: 1.0e-4                 # Table 1's learning rate
 critic_lr: 1.0e-4
 gamma: 0.99
 tau: 0.005
-loss:
-  _target_: torchrl.objectives.CQLLoss
+precision: fp32                  # bf16: autocast critics on bfloat16 (AMX on this CPU), float32 losses
+loss:                            # swap with method.loss._target_=your_module.YourLoss (a FusedCQLLoss subclass)
+  _target_: srtd_torchrl.objectives.FusedCQLLoss
   _partial_: true
   loss_function: l2
-  num_random: 10                 # sampled actions for the CQL term (CQL paper)
+  num_random: 10                 # sampled actions of each kind per state (CQL paper)
   temperature: 1.0
   min_q_weight: 1.0
   fixed_alpha: false
@@ -20,4 +23,4 @@ loss:
   with_lagrange: false
   lagrange_thresh: 5.0
   deterministic_backup: true
-  max_q_backup: false
+  chunk_rows: 1024               # critic rows per batched call: keeps activations in cache (same values)

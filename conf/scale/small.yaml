@@ -31,7 +31,7 @@ scripted:
   expert_success: 0.9
 
 train:
-  updates: {default: 20000, cql: 2000}   # CQL's update costs ~30x TD3+BC's here: same wall-clock budget
+  updates: {default: 20000, cql: 2000, cql_torchrl: 2000}   # a CQL update costs 15-30x a TD3+BC one here: about the same wall-clock budget
   batch_size: 256
   eval_every: 10000
   eval_episodes: 10

@@ -1,4 +1,4 @@
-"""CDS, Conservative Data Sharing (Yu et al. 2021), on CQL with one-hot task conditioning.
+"""CDS, Conservative Data Sharing (Yu et al. 2021), on the fused CQL with one-hot task conditioning.
 
 Each update also offers every transition of the batch to one other task, drawn uniformly,
 relabelled with that task's reward (the batch's ``("next", "task_rewards")`` column, see
@@ -24,16 +24,16 @@ import torch
 from tensordict import TensorDictBase
 
 from srtd_torchrl.data.task_rewards import TASK_REWARDS_KEY
-from srtd_torchrl.methods.cql import CQL
+from srtd_torchrl.methods.fused_cql import FusedCQL
 from srtd_torchrl.modules.agents import TASK_CONTEXT
 
 
-class CDS(CQL):
+class CDS(FusedCQL):
     """CQL on the batch plus the relabelled transitions that pass the conservative threshold.
 
     Keyword Args:
         percentile: the target task's own Q-value percentile a shared transition must reach (0..100).
-        **cql: everything :class:`~srtd_torchrl.methods.CQL` takes; ``context_dim`` is the number
+        **cql: everything :class:`~srtd_torchrl.methods.FusedCQL` takes; ``context_dim`` is the number
             of tasks (one-hot conditioning).
     """
 
@@ -60,13 +60,9 @@ class CDS(CQL):
     @torch.no_grad()
     def conservative_q(self, batch: TensorDictBase) -> torch.Tensor:
         """``min_k Q_k(s, a, context)`` of the CQL critics, ``[B]``."""
-        loss = self.loss_module
-        inputs = batch.select(*loss.qvalue_network.in_keys)
-        values = []
-        for params in loss.qvalue_network_params.unbind(0):
-            with params.to_module(loss.qvalue_network):
-                values.append(loss.qvalue_network(inputs.clone(False)).get("state_action_value"))
-        return torch.stack(values).amin(0).squeeze(-1)
+        keys = self.loss_module.tensor_keys
+        critics = self.loss_module.qvalue_network
+        return critics(*(batch.get(k) for k in (keys.observation, keys.task_context, keys.action))).amin(0).squeeze(-1)
 
     def share(self, batch: TensorDictBase) -> tuple[TensorDictBase, torch.Tensor]:
         """The relabelled transitions that pass their target task's threshold, and the kept mask."""
