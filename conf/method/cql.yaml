@@ -23,4 +23,4 @@ loss:                            # swap with method.loss._target_=your_module.Yo
   with_lagrange: false
   lagrange_thresh: 5.0
   deterministic_backup: true
-  chunk_rows: 1024               # critic rows per batched call: keeps activations in cache (same values)
+  chunk_rows: 1024               # critic rows per batched call, cache-sized for a CPU (null: one call, for a GPU)

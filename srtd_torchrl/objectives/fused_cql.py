@@ -80,9 +80,9 @@ class FusedCQLLoss(EnsembleCriticLoss):
         loss_function: TD error distance, ``"l2"`` (the reference's MSE), ``"l1"`` or ``"smooth_l1"``.
         gamma: discount.
         precision: ``"fp32"`` or ``"bf16"`` (critics under autocast; the policy and losses in float32).
-        chunk_rows: about how many ``(s, a)`` rows go through the critics per batched call. The
-            values do not depend on it; on a CPU, calls that keep their activations in cache
-            run faster than one call over all ``B (1 + 3N)`` rows.
+        chunk_rows: about how many ``(s, a)`` rows go through the critics per batched call, or
+            ``None`` for all ``B (1 + 3N)`` in one (what a GPU wants). The values do not depend
+            on it; on a CPU, calls whose activations stay in cache run faster than one big call.
     """
 
     def __init__(
@@ -90,7 +90,7 @@ class FusedCQLLoss(EnsembleCriticLoss):
         temperature: float = 1.0, min_q_weight: float = 1.0, alpha_init: float = 1.0, fixed_alpha: bool = False,
         target_entropy: str | float = "auto", with_lagrange: bool = False, lagrange_thresh: float = 5.0,
         deterministic_backup: bool = True, loss_function: str = "l2", gamma: float = 0.99, precision: str = "fp32",
-        chunk_rows: int = 1024,
+        chunk_rows: int | None = 1024,
     ) -> None:
         super().__init__(precision=precision)
         if num_random < 1:
@@ -171,8 +171,8 @@ class FusedCQLLoss(EnsembleCriticLoss):
         return loss_qvalue, loss_cql, {"loss_alpha_prime": loss_alpha_prime}
 
     def _chunked_q(self, observation: torch.Tensor, context: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        """Both critics on every ``(s, a_j)``, a few states at a time so that each call's activations stay in cache."""
-        states = max(1, self.chunk_rows // actions.shape[-2])
+        """Both critics on every ``(s, a_j)``, ``chunk_rows`` rows of whole states per call."""
+        states = actions.shape[0] if self.chunk_rows is None else max(1, self.chunk_rows // actions.shape[-2])
         values = []
         for obs, ctx, act in zip(observation.split(states), context.split(states), actions.split(states), strict=True):
             rows = act.shape[:-1]

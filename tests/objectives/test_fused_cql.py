@@ -134,7 +134,7 @@ def test_chunking_the_critic_pass_changes_nothing(pair):
     _, fused = pair
     data = batch()
     values = []
-    for chunk_rows in (1, 7, 10**6):
+    for chunk_rows in (1, 7, None):
         fused.chunk_rows = chunk_rows
         torch.manual_seed(4)
         td, cql, _ = fused.qvalue_loss(data)
