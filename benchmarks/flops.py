@@ -1,4 +1,4 @@
-"""Analytic FLOPs of one TD3+BC update and this machine's matrix-multiply throughput.
+"""Analytic FLOPs of one TD3+BC or CQL update and this machine's matrix-multiply throughput.
 
 A linear layer ``[B, i] -> [B, o]`` costs ``2 B i o`` FLOPs forward; its backward costs as much
 again for the weight gradient and again for the input gradient (skipped for the first layer,
@@ -28,6 +28,22 @@ def td3bc_update_flops(*, batch: int, observation_dim: int, action_dim: int, hid
     critic_step = actor + 2 * critic + 2 * critic + 2 * (2 * critic - critic_first)  # targets, forward, backward
     actor_step = actor + critic + critic + (2 * actor - actor_first)  # pi, Q1, dQ1/da, actor backward
     return critic_step + actor_step / policy_delay
+
+
+def cql_update_flops(*, batch: int, observation_dim: int, action_dim: int, hidden: tuple[int, ...],
+                     num_random: int = 10) -> float:
+    """FLOPs of one CQL(H) update with the policy run once per state (``FusedCQLLoss``).
+
+    The critics score ``1 + 3 num_random`` actions per state (forward and backward), the target
+    critics one; the policy runs on ``s'`` and twice on ``s`` (CQL samples, then the actor loss,
+    whose backward also runs through both critics to the action).
+    """
+    actor, actor_first = linear_flops(batch, [observation_dim, *hidden, 2 * action_dim])
+    critic, critic_first = linear_flops(batch, [observation_dim + action_dim, *hidden, 1])
+    rows = 1 + 3 * num_random
+    critic_step = 2 * critic + 2 * rows * (critic + 2 * critic - critic_first)  # targets; scored rows fwd + bwd
+    actor_step = 3 * actor + (2 * actor - actor_first) + 2 * (2 * critic)  # pi(s'), pi(s) x2, backward; Q fwd + dQ/da
+    return critic_step + actor_step
 
 
 def matmul_gflops(dtype: torch.dtype, m: int, k: int, n: int, *, seconds: float = 1.0) -> float:

@@ -3,16 +3,20 @@
 Every project row is built from its real ``conf/method`` entry at ``scale=paper`` (appendix
 networks, batch 1280; SRTD pre-training 2048) and timed on a synthetic MT10-shaped source (obs
 39, act 4, 10 tasks, random relabelled rewards for CDS) with sampling from the project's replay
-buffer inside the loop, as in training. The references: ``plain_td3bc`` (TD3+BC hand-written in
-plain PyTorch, ``plain_td3bc.py``) and ``td3bc_torchrl`` / ``cql`` (the straightforward loop
-over TorchRL's ``TD3BCLoss`` / ``CQLLoss``). Rows are timed in interleaved rounds (every row
-once per round; the median round is reported), so a machine whose speed drifts slows every row
-alike. The same run measures the fp32 and bf16 matrix-multiply peaks, the analytic FLOPs of a
-TD3+BC update (``flops.py``) and the sampler's transitions/s and windows/s. Prints tables and
-writes ``benchmarks/results/throughput-<date>.json``.
+buffer inside the loop, as in training. The references: ``plain_td3bc`` / ``plain_cql`` (TD3+BC
+and CQL hand-written in plain PyTorch, ``plain_td3bc.py`` / ``plain_cql.py``) and
+``td3bc_torchrl`` / ``cql_torchrl`` (the straightforward loop over TorchRL's ``TD3BCLoss`` /
+``CQLLoss``); each row's ratio is against the TorchRL loop of its family. Rows are timed in
+interleaved rounds (every row once per round; the median round is reported), so a machine whose
+speed drifts slows every row alike; each row lives in its own process, as a training run does (in
+one process, a step after CQL's gigabyte-sized ones ran up to 2x slower here). The same run
+measures the fp32 and bf16 matrix-multiply peaks, the analytic FLOPs of a TD3+BC and a CQL update
+(``flops.py``) and the sampler's transitions/s and windows/s. Prints tables and writes
+``benchmarks/results/throughput-<date>.json``.
 
     python benchmarks/throughput.py                         # everything, about 10 minutes on 2 cores
     python benchmarks/throughput.py --methods td3bc td3bc:bf16 td3bc_torchrl --rounds 5
+    python benchmarks/throughput.py --methods cql cql:bf16 plain_cql cql_torchrl
 """
 
 from __future__ import annotations
@@ -20,16 +24,20 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
+import multiprocessing
 import os
 import platform
 import statistics
 import time
+import traceback
 from collections.abc import Callable
+from multiprocessing.connection import Connection
 from pathlib import Path
 
 import torch
-from flops import matmul_gflops, td3bc_update_flops
+from flops import cql_update_flops, matmul_gflops, td3bc_update_flops
 from hydra import compose, initialize_config_module
+from plain_cql import PlainCQL
 from plain_td3bc import PlainTD3BC
 from tensordict import TensorDict
 
@@ -52,14 +60,19 @@ VARIANTS = {  # row -> (conf/method entry, extra overrides)
     "srtd_agent:bf16": ("srtd", ["method.precision=bf16"]),
     "td3bc_torchrl": ("td3bc_torchrl", []),
     "cql": ("cql", []),
+    "cql:bf16": ("cql", ["method.precision=bf16"]),
+    "cql_torchrl": ("cql_torchrl", []),
     "cds": ("cds", []),
     "pcgrad": ("pcgrad", []),
     "softmod": ("softmod", []),
     "softmod_td3bc": ("softmod_td3bc", []),
 }
-ROWS = [*VARIANTS, "plain_td3bc", "srtd_pretrain"]
+ROWS = [*VARIANTS, "plain_td3bc", "plain_cql", "srtd_pretrain"]
 TD3BC_ROWS = {"td3bc": TASKS, "td3bc:bf16": TASKS, "td3bc:bf16+compile": TASKS, "td3bc_torchrl": TASKS,
               "plain_td3bc": TASKS, "srtd_agent": LATENT, "srtd_agent:bf16": LATENT}  # row -> context size
+CQL_ROWS = ("cql", "cql:bf16", "plain_cql")  # rows whose update is the reference CQL(H) math
+BASELINES = {"td3bc_torchrl": (*TD3BC_ROWS, "pcgrad", "softmod_td3bc"),  # TorchRL loop -> the rows it is for
+             "cql_torchrl": (*CQL_ROWS, "cql_torchrl", "cds", "softmod")}
 
 
 def synthetic_transitions(n: int, seed: int = 0) -> TensorDict:
@@ -102,8 +115,8 @@ def build_row(name: str, data: TensorDict, batch_override: int | None) -> tuple[
         return learner.update, buffer.sample, batch
     cfg = compose("train", overrides=["method=td3bc", "scale=paper"])
     batch = batch_override or int(cfg.scale.train.batch_size)
-    if name == "plain_td3bc":
-        learner = PlainTD3BC(observation_dim=OBS + TASKS, action_dim=ACT)
+    if name in ("plain_td3bc", "plain_cql"):
+        learner = (PlainTD3BC if name == "plain_td3bc" else PlainCQL)(observation_dim=OBS + TASKS, action_dim=ACT)
         return learner.update, memmap_buffer(data, batch_size=batch, seed=0).sample, batch
     entry, overrides = VARIANTS[name]
     cfg = compose("train", overrides=[f"method={entry}", "scale=paper", "seed=0", *overrides])
@@ -113,10 +126,6 @@ def build_row(name: str, data: TensorDict, batch_override: int | None) -> tuple[
     return method.update, memmap_buffer(source, batch_size=batch, seed=0).sample, batch
 
 
-def name_is_agent(row: dict) -> bool:
-    return row["method"] != "srtd_pretrain"
-
-
 def timed_block(update: Callable, sample: Callable, *, seconds: float, min_updates: int = 2) -> float:
     """Updates/s over a block of at least ``seconds`` (sampling included)."""
     done, start = 0, time.perf_counter()
@@ -124,6 +133,56 @@ def timed_block(update: Callable, sample: Callable, *, seconds: float, min_updat
         update(sample())
         done += 1
     return done / (time.perf_counter() - start)
+
+
+def serve_row(conn: Connection, name: str, batch_override: int | None, threads: int, warmup: int) -> None:
+    """A row's process: build and warm the row, send its batch size, then time a block per request."""
+    try:
+        torch.set_num_threads(threads)
+        with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
+            update, sample, batch = build_row(name, synthetic_transitions(50 * EPISODE * TASKS), batch_override)
+        for _ in range(warmup):
+            update(sample())
+        conn.send(batch)
+        while (seconds := conn.recv()) is not None:
+            conn.send(timed_block(update, sample, seconds=seconds))
+    except Exception:  # the parent raises it with the row's name
+        conn.send(traceback.format_exc())
+
+
+class RowProcess:
+    """One benchmark row in its own process; only the row asked to :meth:`time` runs."""
+
+    def __init__(self, name: str, *, batch_override: int | None, threads: int, warmup: int) -> None:
+        context = multiprocessing.get_context("fork")  # start before the parent runs parallel kernels
+        self.name = name
+        self._conn, child = context.Pipe()
+        self._process = context.Process(target=serve_row, args=(child, name, batch_override, threads, warmup),
+                                        daemon=True)
+        self._process.start()
+        child.close()
+
+    def _receive(self) -> float | int:
+        try:
+            reply = self._conn.recv()
+        except EOFError:
+            raise RuntimeError(f"row {self.name}: its process died (exit code {self._process.exitcode})") from None
+        if isinstance(reply, str):
+            raise RuntimeError(f"row {self.name} failed:\n{reply}")
+        return reply
+
+    def batch(self) -> int:
+        """Wait until the row is built and warmed up; its batch size."""
+        return int(self._receive())
+
+    def time(self, seconds: float) -> float:
+        """Updates/s over one timed block."""
+        self._conn.send(seconds)
+        return float(self._receive())
+
+    def close(self) -> None:
+        self._conn.send(None)
+        self._process.join()
 
 
 def sampler_rates(data: TensorDict, *, batch: int, window_batch: int, n: int, seconds: float) -> dict[str, float]:
@@ -150,6 +209,9 @@ def main() -> None:
     parser.add_argument("--batch", type=int, default=None, help="override the paper batch sizes (1280; SRTD 2048)")
     parser.add_argument("--output-dir", type=Path, default=RESULTS, help="where the JSON goes")
     args = parser.parse_args()
+    workers = {name: RowProcess(name, batch_override=args.batch, threads=args.threads, warmup=args.warmup)
+               for name in args.methods}  # built and warmed up side by side, then timed one at a time
+    batches = {name: worker.batch() for name, worker in workers.items()}
     torch.set_num_threads(args.threads)
     data = synthetic_transitions(50 * EPISODE * TASKS)
     peaks = {"fp32_square_1024": matmul_gflops(torch.float32, 1024, 1024, 1024),
@@ -157,37 +219,38 @@ def main() -> None:
              "bf16_square_1024": matmul_gflops(torch.bfloat16, 1024, 1024, 1024),
              "bf16_layer": matmul_gflops(torch.bfloat16, 1280, 256, 256)}
     print("matmul GFLOP/s: " + ", ".join(f"{k} {v:.0f}" for k, v in peaks.items()), flush=True)
-    with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
-        built = {name: build_row(name, data, args.batch) for name in args.methods}
-    for update, sample, _ in built.values():
-        for _ in range(args.warmup):
-            update(sample())
-    rates: dict[str, list[float]] = {name: [] for name in built}
+    rates: dict[str, list[float]] = {name: [] for name in workers}
     for round_ in range(args.rounds):
-        for name, (update, sample, _) in built.items():
-            rates[name].append(timed_block(update, sample, seconds=args.seconds))
+        for name, worker in workers.items():
+            rates[name].append(worker.time(args.seconds))
         print(f"round {round_ + 1}/{args.rounds}: " + ", ".join(f"{k} {v[-1]:.2f}" for k, v in rates.items()),
               flush=True)
+    for worker in workers.values():
+        worker.close()
     rows = []
-    for name, (_, _, batch) in built.items():
+    for name, batch in batches.items():
         row = {"method": name, "batch": batch, "updates_per_s": statistics.median(rates[name]),
                "rounds": rates[name]}
+        flops = None
         if name in TD3BC_ROWS:
             flops = td3bc_update_flops(batch=batch, observation_dim=OBS + TD3BC_ROWS[name], action_dim=ACT,
                                        hidden=(256, 256, 256))
+        elif name in CQL_ROWS:
+            flops = cql_update_flops(batch=batch, observation_dim=OBS + TASKS, action_dim=ACT, hidden=(256, 256, 256))
+        if flops is not None:
             peak = peaks["bf16_layer" if "bf16" in name else "fp32_layer"]
             row |= {"gflop_per_update": flops / 1e9, "gflops": flops * row["updates_per_s"] / 1e9}
             row["fraction_of_peak"] = row["gflops"] / peak
         rows.append(row)
     by_name = {r["method"]: r["updates_per_s"] for r in rows}
-    for base in ("td3bc_torchrl", "cql"):
-        if base in by_name:
-            for row in rows:
-                row[f"vs_{base}"] = row["updates_per_s"] / by_name[base]
-    print("\n| row | batch | updates/s | vs TorchRL TD3BCLoss loop | GFLOP/s | of matmul peak |")
+    for row in rows:
+        base = next((b for b, family in BASELINES.items() if row["method"] in family and b in by_name), None)
+        if base is not None:
+            row["baseline"], row["vs_baseline"] = base, row["updates_per_s"] / by_name[base]
+    print("\n| row | batch | updates/s | vs its TorchRL loop | GFLOP/s | of matmul peak |")
     print("|---|---|---|---|---|---|")
     for row in rows:
-        ratio = f"{row['vs_td3bc_torchrl']:.2f}x" if "vs_td3bc_torchrl" in row and name_is_agent(row) else "n/a"
+        ratio = f"{row['vs_baseline']:.2f}x ({row['baseline']})" if "baseline" in row else "n/a"
         gflops = f"{row['gflops']:.0f}" if "gflops" in row else ""
         frac = f"{row['fraction_of_peak']:.0%}" if "fraction_of_peak" in row else ""
         print(f"| {row['method']} | {row['batch']} | {row['updates_per_s']:.2f} | {ratio} | {gflops} | {frac} |")
