@@ -95,6 +95,8 @@ class FusedCQLLoss(EnsembleCriticLoss):
         super().__init__(precision=precision)
         if num_random < 1:
             raise ValueError(f"num_random: got {num_random}, expected at least 1")
+        if chunk_rows is not None and chunk_rows < 1:
+            raise ValueError(f"chunk_rows: got {chunk_rows}, expected at least 1 or None (all rows in one call)")
         self.actor_network = actor_network
         self.qvalue_network = qvalue_network
         self.target_qvalue_network = copy.deepcopy(qvalue_network).requires_grad_(False)

@@ -183,8 +183,10 @@ def test_entropy_bonus_enters_the_target_without_deterministic_backup(pair):
     assert not torch.allclose(losses[0], losses[1])
 
 
-def test_no_sampled_actions_is_refused():
+@pytest.mark.parametrize("kwargs, message", [({"num_random": 0}, "num_random: got 0"),
+                                             ({"chunk_rows": 0}, "chunk_rows: got 0")])
+def test_bad_sizes_are_refused(kwargs, message):
     actor = make_tanh_gaussian_actor(observation_dim=OBS, context_dim=CTX, action_dim=ACT, hidden=HIDDEN)
     critics = EnsembleMLP(members=2, in_features=OBS + CTX + ACT, out_features=1, hidden=HIDDEN)
-    with pytest.raises(ValueError, match="num_random: got 0"):
-        FusedCQLLoss(actor_network=actor, qvalue_network=critics, num_random=0)
+    with pytest.raises(ValueError, match=message):
+        FusedCQLLoss(actor_network=actor, qvalue_network=critics, **kwargs)
