@@ -21,10 +21,11 @@ from pathlib import Path
 
 import torch
 from tensordict import TensorDictBase
-from torchrl.data import LazyMemmapStorage, RandomSampler, TensorDictReplayBuffer
+from torchrl.data import RandomSampler, TensorDictReplayBuffer
 from torchrl.data.replay_buffers.samplers import Sampler
 
 from srtd_torchrl.data.mix_data import MixData
+from srtd_torchrl.data.packed_storage import PackedMemmapStorage
 from srtd_torchrl.data.samplers import WindowSampler
 from srtd_torchrl.errors import MixError
 
@@ -72,10 +73,11 @@ def memmap_buffer(
     data: TensorDictBase, *, sampler: Sampler | None = None, batch_size: int, seed: int = 0,
     scratch_dir: str | Path | None = None,
 ) -> TensorDictReplayBuffer:
-    """A seeded ``TensorDictReplayBuffer`` over a ``LazyMemmapStorage`` holding ``data``
-    (uniform transitions unless a ``sampler`` is given)."""
+    """A seeded ``TensorDictReplayBuffer`` over a memmap storage holding ``data`` (uniform
+    transitions unless a ``sampler`` is given); batches are read from a packed copy
+    (:class:`~srtd_torchrl.data.packed_storage.PackedMemmapStorage`)."""
     buffer = TensorDictReplayBuffer(
-        storage=LazyMemmapStorage(data.batch_size[0], scratch_dir=scratch_dir),
+        storage=PackedMemmapStorage(data.batch_size[0], scratch_dir=scratch_dir),
         sampler=sampler or RandomSampler(),
         batch_size=batch_size,
         generator=torch.Generator().manual_seed(seed),
