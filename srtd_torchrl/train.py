@@ -20,6 +20,7 @@ from typing import Any
 import hydra
 import torch
 from hydra.core.hydra_config import HydraConfig
+from hydra.errors import InstantiationException
 from omegaconf import DictConfig, OmegaConf
 from torchrl.data import TensorDictReplayBuffer
 from torchrl.record.loggers import get_logger
@@ -69,8 +70,13 @@ def build_method(cfg: DictConfig, *, observation_dim: int, context_dim: int, act
     spec = OmegaConf.to_container(cfg.method, resolve=True)
     for key in PIPELINE_KEYS:  # read by the pipeline, not by the agent
         spec.pop(key, None)
-    return hydra.utils.instantiate(spec, observation_dim=observation_dim, context_dim=context_dim,
-                                   action_dim=action_dim, normalizer=normalizer, _convert_="all")
+    try:
+        return hydra.utils.instantiate(spec, observation_dim=observation_dim, context_dim=context_dim,
+                                       action_dim=action_dim, normalizer=normalizer, _convert_="all")
+    except InstantiationException as err:
+        if isinstance(err.__cause__, ValueError):  # a setting the method or its loss refused
+            raise SrtdError(f"conf/method/{cfg.method.name}.yaml", "method", str(err.__cause__)) from None
+        raise
 
 
 def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> TrainingSetup:

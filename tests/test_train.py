@@ -6,7 +6,7 @@ import pytest
 from hydra.errors import MissingConfigException
 
 from srtd_torchrl.errors import DatasetError, MixError, SrtdError
-from srtd_torchrl.train import prepare, run_training
+from srtd_torchrl.train import build_method, prepare, run_training
 from tests.train_fixtures import recorded_mt10_store, synthetic_mt10_store, train_cfg
 
 
@@ -168,3 +168,11 @@ def test_cds_relabels_a_recorded_mix_and_trains(tmp_path):
 def test_cds_refuses_datasets_it_cannot_replay(store, tmp_path):
     with pytest.raises(DatasetError, match="config_index: missing"):
         prepare(train_cfg(store.root, "method=cds", "method.loss.num_random=2"), tmp_path)
+
+
+@pytest.mark.parametrize("override, problem", [("method.loss.chunk_rows=0", "chunk_rows: got 0"),
+                                               ("method.precision=fp16", "precision: got 'fp16'")])
+def test_a_refused_method_setting_names_the_method_config(store, override, problem):
+    cfg = train_cfg(store.root, "method=cql", override)
+    with pytest.raises(SrtdError, match=f"conf/method/cql.yaml: method: {problem}"):
+        build_method(cfg, observation_dim=3, context_dim=2, action_dim=2, normalizer=None)
