@@ -58,16 +58,18 @@ class PackedMemmapStorage(LazyMemmapStorage):
     def _pack(self) -> None:
         stored = self._storage[: self._len_along_dim0]
         groups: dict[torch.dtype, list[torch.Tensor]] = {}
+        widths: dict[torch.dtype, int] = {}
         self._columns = []
         for key, leaf in stored.items(include_nested=True, leaves_only=True):
             flat = leaf.reshape(leaf.shape[0], -1)
-            start = sum(part.shape[1] for part in groups.get(leaf.dtype, []))
-            self._columns.append(_Column(key, leaf.dtype, start, start + flat.shape[1], leaf.shape[1:]))
+            start = widths.get(leaf.dtype, 0)
+            widths[leaf.dtype] = start + flat.shape[1]
+            self._columns.append(_Column(key, leaf.dtype, start, widths[leaf.dtype], leaf.shape[1:]))
             groups.setdefault(leaf.dtype, []).append(flat)
         self._packed = {dtype: torch.cat(parts, dim=1) for dtype, parts in groups.items()}
 
     def get(self, index: Any) -> Any:
-        if not isinstance(index, torch.Tensor) or not is_tensordict_storage(self):
+        if not isinstance(index, torch.Tensor) or not (self.initialized and isinstance(self._storage, TensorDictBase)):
             return super().get(index)
         if self._packed is None:
             self._pack()
@@ -78,7 +80,3 @@ class PackedMemmapStorage(LazyMemmapStorage):
             batch.set(column.key, values.reshape(*index.shape, *column.shape))
         return batch
 
-
-def is_tensordict_storage(storage: LazyMemmapStorage) -> bool:
-    """Whether the storage is initialized and holds a TensorDict (what packing needs)."""
-    return storage.initialized and isinstance(storage._storage, TensorDictBase)

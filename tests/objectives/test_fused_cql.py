@@ -8,7 +8,8 @@ from torchrl.objectives import CQLLoss
 
 from srtd_torchrl.modules import EnsembleMLP, make_qvalue, make_tanh_gaussian_actor
 from srtd_torchrl.objectives import FusedCQLLoss
-from tests.objectives.test_fused_td3bc import ACT, CTX, HIDDEN, OBS, batch, linear_layers
+from tests.objectives.test_fused_td3bc import ACT, CTX, HIDDEN, OBS, batch
+from tests.objectives.torchrl_pairs import assert_critic_grads_equal, copy_critics, copy_params
 
 N = 3  # sampled actions of each kind per state
 
@@ -17,16 +18,8 @@ def fused_from_torchrl(reference: CQLLoss, actor, **kwargs) -> FusedCQLLoss:
     """A FusedCQLLoss holding exactly the reference's actor, critic and target-critic weights."""
     critics = EnsembleMLP(members=2, in_features=OBS + CTX + ACT, out_features=1, hidden=HIDDEN)
     fused = FusedCQLLoss(actor_network=copy.deepcopy(actor), qvalue_network=critics, num_random=N, **kwargs)
-    with torch.no_grad():
-        for net, params in ((fused.qvalue_network, reference.qvalue_network_params),
-                            (fused.target_qvalue_network, reference.target_qvalue_network_params)):
-            for (w, b), (ref_w, ref_b) in zip(zip(net.weights, net.biases, strict=True), linear_layers(params),
-                                              strict=True):
-                w.copy_(ref_w.transpose(1, 2))
-                b.copy_(ref_b.unsqueeze(1))
-        for p, ref in zip(fused.actor_network.parameters(), reference.actor_network_params.values(True, True),
-                          strict=True):
-            p.copy_(ref)
+    copy_critics(fused, reference)
+    copy_params(fused.actor_network, reference.actor_network_params)
     return fused
 
 
@@ -56,14 +49,7 @@ def test_td_loss_and_gradients_equal_torchrl_cqlloss(pair):
     torch.manual_seed(1)
     loss, _, _ = fused.qvalue_loss(data)
     torch.testing.assert_close(loss, ref_loss)
-    ref_params = reference.qvalue_network_params
-    ref_grads = TensorDict(dict(zip(ref_params.flatten_keys(".").keys(),
-                                    torch.autograd.grad(ref_loss, list(ref_params.values(True, True))), strict=True)), [])
-    grads = critic_grads(loss, fused.qvalue_network)
-    layers = linear_layers(ref_grads.unflatten_keys("."))
-    for i, (ref_w, ref_b) in enumerate(layers):
-        torch.testing.assert_close(grads[i], ref_w.transpose(1, 2))
-        torch.testing.assert_close(grads[len(layers) + i], ref_b.unsqueeze(1))
+    assert_critic_grads_equal(loss, ref_loss, fused.qvalue_network, reference)
 
 
 def test_actor_and_temperature_losses_equal_torchrl_cqlloss(pair):

@@ -7,6 +7,7 @@ from torchrl.objectives import TD3BCLoss
 
 from srtd_torchrl.modules import EnsembleMLP, make_deterministic_actor, make_qvalue
 from srtd_torchrl.objectives import FusedTD3BCLoss
+from tests.objectives.torchrl_pairs import assert_critic_grads_equal, copy_critics, copy_params
 
 OBS, CTX, ACT, HIDDEN = 5, 3, 2, (32, 32)
 
@@ -23,27 +24,13 @@ def batch(n=64, seed=0):
     }, [n])
 
 
-def linear_layers(params: TensorDict) -> list[tuple[torch.Tensor, torch.Tensor]]:
-    """(weight [K, out, in], bias [K, out]) of each Linear in a TorchRL loss's stacked parameters, in order."""
-    flat = params.flatten_keys(".")
-    prefixes = sorted({k.rsplit(".", 1)[0] for k in flat.keys()}, key=lambda p: int(p.rsplit(".", 1)[1]))
-    return [(flat[f"{p}.weight"], flat[f"{p}.bias"]) for p in prefixes]
-
-
 def fused_from_torchrl(reference: TD3BCLoss, actor) -> FusedTD3BCLoss:
     """A FusedTD3BCLoss holding exactly the reference's online and target weights."""
     critics = EnsembleMLP(members=2, in_features=OBS + CTX + ACT, out_features=1, hidden=HIDDEN)
     fused = FusedTD3BCLoss(actor_network=copy.deepcopy(actor), qvalue_network=critics, gamma=0.99)
-    with torch.no_grad():
-        for net, params in ((fused.qvalue_network, reference.qvalue_network_params),
-                            (fused.target_qvalue_network, reference.target_qvalue_network_params)):
-            for (w, b), (ref_w, ref_b) in zip(zip(net.weights, net.biases, strict=True), linear_layers(params), strict=True):
-                w.copy_(ref_w.transpose(1, 2))
-                b.copy_(ref_b.unsqueeze(1))
-        for net, params in ((fused.actor_network, reference.actor_network_params),
-                            (fused.target_actor_network, reference.target_actor_network_params)):
-            for p, ref in zip(net.parameters(), params.values(True, True), strict=True):
-                p.copy_(ref)
+    copy_critics(fused, reference)
+    copy_params(fused.actor_network, reference.actor_network_params)
+    copy_params(fused.target_actor_network, reference.target_actor_network_params)
     return fused
 
 
@@ -72,15 +59,7 @@ def test_critic_loss_and_gradients_equal_torchrl_td3bcloss(pair):
     loss, meta = fused.qvalue_loss(data)
     torch.testing.assert_close(loss, ref_loss)
     assert meta["pred_value"].shape == (2, 64)
-    ref_params = reference.qvalue_network_params
-    ref_grads = TensorDict(dict(zip(ref_params.flatten_keys(".").keys(),
-                                    torch.autograd.grad(ref_loss, list(ref_params.values(True, True))), strict=True)), [])
-    net = fused.qvalue_network
-    grads = torch.autograd.grad(loss, [*net.weights, *net.biases])
-    layers = linear_layers(ref_grads.unflatten_keys("."))
-    for i, (ref_w, ref_b) in enumerate(layers):
-        torch.testing.assert_close(grads[i], ref_w.transpose(1, 2))
-        torch.testing.assert_close(grads[len(layers) + i], ref_b.unsqueeze(1))
+    assert_critic_grads_equal(loss, ref_loss, fused.qvalue_network, reference)
 
 
 def test_actor_loss_and_gradients_equal_torchrl_td3bcloss(pair):
