@@ -58,7 +58,9 @@ class SoftModularBody(nn.Module):
             for _ in range(layers - 1)
         )
         self.head = nn.Linear(hidden, output_dim)
-        nn.init.kaiming_normal_(self.module_weight, nonlinearity="relu")
+        for layer in range(layers):  # each module is a [hidden_in, hidden_out] layer: fan-in = hidden
+            for module in range(modules):
+                nn.init.kaiming_normal_(self.module_weight[layer, module].T, nonlinearity="relu")
         he_init(self)
 
     def _inputs(self, observation: torch.Tensor, rest: tuple[torch.Tensor, ...]) -> torch.Tensor:

@@ -31,3 +31,12 @@ def test_routing_and_output_change_with_the_task():
 def test_critic_call_reads_the_action_too():
     net = SoftModularBody(input_dim=6 + 2, context_dim=3, output_dim=1, hidden=8, representation=4)
     assert net(torch.randn(4, 6), torch.eye(3)[[0, 1, 2, 0]], torch.randn(4, 2)).shape == (4, 1)
+
+
+def test_each_module_is_he_initialized_for_its_own_fan_in():
+    torch.manual_seed(0)
+    net = SoftModularBody(input_dim=6, context_dim=3, output_dim=1, layers=3, modules=4, hidden=64, representation=8)
+    he_std = (2 / 64) ** 0.5  # a module is a [64, 64] layer (appendix: "He initialize")
+    stds = net.module_weight.detach().flatten(0, 1).std(dim=(1, 2))
+    assert stds.shape == (12,) and torch.allclose(stds, torch.full_like(stds, he_std), rtol=0.1)
+    assert (net.module_bias == 0).all()
