@@ -4,7 +4,8 @@ The loop over TorchRL's own loss (``method=cql_torchrl``): the reference the fus
 (:class:`~srtd_torchrl.methods.FusedCQL`, ``method=cql``) is measured against, and the base of
 Soft-Mod, whose critics are modular bodies rather than one ensemble network.
 
-A tanh-Gaussian actor and twin critics (3x256, He init); the entropy temperature alpha is
+A tanh-Gaussian actor and twin critics (3x256, each He-initialized on its own:
+:func:`~srtd_torchrl.objectives.reinitialize_critic_copies`); the entropy temperature alpha is
 learned unless ``fixed_alpha``; ``with_lagrange`` turns on the Lagrange variant that tunes the
 conservative weight to keep the CQL gap near ``lagrange_thresh``. As in TorchRL's offline CQL
 example, one Adam step on the sum of the actor, critic (+ CQL), alpha and alpha' losses (the
@@ -36,6 +37,7 @@ from torchrl.objectives import CQLLoss, LossModule, SoftUpdate
 from srtd_torchrl.methods.base import OfflineMethod, step
 from srtd_torchrl.modules import ObservationNormalizer
 from srtd_torchrl.modules.agents import BodyFactory, make_qvalue, make_tanh_gaussian_actor
+from srtd_torchrl.objectives.critic_copies import reinitialize_critic_copies
 
 DEFAULT_CQL_LOSS = partial(CQLLoss, loss_function="l2", num_random=10, temperature=1.0, min_q_weight=1.0,
                            with_lagrange=False, lagrange_thresh=5.0, deterministic_backup=True, max_q_backup=False)
@@ -82,8 +84,9 @@ class CQL(OfflineMethod):
         sizes = dict(observation_dim=observation_dim, context_dim=context_dim, action_dim=action_dim,
                      hidden=tuple(hidden), normalizer=normalizer, body=body)
         self.actor = make_tanh_gaussian_actor(**sizes)
-        self.loss_module = loss(actor_network=self.actor, qvalue_network=make_qvalue(**sizes),
-                                action_spec=self.actor.spec)
+        critic = partial(make_qvalue, **sizes)
+        self.loss_module = loss(actor_network=self.actor, qvalue_network=critic(), action_spec=self.actor.spec)
+        reinitialize_critic_copies(self.loss_module, critic)  # He init, not TorchRL's uniform re-draw
         self.loss_module.make_value_estimator(gamma=gamma)
         self.target_updater = SoftUpdate(self.loss_module, tau=tau)
         module = self.loss_module

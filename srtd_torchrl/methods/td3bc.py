@@ -2,7 +2,8 @@
 
 Defaults are appendix Table 1: 3x256 ReLU actor and twin critics, He init, Adam lr 1e-4,
 alpha 2.5, gamma 0.99, target noise 0.2 clipped at 0.5, policy delay 2, Polyak 0.005; MSE
-critic loss, as the TD3_BC code the paper adopts.
+critic loss, as the TD3_BC code the paper adopts. Each critic copy the loss keeps is
+He-initialized on its own (:func:`~srtd_torchrl.objectives.reinitialize_critic_copies`).
 
 Example:
     >>> import torch
@@ -32,6 +33,7 @@ from torchrl.objectives import LossModule, SoftUpdate, TD3BCLoss
 from srtd_torchrl.methods.base import OfflineMethod, step
 from srtd_torchrl.modules import ObservationNormalizer
 from srtd_torchrl.modules.agents import BodyFactory, make_deterministic_actor, make_qvalue
+from srtd_torchrl.objectives.critic_copies import reinitialize_critic_copies
 
 DEFAULT_TD3BC_LOSS = partial(TD3BCLoss, bounds=(-1.0, 1.0), alpha=2.5, policy_noise=0.2, noise_clip=0.5,
                              loss_function="l2")
@@ -75,7 +77,9 @@ class TD3BC(OfflineMethod):
         sizes = dict(observation_dim=observation_dim, context_dim=context_dim, action_dim=action_dim,
                      hidden=tuple(hidden), normalizer=normalizer, body=body)
         self.actor = make_deterministic_actor(**sizes)
-        self.loss_module = loss(actor_network=self.actor, qvalue_network=make_qvalue(**sizes))
+        critic = partial(make_qvalue, **sizes)
+        self.loss_module = loss(actor_network=self.actor, qvalue_network=critic())
+        reinitialize_critic_copies(self.loss_module, critic)  # He init, not TorchRL's uniform re-draw
         self.loss_module.make_value_estimator(gamma=gamma)
         self.target_updater = SoftUpdate(self.loss_module, tau=tau)
         self.policy_delay = policy_delay

@@ -1,6 +1,7 @@
 """Loss modules written here (the reference baselines, ``method=td3bc_torchrl`` / ``cql_torchrl``, use TorchRL's own
 ``TD3BCLoss`` and ``CQLLoss``)."""
 
+from srtd_torchrl.objectives.critic_copies import reinitialize_critic_copies
 from srtd_torchrl.objectives.embedding import SkillEmbeddingLoss, SkillRegularizedTaskLoss, TaskEmbeddingLoss
 from srtd_torchrl.objectives.ensemble_critic import EnsembleCriticLoss
 from srtd_torchrl.objectives.fused_cql import FusedCQLLoss
@@ -15,4 +16,5 @@ __all__ = [
     "SkillRegularizedTaskLoss",
     "TaskEmbeddingLoss",
     "mmd",
+    "reinitialize_critic_copies",
 ]

@@ -79,3 +79,16 @@ def test_bf16_learns_like_fp32():
     for key in ("loss_qvalue", "loss_cql"):
         assert float(losses16[key]) == pytest.approx(float(losses32[key]), rel=0.15), key
     assert (act16 - act32).abs().mean() < 0.05
+
+
+@BOTH
+def test_each_critic_starts_he_initialized_on_its_own(cls):
+    torch.manual_seed(0)
+    method = cls(observation_dim=3, context_dim=2, action_dim=2, hidden=(128, 128), loss=LOSSES[cls])
+    if cls is FusedCQL:
+        weights = method.loss_module.qvalue_network.weights[1].detach().flatten(1)
+    else:
+        weights = method.loss_module.qvalue_network_params.get(("module", "net", "2", "weight")).detach().flatten(1)
+    stds = weights.std(dim=1)
+    assert weights.shape[0] == 2 and not torch.equal(weights[0], weights[1])
+    assert torch.allclose(stds, torch.full_like(stds, (2 / 128) ** 0.5), rtol=0.05)

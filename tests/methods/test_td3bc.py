@@ -87,3 +87,20 @@ def test_state_dict_round_trip_continues_identically(cls):
     next_b = b.update(data)["loss_qvalue"]
     torch.testing.assert_close(next_a, next_b, rtol=0, atol=0)
     torch.testing.assert_close(a.policy(data.clone())["action"], b.policy(data.clone())["action"])
+
+
+def critic_hidden_weights(method) -> torch.Tensor:
+    """The critics' 128 -> 128 weights, one row per critic."""
+    if isinstance(method, FusedTD3BC):
+        return method.loss_module.qvalue_network.weights[1].detach().flatten(1)
+    return method.loss_module.qvalue_network_params.get(("module", "net", "2", "weight")).detach().flatten(1)
+
+
+@BOTH
+def test_each_critic_starts_he_initialized_on_its_own(cls):
+    torch.manual_seed(0)
+    method = cls(observation_dim=3, context_dim=2, action_dim=2, hidden=(128, 128))
+    weights = critic_hidden_weights(method)
+    stds = weights.std(dim=1)
+    assert weights.shape[0] == 2 and not torch.equal(weights[0], weights[1])
+    assert torch.allclose(stds, torch.full_like(stds, (2 / 128) ** 0.5), rtol=0.05)
