@@ -36,11 +36,16 @@ def reinitialize_critic_copies(loss: LossModule, make_critic: Callable[[], nn.Mo
                                name: str = "qvalue_network") -> None:
     """Give each of ``loss``'s ``<name>_params`` copies (and their targets) a fresh ``make_critic()``'s weights.
 
+    A loss that keeps the critic it was given as one network (no leading copies dimension) is
+    left as it is.
+
     ``make_critic`` must build the same network as the critic the loss was given (same
     parameter names and shapes); buffers (e.g. an observation normalizer's statistics) are
     copied from the fresh networks too.
     """
     params = getattr(loss, f"{name}_params")
+    if not params.batch_size:  # one critic, kept as given: nothing was re-drawn
+        return
     copies = params.batch_size[0]
     fresh = torch.stack([TensorDict.from_module(make_critic()) for _ in range(copies)]).detach()
     def shapes(td: TensorDict) -> dict:

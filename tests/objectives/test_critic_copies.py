@@ -61,3 +61,13 @@ def test_a_critic_of_another_shape_is_refused_naming_the_parameters(hidden):
     loss = td3bc_loss(**SIZES)
     with pytest.raises(ValueError, match="make_critic: its parameters"):
         reinitialize_critic_copies(loss, lambda: make_qvalue(**dict(SIZES, hidden=hidden)))
+
+
+def test_a_loss_that_keeps_one_critic_is_left_as_it_is():
+    torch.manual_seed(0)
+    loss = TD3BCLoss(actor_network=make_deterministic_actor(**SIZES), qvalue_network=make_qvalue(**SIZES),
+                     bounds=(-1.0, 1.0), num_qvalue_nets=1)
+    loss.convert_to_functional(make_qvalue(**SIZES), "single_critic")  # no expand_dim: no copies dimension
+    before = loss.single_critic_params.clone()
+    reinitialize_critic_copies(loss, lambda: make_qvalue(**SIZES), name="single_critic")
+    assert (loss.single_critic_params == before).all()
