@@ -32,6 +32,10 @@ from torch import nn
 from torchrl.objectives import LossModule
 
 
+def _shapes(params: TensorDict) -> dict:
+    return {key: tuple(value.shape) for key, value in params.items(True, True)}
+
+
 def reinitialize_critic_copies(loss: LossModule, make_critic: Callable[[], nn.Module], *,
                                name: str = "qvalue_network") -> None:
     """Give each of ``loss``'s ``<name>_params`` copies (and their targets) a fresh ``make_critic()``'s weights.
@@ -48,12 +52,9 @@ def reinitialize_critic_copies(loss: LossModule, make_critic: Callable[[], nn.Mo
         return
     copies = params.batch_size[0]
     fresh = torch.stack([TensorDict.from_module(make_critic()) for _ in range(copies)]).detach()
-    def shapes(td: TensorDict) -> dict:
-        return {key: tuple(value.shape) for key, value in td.items(True, True)}
-
-    if shapes(fresh) != shapes(params):
-        raise ValueError(f"make_critic: its parameters {shapes(fresh)} are not the loss's {name} parameters "
-                         f"{shapes(params)}")
+    if _shapes(fresh) != _shapes(params):
+        raise ValueError(f"make_critic: its parameters {_shapes(fresh)} are not the loss's {name} parameters "
+                         f"{_shapes(params)}")
     with torch.no_grad():
         params.data.update_(fresh)
         target = getattr(loss, f"target_{name}_params", None)
