@@ -1,7 +1,8 @@
 """A CPU-sized reproduction of the paper's main Table 1 (MT10 success rate, mean ± 95% CI).
 
 Three stages, each a real command of the package, each resumable (rerun the same command
-after an interruption and finished work is kept):
+after an interruption and finished work is kept; stopping the script with Ctrl-C or SIGTERM
+also stops the command it runs and that command's launcher workers):
 
 1. ``srtd-collect`` the MT10 datasets at ``--scale`` with the ``--behavior`` source
    (``scripted``: fast, the default here; ``sac``: the paper's source, about 15-30 min of SB3 SAC
@@ -32,6 +33,7 @@ import datetime
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -58,7 +60,16 @@ def run(command: list[str], *, threads: int | None = None) -> None:
     if threads is not None:
         env |= {"OMP_NUM_THREADS": str(threads), "MKL_NUM_THREADS": str(threads)}
     print("+", " ".join(command), flush=True)
-    subprocess.run(command, check=True, env=env)
+    # its own process group, so that stopping this script also stops the launcher's worker processes
+    process = subprocess.Popen(command, env=env, start_new_session=True)
+    try:
+        code = process.wait()
+    except BaseException:  # Ctrl-C or SIGTERM (see main): stop the whole group, then stop here
+        os.killpg(process.pid, signal.SIGTERM)
+        process.wait()
+        raise
+    if code:
+        raise subprocess.CalledProcessError(code, command)
 
 
 def collect(args: argparse.Namespace) -> None:
@@ -182,6 +193,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--skip-train", action="store_true", help="only tabulate the runs already in OUT/sweep")
     parser.add_argument("--results-dir", type=Path, default=HERE / "results", help="where the dated copies go")
     args = parser.parse_args(argv)
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(128 + signal.SIGTERM))  # unwinds through run()
     args.out = args.out.resolve()
     args.data_root = (args.data_root or args.out / "data").resolve()
     args.out.mkdir(parents=True, exist_ok=True)

@@ -2,8 +2,11 @@
 
 import argparse
 import json
+import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -74,3 +77,33 @@ def test_a_tiny_sweep_gives_a_table1_shaped_table_beside_the_paper(tmp_path):
     assert (tmp_path / "out" / "table1.png").stat().st_size > 1000
     assert sorted(p.suffix for p in (tmp_path / "results").iterdir()) == [".json", ".md", ".png"]
     assert len(list((tmp_path / "out" / "sweep").rglob("results.json"))) == 2
+
+
+GRANDCHILD = """
+import subprocess, sys, time
+worker = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])  # as a launcher's worker
+open(sys.argv[1], "w").write(str(worker.pid))
+time.sleep(60)
+"""
+
+
+def test_stopping_the_script_stops_the_workers_of_the_command_it_runs(tmp_path):
+    pid_file = tmp_path / "worker.pid"
+    script = (f"import signal, sys; sys.path.insert(0, {str(ROOT / 'benchmarks')!r}); import reproduce_table1; "
+              "signal.signal(signal.SIGTERM, lambda *_: sys.exit(143)); "
+              f"reproduce_table1.run([sys.executable, '-c', {GRANDCHILD!r}, {str(pid_file)!r}])")
+    parent = subprocess.Popen([sys.executable, "-c", script])
+    for _ in range(200):
+        if pid_file.exists() and pid_file.read_text():
+            break
+        time.sleep(0.05)
+    worker = int(pid_file.read_text())
+    parent.send_signal(signal.SIGTERM)
+    assert parent.wait(timeout=20) == 143
+    for _ in range(100):
+        try:
+            os.kill(worker, 0)
+        except ProcessLookupError:
+            return
+        time.sleep(0.05)
+    pytest.fail(f"worker {worker} outlived the stopped script")
