@@ -26,7 +26,7 @@ Example:
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from functools import partial
 
 import torch
@@ -44,6 +44,21 @@ DEFAULT_CQL_LOSS = partial(CQLLoss, loss_function="l2", num_random=10, temperatu
 
 
 OPTIMIZED_LOSSES = ("loss_actor", "loss_qvalue", "loss_cql", "loss_alpha", "loss_alpha_prime")
+
+
+def cql_optimizer(loss: LossModule, *, actor: Iterable[torch.Tensor], critics: Iterable[torch.Tensor],
+                  actor_lr: float, critic_lr: float, fused: bool = False) -> torch.optim.Adam:
+    """One Adam over everything a CQL step on :data:`OPTIMIZED_LOSSES` moves.
+
+    Groups: the actor and the temperature ``log_alpha`` (unless ``loss.fixed_alpha``) at
+    ``actor_lr``, the critics and ``log_alpha_prime`` (when ``loss.with_lagrange``) at ``critic_lr``.
+    """
+    groups = [{"params": list(actor), "lr": actor_lr}, {"params": list(critics), "lr": critic_lr}]
+    if not getattr(loss, "fixed_alpha", False):
+        groups.append({"params": [loss.log_alpha], "lr": actor_lr})
+    if getattr(loss, "with_lagrange", False):
+        groups.append({"params": [loss.log_alpha_prime], "lr": critic_lr})
+    return torch.optim.Adam(groups, fused=fused)
 
 
 class CQL(OfflineMethod):
@@ -90,15 +105,9 @@ class CQL(OfflineMethod):
         self.loss_module.make_value_estimator(gamma=gamma)
         self.target_updater = SoftUpdate(self.loss_module, tau=tau)
         module = self.loss_module
-        groups = [
-            {"params": list(module.actor_network_params.values(True, True)), "lr": actor_lr},
-            {"params": list(module.qvalue_network_params.values(True, True)), "lr": critic_lr},
-        ]
-        if not getattr(module, "fixed_alpha", False):
-            groups.append({"params": [module.log_alpha], "lr": actor_lr})
-        if getattr(module, "with_lagrange", False):
-            groups.append({"params": [module.log_alpha_prime], "lr": critic_lr})
-        self.optimizers = {"all": torch.optim.Adam(groups)}
+        self.optimizers = {"all": cql_optimizer(module, actor=module.actor_network_params.values(True, True),
+                                                critics=module.qvalue_network_params.values(True, True),
+                                                actor_lr=actor_lr, critic_lr=critic_lr)}
 
     @property
     def policy(self) -> ProbabilisticActor:

@@ -28,12 +28,11 @@ from tensordict import TensorDictBase
 from torchrl.modules import ProbabilisticActor
 
 from srtd_torchrl.methods.base import OfflineMethod, step
+from srtd_torchrl.methods.cql import OPTIMIZED_LOSSES, cql_optimizer
 from srtd_torchrl.modules import ObservationNormalizer
 from srtd_torchrl.modules.agents import make_tanh_gaussian_actor
 from srtd_torchrl.modules.ensemble import EnsembleMLP
 from srtd_torchrl.objectives.fused_cql import FusedCQLLoss
-
-OPTIMIZED_LOSSES = ("loss_actor", "loss_qvalue", "loss_cql", "loss_alpha", "loss_alpha_prime")
 
 
 class FusedCQL(OfflineMethod):
@@ -76,14 +75,9 @@ class FusedCQL(OfflineMethod):
                               hidden=tuple(hidden), normalizer=normalizer)
         self.loss_module = loss(actor_network=self.actor, qvalue_network=critics, gamma=gamma, precision=precision)
         self.tau = tau
-        module = self.loss_module
-        groups = [{"params": list(self.actor.parameters()), "lr": actor_lr},
-                  {"params": list(critics.parameters()), "lr": critic_lr}]
-        if not module.fixed_alpha:
-            groups.append({"params": [module.log_alpha], "lr": actor_lr})
-        if module.with_lagrange:
-            groups.append({"params": [module.log_alpha_prime], "lr": critic_lr})
-        self.optimizers = {"all": torch.optim.Adam(groups, fused=True)}
+        self.optimizers = {"all": cql_optimizer(self.loss_module, actor=self.actor.parameters(),
+                                                critics=critics.parameters(), actor_lr=actor_lr,
+                                                critic_lr=critic_lr, fused=True)}
 
     @property
     def policy(self) -> ProbabilisticActor:

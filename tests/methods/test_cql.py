@@ -6,6 +6,7 @@ from torchrl.objectives import CQLLoss
 
 from srtd_torchrl.methods import CQL, FusedCQL
 from srtd_torchrl.objectives import FusedCQLLoss
+from tests.methods.critic_init import assert_independently_he_initialized
 from tests.methods.test_td3bc import make_batch
 
 LOSSES = {CQL: partial(CQLLoss, loss_function="l2"), FusedCQL: FusedCQLLoss}
@@ -81,14 +82,9 @@ def test_bf16_learns_like_fp32():
     assert (act16 - act32).abs().mean() < 0.05
 
 
+
 @BOTH
 def test_each_critic_starts_he_initialized_on_its_own(cls):
     torch.manual_seed(0)
     method = cls(observation_dim=3, context_dim=2, action_dim=2, hidden=(128, 128), loss=LOSSES[cls])
-    if cls is FusedCQL:
-        weights = method.loss_module.qvalue_network.weights[1].detach().flatten(1)
-    else:
-        weights = method.loss_module.qvalue_network_params.get(("module", "net", "2", "weight")).detach().flatten(1)
-    stds = weights.std(dim=1)
-    assert weights.shape[0] == 2 and not torch.equal(weights[0], weights[1])
-    assert torch.allclose(stds, torch.full_like(stds, (2 / 128) ** 0.5), rtol=0.05)
+    assert_independently_he_initialized(method, 128)

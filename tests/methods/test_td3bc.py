@@ -6,6 +6,7 @@ from tensordict import TensorDict
 from torchrl.objectives import TD3BCLoss
 
 from srtd_torchrl.methods import TD3BC, FusedTD3BC
+from tests.methods.critic_init import assert_independently_he_initialized
 
 
 def make_batch(n=64, obs=3, ctx=2, act=2, seed=0):
@@ -89,18 +90,7 @@ def test_state_dict_round_trip_continues_identically(cls):
     torch.testing.assert_close(a.policy(data.clone())["action"], b.policy(data.clone())["action"])
 
 
-def critic_hidden_weights(method) -> torch.Tensor:
-    """The critics' 128 -> 128 weights, one row per critic."""
-    if isinstance(method, FusedTD3BC):
-        return method.loss_module.qvalue_network.weights[1].detach().flatten(1)
-    return method.loss_module.qvalue_network_params.get(("module", "net", "2", "weight")).detach().flatten(1)
-
-
 @BOTH
 def test_each_critic_starts_he_initialized_on_its_own(cls):
     torch.manual_seed(0)
-    method = cls(observation_dim=3, context_dim=2, action_dim=2, hidden=(128, 128))
-    weights = critic_hidden_weights(method)
-    stds = weights.std(dim=1)
-    assert weights.shape[0] == 2 and not torch.equal(weights[0], weights[1])
-    assert torch.allclose(stds, torch.full_like(stds, (2 / 128) ** 0.5), rtol=0.05)
+    assert_independently_he_initialized(cls(observation_dim=3, context_dim=2, action_dim=2, hidden=(128, 128)), 128)
