@@ -3,21 +3,25 @@
 from srtd_torchrl.modules.agents import (
     TASK_CONTEXT,
     make_deterministic_actor,
+    make_ensemble_qvalue,
     make_qvalue,
     make_tanh_gaussian_actor,
 )
+from srtd_torchrl.modules.body_ensemble import BodyEnsemble
 from srtd_torchrl.modules.ensemble import EnsembleMLP
 from srtd_torchrl.modules.mlp import ConcatMLP, ObservationNormalizer, he_init, make_mlp, mlp_body
 from srtd_torchrl.modules.softmod import SoftModularBody
 
 __all__ = [
     "TASK_CONTEXT",
+    "BodyEnsemble",
     "ConcatMLP",
     "EnsembleMLP",
     "ObservationNormalizer",
     "SoftModularBody",
     "he_init",
     "make_deterministic_actor",
+    "make_ensemble_qvalue",
     "make_mlp",
     "make_qvalue",
     "mlp_body",

@@ -16,7 +16,7 @@ Example:
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from functools import partial
 
 import torch
@@ -25,13 +25,11 @@ from torch import nn
 from torchrl.data import Bounded
 from torchrl.modules import ProbabilisticActor, TanhNormal
 
-from srtd_torchrl.modules.mlp import ObservationNormalizer, mlp_body
+from srtd_torchrl.modules.body_ensemble import BodyEnsemble
+from srtd_torchrl.modules.ensemble import EnsembleMLP
+from srtd_torchrl.modules.mlp import BodyFactory, ObservationNormalizer, mlp_body
 
 TASK_CONTEXT = "task_context"
-
-
-BodyFactory = Callable[..., nn.Module]
-"""``body(input_dim=, context_dim=, output_dim=, normalizer=) -> module(observation, task_context, *rest)``."""
 
 
 def _action_spec(action_dim: int) -> Bounded:
@@ -69,6 +67,22 @@ def make_qvalue(
     net = _body(body, hidden)(input_dim=observation_dim + action_dim, context_dim=context_dim, output_dim=1,
                               normalizer=normalizer)
     return TensorDictModule(net, in_keys=["observation", TASK_CONTEXT, "action"], out_keys=["state_action_value"])
+
+
+def make_ensemble_qvalue(
+    *, observation_dim: int, context_dim: int, action_dim: int, hidden: Sequence[int] = (256, 256, 256),
+    normalizer: ObservationNormalizer | None = None, body: BodyFactory | None = None, members: int = 2,
+) -> EnsembleMLP | BodyEnsemble:
+    """``members`` critics ``body(observation, task_context, action)`` as one network, ``[members, *batch, 1]``.
+
+    An :class:`~srtd_torchrl.modules.EnsembleMLP` (hand-batched) for the default MLP body, a
+    :class:`~srtd_torchrl.modules.BodyEnsemble` (vmapped) for any other ``body``.
+    """
+    if body is None:
+        return EnsembleMLP(members=members, in_features=observation_dim + context_dim + action_dim, out_features=1,
+                           hidden=tuple(hidden), normalizer=normalizer)
+    return BodyEnsemble(body=body, members=members, input_dim=observation_dim + action_dim, context_dim=context_dim,
+                        output_dim=1, normalizer=normalizer)
 
 
 def make_tanh_gaussian_actor(

@@ -9,7 +9,7 @@ Example:
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import torch
 from torch import nn
@@ -77,6 +77,10 @@ class ConcatMLP(nn.Module):
         if self.normalizer is not None:
             first = self.normalizer(first)
         return self.net(torch.cat([first, *rest], dim=-1))
+
+
+BodyFactory = Callable[..., nn.Module]
+"""``body(input_dim=, context_dim=, output_dim=, normalizer=) -> module(observation, task_context, *rest)``."""
 
 
 def mlp_body(*, input_dim: int, context_dim: int, output_dim: int, hidden: Sequence[int] = (256, 256, 256),
