@@ -6,6 +6,7 @@ import pytest
 from hydra.errors import MissingConfigException
 
 from srtd_torchrl.errors import DatasetError, MixError, SrtdError
+from srtd_torchrl.modules import BodyEnsemble
 from srtd_torchrl.train import build_method, prepare, run_training
 from tests.train_fixtures import recorded_mt10_store, synthetic_mt10_store, train_cfg
 
@@ -67,6 +68,17 @@ def test_a_custom_loss_target_from_the_command_line(store, tmp_path):
                                      "method.loss._target_=tests.methods.custom_loss.BCWeightedTD3",
                                      "+method.loss.bc_weight=0.5"), tmp_path, progress=False)
     assert results["config"]["method"]["loss"]["_target_"].endswith("BCWeightedTD3")
+
+
+def test_a_body_target_from_the_command_line_builds_the_fused_critics_from_it(store, tmp_path):
+    cfg = train_cfg(store.root, "method=cql", "method.loss.num_random=2",
+                    "+method.body._target_=srtd_torchrl.modules.SoftModularBody", "+method.body._partial_=true",
+                    "+method.body.hidden=16", "+method.body.representation=8")
+    method = build_method(cfg, observation_dim=39, context_dim=10, action_dim=4, normalizer=None)
+    assert isinstance(method.loss_module.qvalue_network, BodyEnsemble)
+    assert method.loss_module.qvalue_network.module_weight.shape == (2, 3, 4, 16, 16)
+    results = run_training(cfg, tmp_path, progress=False)
+    assert results["updates"] == 30
 
 
 @pytest.mark.parametrize("method", ["te", "srtd", "srtd_id", "srtd_hca"])

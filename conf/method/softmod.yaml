@@ -1,7 +1,10 @@
 # Soft Modularization (Yang et al. 2020) trained with CQL (appendix B.3); one-hot task embedding
-# drives the routing. The authors' code trains it with TD3+BC instead: method=softmod_td3bc.
+# drives the routing. On the fused CQL step (method=cql): the twin soft-modular critics are one
+# vmapped BodyEnsemble. On TorchRL's CQLLoss instead:
+# method=cql_torchrl +body@method.body=softmod method.name=softmod_torchrl.
+# The authors' code trains it with TD3+BC: method=softmod_td3bc.
 defaults:
-  - cql_torchrl
+  - cql
   - /body@body: softmod
   - _self_
 

@@ -30,8 +30,7 @@ from torchrl.modules import ProbabilisticActor
 from srtd_torchrl.methods.base import OfflineMethod, step
 from srtd_torchrl.methods.cql import OPTIMIZED_LOSSES, cql_optimizer
 from srtd_torchrl.modules import ObservationNormalizer
-from srtd_torchrl.modules.agents import make_tanh_gaussian_actor
-from srtd_torchrl.modules.ensemble import EnsembleMLP
+from srtd_torchrl.modules.agents import BodyFactory, make_ensemble_qvalue, make_tanh_gaussian_actor
 from srtd_torchrl.objectives.fused_cql import FusedCQLLoss
 
 
@@ -51,6 +50,9 @@ class FusedCQL(OfflineMethod):
         tau: Polyak coefficient of the target critics.
         normalizer: observation normalization inside the networks.
         precision: ``"fp32"`` or ``"bf16"`` (critics under autocast, float32 losses and weights).
+        body: the networks' body factory (default: an MLP with ``hidden``, critics as one
+            ``EnsembleMLP``); e.g. a partial of :class:`~srtd_torchrl.modules.SoftModularBody`
+            for Soft Modularization, whose twin critics are then one vmapped ``BodyEnsemble``.
     """
 
     def __init__(
@@ -67,12 +69,13 @@ class FusedCQL(OfflineMethod):
         tau: float = 0.005,
         normalizer: ObservationNormalizer | None = None,
         precision: str = "fp32",
+        body: BodyFactory | None = None,
     ) -> None:
         super().__init__()
-        self.actor = make_tanh_gaussian_actor(observation_dim=observation_dim, context_dim=context_dim,
-                                              action_dim=action_dim, hidden=tuple(hidden), normalizer=normalizer)
-        critics = EnsembleMLP(members=2, in_features=observation_dim + context_dim + action_dim, out_features=1,
-                              hidden=tuple(hidden), normalizer=normalizer)
+        sizes = dict(observation_dim=observation_dim, context_dim=context_dim, action_dim=action_dim,
+                     hidden=tuple(hidden), normalizer=normalizer, body=body)
+        self.actor = make_tanh_gaussian_actor(**sizes)
+        critics = make_ensemble_qvalue(**sizes)
         self.loss_module = loss(actor_network=self.actor, qvalue_network=critics, gamma=gamma, precision=precision)
         self.tau = tau
         self.optimizers = {"all": cql_optimizer(self.loss_module, actor=self.actor.parameters(),

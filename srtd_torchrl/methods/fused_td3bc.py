@@ -31,8 +31,7 @@ from tensordict.nn import TensorDictModule
 
 from srtd_torchrl.methods.base import OfflineMethod, step
 from srtd_torchrl.modules import ObservationNormalizer
-from srtd_torchrl.modules.agents import make_deterministic_actor
-from srtd_torchrl.modules.ensemble import EnsembleMLP
+from srtd_torchrl.modules.agents import BodyFactory, make_deterministic_actor, make_ensemble_qvalue
 from srtd_torchrl.objectives.fused_td3bc import FusedTD3BCLoss
 
 
@@ -52,6 +51,9 @@ class FusedTD3BC(OfflineMethod):
         normalizer: observation normalization inside the networks.
         precision: ``"fp32"`` or ``"bf16"`` (autocast networks, float32 losses and weights).
         compile: ``torch.compile`` the two loss computations (a one-off compile of tens of seconds).
+        body: the networks' body factory (default: an MLP with ``hidden``, critics as one
+            ``EnsembleMLP``); e.g. a partial of :class:`~srtd_torchrl.modules.SoftModularBody`,
+            whose twin critics are then one vmapped ``BodyEnsemble``.
     """
 
     def __init__(
@@ -69,12 +71,13 @@ class FusedTD3BC(OfflineMethod):
         normalizer: ObservationNormalizer | None = None,
         precision: str = "fp32",
         compile: bool = False,
+        body: BodyFactory | None = None,
     ) -> None:
         super().__init__()
-        self.actor = make_deterministic_actor(observation_dim=observation_dim, context_dim=context_dim,
-                                              action_dim=action_dim, hidden=tuple(hidden), normalizer=normalizer)
-        critics = EnsembleMLP(members=2, in_features=observation_dim + context_dim + action_dim, out_features=1,
-                              hidden=tuple(hidden), normalizer=normalizer)
+        sizes = dict(observation_dim=observation_dim, context_dim=context_dim, action_dim=action_dim,
+                     hidden=tuple(hidden), normalizer=normalizer, body=body)
+        self.actor = make_deterministic_actor(**sizes)
+        critics = make_ensemble_qvalue(**sizes)
         self.loss_module = loss(actor_network=self.actor, qvalue_network=critics, gamma=gamma, precision=precision)
         self.policy_delay, self.tau = policy_delay, tau
         self.optimizers = {

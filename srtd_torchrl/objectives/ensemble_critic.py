@@ -2,7 +2,8 @@
 
 A subclass reads ``observation`` / ``task_context`` (now and under ``"next"``), ``action`` and
 ``("next", reward | terminated)`` through :meth:`set_keys`, keeps its critics in
-``self.qvalue_network`` (an :class:`~srtd_torchrl.modules.EnsembleMLP`) and runs them under
+``self.qvalue_network`` (an :class:`~srtd_torchrl.modules.EnsembleMLP`, or a
+:class:`~srtd_torchrl.modules.BodyEnsemble` for any other body) and runs them under
 :meth:`_autocast`, which is bfloat16 autocast when ``precision="bf16"`` and a no-op for fp32.
 
 Example:
@@ -20,6 +21,7 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
 
+from srtd_torchrl.modules.body_ensemble import BodyEnsemble
 from srtd_torchrl.modules.ensemble import EnsembleMLP
 from srtd_torchrl.objectives.keyed import KeyedLoss
 
@@ -49,7 +51,7 @@ class EnsembleCriticLoss(KeyedLoss):
 
     default_keys = _AcceptedKeys
     tensor_keys: _AcceptedKeys
-    qvalue_network: EnsembleMLP
+    qvalue_network: EnsembleMLP | BodyEnsemble
 
     def __init__(self, *, precision: str) -> None:
         super().__init__()
@@ -66,7 +68,7 @@ class EnsembleCriticLoss(KeyedLoss):
 
     def _autocast(self) -> AbstractContextManager:
         dtype = PRECISIONS[self.precision]
-        device = self.qvalue_network.weights[0].device.type
+        device = next(self.qvalue_network.parameters()).device.type
         return torch.autocast(device, dtype=dtype or torch.bfloat16, enabled=dtype is not None)
 
     def _state(self, td: TensorDictBase, *prefix: str) -> tuple[torch.Tensor, torch.Tensor]:

@@ -3,7 +3,8 @@
 A CQL update scores each state under ``1 + 3N`` actions (its dataset action, ``N`` uniform
 ones, ``N`` from ``pi(.|s)`` and ``N`` from ``pi(.|s')``) with both critics. Here the critics
 are one :class:`~srtd_torchrl.modules.EnsembleMLP`, and all ``2 x B x (1 + 3N)`` values come from
-one batched call: a ``baddbmm`` per layer. The policy is evaluated once per state and sampled
+batched calls: a ``baddbmm`` per layer (a :class:`~srtd_torchrl.modules.BodyEnsemble` vmaps any
+other body, such as Soft Modularization's, the same way). The policy is evaluated once per state and sampled
 ``N`` times, instead of being re-run on ``N`` repeated copies of each state.
 
 The loss is the CQL(H) of Kumar et al. (2020) and of the authors' reference code:
@@ -55,6 +56,7 @@ from torchrl.modules import ProbabilisticActor
 from torchrl.modules.distributions import TanhNormal
 from torchrl.objectives.utils import distance_loss
 
+from srtd_torchrl.modules.body_ensemble import BodyEnsemble
 from srtd_torchrl.modules.ensemble import EnsembleMLP
 from srtd_torchrl.objectives.ensemble_critic import EnsembleCriticLoss
 
@@ -67,7 +69,8 @@ class FusedCQLLoss(EnsembleCriticLoss):
     Keyword Args:
         actor_network: the tanh-Gaussian policy (``make_tanh_gaussian_actor``; reads ``observation``
             and ``task_context``).
-        qvalue_network: the critics, ``EnsembleMLP(members=2, ...)`` over ``obs ++ context ++ action``.
+        qvalue_network: the critics over ``obs ++ context ++ action``: ``EnsembleMLP(members=2, ...)``, or
+            a ``BodyEnsemble`` of another body (``make_ensemble_qvalue`` builds either).
         num_random: ``N``, actions of each kind sampled per state for the conservative term.
         temperature: ``T`` of the log-sum-exp.
         min_q_weight: ``w``, the conservative term's weight.
@@ -86,7 +89,7 @@ class FusedCQLLoss(EnsembleCriticLoss):
     """
 
     def __init__(
-        self, *, actor_network: ProbabilisticActor, qvalue_network: EnsembleMLP, num_random: int = 10,
+        self, *, actor_network: ProbabilisticActor, qvalue_network: EnsembleMLP | BodyEnsemble, num_random: int = 10,
         temperature: float = 1.0, min_q_weight: float = 1.0, alpha_init: float = 1.0, fixed_alpha: bool = False,
         target_entropy: str | float = "auto", with_lagrange: bool = False, lagrange_thresh: float = 5.0,
         deterministic_backup: bool = True, loss_function: str = "l2", gamma: float = 0.99, precision: str = "fp32",

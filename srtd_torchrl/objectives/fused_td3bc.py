@@ -1,7 +1,8 @@
 """TD3+BC's loss with fused twin critics: the math of TorchRL's ``TD3BCLoss``, fewer kernels.
 
 The critics are one :class:`~srtd_torchrl.modules.EnsembleMLP` (both evaluated by one batched
-matrix multiply per layer), the networks are called on tensors rather than through TensorDict
+matrix multiply per layer; a :class:`~srtd_torchrl.modules.BodyEnsemble` vmaps any other body,
+such as Soft Modularization's), the networks are called on tensors rather than through TensorDict
 plumbing, target networks are plain frozen copies updated with one fused ``lerp`` per group,
 and ``precision="bf16"`` runs the networks under CPU/GPU autocast (bfloat16 matrix multiplies,
 on a CPU's AMX units where it has them) while every loss is reduced in float32.
@@ -38,6 +39,7 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModule
 
+from srtd_torchrl.modules.body_ensemble import BodyEnsemble
 from srtd_torchrl.modules.ensemble import EnsembleMLP
 from srtd_torchrl.objectives.ensemble_critic import EnsembleCriticLoss
 
@@ -48,7 +50,8 @@ class FusedTD3BCLoss(EnsembleCriticLoss):
     Keyword Args:
         actor_network: the deterministic actor (``in_keys`` observation and task context,
             ``out_keys`` ``["action"]``); called on its module directly.
-        qvalue_network: the critics, ``EnsembleMLP(members=2, ...)`` over ``obs ++ context ++ action``.
+        qvalue_network: the critics over ``obs ++ context ++ action``: ``EnsembleMLP(members=2, ...)``, or
+            a ``BodyEnsemble`` of another body (``make_ensemble_qvalue`` builds either).
         bounds: action bounds for the target policy's smoothed action.
         alpha: TD3+BC's behaviour-cloning trade-off (2.5).
         policy_noise: target policy smoothing noise std (0.2).
@@ -60,7 +63,7 @@ class FusedTD3BCLoss(EnsembleCriticLoss):
     out_keys = ["loss_actor", "loss_qvalue", "bc_loss", "lmbd"]
 
     def __init__(
-        self, *, actor_network: TensorDictModule, qvalue_network: EnsembleMLP,
+        self, *, actor_network: TensorDictModule, qvalue_network: EnsembleMLP | BodyEnsemble,
         bounds: tuple[float, float] = (-1.0, 1.0), alpha: float = 2.5, policy_noise: float = 0.2,
         noise_clip: float = 0.5, gamma: float = 0.99, precision: str = "fp32",
     ) -> None:

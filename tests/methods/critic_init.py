@@ -2,13 +2,18 @@
 
 import torch
 
-from srtd_torchrl.modules import EnsembleMLP
+from srtd_torchrl.modules import BodyEnsemble, EnsembleMLP
 
 
 def assert_independently_he_initialized(method, fan_in: int) -> None:
-    """The two critics' ``fan_in -> fan_in`` hidden weights differ and sit at He's std within 5%."""
+    """The two critics' ``fan_in -> fan_in`` hidden weights differ and sit at He's std within 5%.
+
+    For Soft-Mod critics (a ``BodyEnsemble``), those weights are each critic's modules.
+    """
     critics = method.loss_module.qvalue_network
-    if isinstance(critics, EnsembleMLP):  # the fused losses keep their critics as one ensemble
+    if isinstance(critics, BodyEnsemble):  # stacked bodies: [critic, layer, module, in, out]
+        weights = critics.module_weight.detach().flatten(1)
+    elif isinstance(critics, EnsembleMLP):  # the fused losses keep their critics as one ensemble
         weights = critics.weights[1].detach().flatten(1)
     else:  # TorchRL's losses keep stacked copies of one critic's parameters
         weights = method.loss_module.qvalue_network_params.get(("module", "net", "2", "weight")).detach().flatten(1)

@@ -5,6 +5,7 @@ import torch
 from torchrl.objectives import CQLLoss
 
 from srtd_torchrl.methods import CQL, FusedCQL
+from srtd_torchrl.modules import BodyEnsemble, SoftModularBody
 from srtd_torchrl.objectives import FusedCQLLoss
 from tests.methods.critic_init import assert_independently_he_initialized
 from tests.methods.test_td3bc import make_batch
@@ -88,3 +89,16 @@ def test_each_critic_starts_he_initialized_on_its_own(cls):
     torch.manual_seed(0)
     method = cls(observation_dim=3, context_dim=2, action_dim=2, hidden=(128, 128), loss=LOSSES[cls])
     assert_independently_he_initialized(method, 128)
+
+
+def test_soft_modular_critics_train_on_the_fused_loss_each_he_initialized():
+    torch.manual_seed(0)
+    body = partial(SoftModularBody, layers=2, modules=2, hidden=64, representation=8)
+    method = FusedCQL(observation_dim=3, context_dim=2, action_dim=2, body=body,
+                      loss=partial(FusedCQLLoss, num_random=3))
+    assert isinstance(method.loss_module.qvalue_network, BodyEnsemble)
+    assert_independently_he_initialized(method, 64)
+    data = make_batch()
+    losses = [method.update(data) for _ in range(40)]
+    assert all(torch.isfinite(v) for v in losses[-1].values())
+    assert float(losses[-1]["loss_qvalue"]) < float(losses[0]["loss_qvalue"])

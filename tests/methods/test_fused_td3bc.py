@@ -1,7 +1,11 @@
+from functools import partial
+
 import pytest
 import torch
 
 from srtd_torchrl.methods import FusedTD3BC
+from srtd_torchrl.modules import BodyEnsemble, SoftModularBody
+from tests.methods.critic_init import assert_independently_he_initialized
 from tests.methods.test_td3bc import make as make_td3bc
 from tests.methods.test_td3bc import make_batch
 
@@ -56,3 +60,16 @@ def test_compiled_losses_give_the_eager_values():
         c = compiled.update(data)
     torch.testing.assert_close(c["loss_qvalue"], e["loss_qvalue"], rtol=1e-4, atol=1e-5)
     torch.testing.assert_close(c["loss_actor"], e["loss_actor"], rtol=1e-4, atol=1e-5)
+
+
+def test_soft_modular_networks_train_on_the_fused_loss_each_critic_he_initialized():
+    torch.manual_seed(0)
+    body = partial(SoftModularBody, layers=2, modules=2, hidden=64, representation=8)
+    method = FusedTD3BC(observation_dim=3, context_dim=2, action_dim=2, body=body)
+    assert isinstance(method.loss_module.qvalue_network, BodyEnsemble)
+    assert isinstance(method.actor.module.body, SoftModularBody)
+    assert_independently_he_initialized(method, 64)
+    data = make_batch()
+    losses = [method.update(data) for _ in range(40)]
+    assert all(torch.isfinite(v) for v in losses[-1].values())
+    assert float(losses[-1]["loss_qvalue"]) < float(losses[0]["loss_qvalue"])

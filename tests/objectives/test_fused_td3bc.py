@@ -1,11 +1,18 @@
 import copy
+from functools import partial
 
 import pytest
 import torch
 from tensordict import TensorDict
 from torchrl.objectives import TD3BCLoss
 
-from srtd_torchrl.modules import EnsembleMLP, make_deterministic_actor, make_qvalue
+from srtd_torchrl.modules import (
+    EnsembleMLP,
+    SoftModularBody,
+    make_deterministic_actor,
+    make_ensemble_qvalue,
+    make_qvalue,
+)
 from srtd_torchrl.objectives import FusedTD3BCLoss
 from tests.objectives.torchrl_pairs import assert_critic_grads_equal, copy_critics, copy_params
 
@@ -74,3 +81,45 @@ def test_actor_loss_and_gradients_equal_torchrl_td3bcloss(pair):
     for g, ref in zip(grads, ref_grads, strict=True):
         torch.testing.assert_close(g, ref)
     assert all(w.grad is None for w in fused.qvalue_network.parameters())
+
+
+@pytest.fixture
+def softmod_pair():
+    """TorchRL's TD3BCLoss and the fused loss, both with Soft-Mod networks holding the same weights."""
+    body = partial(SoftModularBody, layers=2, modules=2, hidden=16, representation=8)
+    sizes = dict(observation_dim=OBS, context_dim=CTX, action_dim=ACT, body=body)
+    torch.manual_seed(0)
+    actor = make_deterministic_actor(**sizes)
+    reference = TD3BCLoss(actor_network=actor, qvalue_network=make_qvalue(**sizes), bounds=(-1.0, 1.0), alpha=2.5,
+                          policy_noise=0.2, noise_clip=0.5, loss_function="l2")
+    reference.make_value_estimator(gamma=0.99)
+    critics = make_ensemble_qvalue(**sizes)
+    fused = FusedTD3BCLoss(actor_network=copy.deepcopy(actor), qvalue_network=critics, gamma=0.99)
+    with torch.no_grad():
+        for p in reference.target_qvalue_network_params.values(True, True):
+            p.mul_(0.9)  # targets apart from the online weights, so a mix-up would show
+        for net, params in ((fused.qvalue_network, reference.qvalue_network_params),
+                            (fused.target_qvalue_network, reference.target_qvalue_network_params)):
+            flat = params.flatten_keys(".")
+            for name, p in net.named_parameters():  # TorchRL stacks the body under "module"
+                p.copy_(flat["module." + name.replace("__", ".")])
+    copy_params(fused.target_actor_network, reference.target_actor_network_params)
+    return reference, fused
+
+
+def test_a_soft_modular_body_ensemble_gives_torchrl_td3bcloss_values_and_gradients(softmod_pair):
+    reference, fused = softmod_pair
+    data = batch()
+    torch.manual_seed(1)
+    ref_loss, _ = reference.qvalue_loss(data.clone())
+    torch.manual_seed(1)
+    loss, _ = fused.qvalue_loss(data)
+    torch.testing.assert_close(loss, ref_loss)
+    ref_params = reference.qvalue_network_params.flatten_keys(".")
+    ref_grads = dict(zip(ref_params.keys(), torch.autograd.grad(ref_loss, list(ref_params.values())), strict=True))
+    names, params = zip(*fused.qvalue_network.named_parameters(), strict=True)
+    for name, grad in zip(names, torch.autograd.grad(loss, params), strict=True):
+        torch.testing.assert_close(grad, ref_grads["module." + name.replace("__", ".")])
+    ref_actor, _ = reference.actor_loss(data.clone())
+    actor, _ = fused.actor_loss(data)
+    torch.testing.assert_close(actor, ref_actor)
