@@ -23,7 +23,7 @@ also stops the command it runs and that command's launcher workers):
 table's header states the budget that produced it, and only runs of that budget are counted.
 ``--skip-collect --skip-train`` re-tabulates a finished sweep. Soft-Mod runs as ``softmod_td3bc`` (the
 authors' code trains it with TD3+BC) unless ``--methods`` names ``softmod`` (CQL, the
-appendix's choice, about 40x slower per update on a CPU).
+appendix's choice, about 15x slower per update than ``softmod_td3bc`` on a CPU).
 """
 
 from __future__ import annotations

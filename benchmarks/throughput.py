@@ -6,7 +6,8 @@ networks, batch 1280; SRTD pre-training 2048) and timed on a synthetic MT10-shap
 buffer inside the loop, as in training. The references: ``plain_td3bc`` / ``plain_cql`` (TD3+BC
 and CQL hand-written in plain PyTorch, ``plain_td3bc.py`` / ``plain_cql.py``) and
 ``td3bc_torchrl`` / ``cql_torchrl`` (the straightforward loop over TorchRL's ``TD3BCLoss`` /
-``CQLLoss``); each row's ratio is against the TorchRL loop of its family. Rows are timed in
+``CQLLoss``; ``softmod_td3bc_torchrl`` / ``softmod_torchrl`` run them with Soft-Mod networks);
+each row's ratio is against the TorchRL loop of its family. Rows are timed in
 interleaved rounds (every row once per round; the median round is reported), so a machine whose
 speed drifts slows every row alike; each row lives in its own process, as a training run does (in
 one process, a step after CQL's gigabyte-sized ones ran up to 2x slower here). The same run
@@ -65,14 +66,20 @@ VARIANTS = {  # row -> (conf/method entry, extra overrides)
     "cds": ("cds", []),
     "pcgrad": ("pcgrad", []),
     "softmod": ("softmod", []),
+    "softmod:bf16": ("softmod", ["method.precision=bf16"]),
+    "softmod_torchrl": ("cql_torchrl", ["+body@method.body=softmod"]),
     "softmod_td3bc": ("softmod_td3bc", []),
+    "softmod_td3bc:bf16": ("softmod_td3bc", ["method.precision=bf16"]),
+    "softmod_td3bc_torchrl": ("td3bc_torchrl", ["+body@method.body=softmod"]),
 }
 ROWS = [*VARIANTS, "plain_td3bc", "plain_cql", "srtd_pretrain"]
 TD3BC_ROWS = {"td3bc": TASKS, "td3bc:bf16": TASKS, "td3bc:bf16+compile": TASKS, "td3bc_torchrl": TASKS,
               "plain_td3bc": TASKS, "srtd_agent": LATENT, "srtd_agent:bf16": LATENT}  # row -> context size
 CQL_ROWS = ("cql", "cql:bf16", "plain_cql")  # rows whose update is the reference CQL(H) math
-BASELINES = {"td3bc_torchrl": (*TD3BC_ROWS, "pcgrad", "softmod_td3bc"),  # TorchRL loop -> the rows it is for
-             "cql_torchrl": (*CQL_ROWS, "cql_torchrl", "cds", "softmod")}
+BASELINES = {"td3bc_torchrl": (*TD3BC_ROWS, "pcgrad"),  # TorchRL loop -> the rows it is for
+             "cql_torchrl": (*CQL_ROWS, "cql_torchrl", "cds"),
+             "softmod_td3bc_torchrl": ("softmod_td3bc", "softmod_td3bc:bf16", "softmod_td3bc_torchrl"),
+             "softmod_torchrl": ("softmod", "softmod:bf16", "softmod_torchrl")}
 
 
 def synthetic_transitions(n: int, seed: int = 0) -> TensorDict:
