@@ -1,5 +1,5 @@
 # CQL on torchrl.objectives.CQLLoss (tanh-Gaussian actor): the loop the fused default (method=cql)
-# is measured against, and the base of Soft-Mod (its critics are modular bodies, not an ensemble).
+# is measured against (+body@method.body=softmod: Soft-Mod on TorchRL's loss).
 # Variants: method.loss.fixed_alpha=true (fixed temperature), method.loss.with_lagrange=true,
 # method.loss.max_q_backup=true. TorchRL's conservative term differs from the CQL reference code:
 # see srtd_torchrl/objectives/fused_cql.py.

@@ -1,8 +1,8 @@
 """CQL (Kumar et al. 2020) on ``observation ++ task_context``, with TorchRL's ``CQLLoss``.
 
 The loop over TorchRL's own loss (``method=cql_torchrl``): the reference the fused default
-(:class:`~srtd_torchrl.methods.FusedCQL`, ``method=cql``) is measured against, and the base of
-Soft-Mod, whose critics are modular bodies rather than one ensemble network.
+(:class:`~srtd_torchrl.methods.FusedCQL`, ``method=cql``) is measured against; with
+``body=`` it runs other networks, such as Soft-Mod's, on TorchRL's loss.
 
 A tanh-Gaussian actor and twin critics (3x256, each He-initialized on its own:
 :func:`~srtd_torchrl.objectives.reinitialize_critic_copies`); the entropy temperature alpha is
