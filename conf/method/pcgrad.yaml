@@ -9,4 +9,5 @@ hidden: [160, 160, 160, 160, 160, 160]   # appendix B.2
 gradient_mode: batched           # one vmapped backward for all task gradients | loop: one per task
 seed: ${seed}                    # order of the projections
 loss:
+  _target_: srtd_torchrl.objectives.PerSampleTD3BCLoss  # TD3BCLoss with each sample's own BC term
   reduction: none                # per-sample losses, averaged per task by PCGrad

@@ -23,9 +23,10 @@ from functools import partial
 
 import torch
 from tensordict import TensorDictBase
-from torchrl.objectives import LossModule, TD3BCLoss
+from torchrl.objectives import LossModule
 
 from srtd_torchrl.methods.td3bc import TD3BC
+from srtd_torchrl.objectives.per_sample_td3bc import PerSampleTD3BCLoss
 
 GRADIENT_MODES = ("batched", "loop")
 
@@ -97,15 +98,16 @@ class PCGrad:
         return per_sample.detach().mean()
 
 
-DEFAULT_PCGRAD_LOSS = partial(TD3BCLoss, bounds=(-1.0, 1.0), alpha=2.5, policy_noise=0.2, noise_clip=0.5,
+DEFAULT_PCGRAD_LOSS = partial(PerSampleTD3BCLoss, bounds=(-1.0, 1.0), alpha=2.5, policy_noise=0.2, noise_clip=0.5,
                               loss_function="l2", reduction="none")
 
 
 class PCGradTD3BC(TD3BC):
     """TD3+BC whose critic and actor steps go through :class:`PCGrad` over the batch's tasks.
 
-    Takes :class:`TD3BC`'s arguments; the loss must use ``reduction="none"``. Appendix B.2:
-    6x160 networks, otherwise Table 1.
+    Takes :class:`TD3BC`'s arguments; the loss must use ``reduction="none"``, and by default
+    is :class:`~srtd_torchrl.objectives.PerSampleTD3BCLoss`, so that each task's actor loss
+    has that task's BC term. Appendix B.2: 6x160 networks, otherwise Table 1.
 
     Keyword Args:
         gradient_mode: ``"batched"`` or ``"loop"`` (see :func:`per_task_gradients`).

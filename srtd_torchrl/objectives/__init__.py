@@ -7,11 +7,13 @@ from srtd_torchrl.objectives.ensemble_critic import EnsembleCriticLoss
 from srtd_torchrl.objectives.fused_cql import FusedCQLLoss
 from srtd_torchrl.objectives.fused_td3bc import FusedTD3BCLoss
 from srtd_torchrl.objectives.mmd import mmd
+from srtd_torchrl.objectives.per_sample_td3bc import PerSampleTD3BCLoss
 
 __all__ = [
     "EnsembleCriticLoss",
     "FusedCQLLoss",
     "FusedTD3BCLoss",
+    "PerSampleTD3BCLoss",
     "SkillEmbeddingLoss",
     "SkillRegularizedTaskLoss",
     "TaskEmbeddingLoss",
