@@ -83,7 +83,6 @@ def test_bf16_learns_like_fp32():
     assert (act16 - act32).abs().mean() < 0.05
 
 
-
 @BOTH
 def test_each_critic_starts_he_initialized_on_its_own(cls):
     torch.manual_seed(0)

@@ -83,6 +83,11 @@ def test_actor_loss_and_gradients_equal_torchrl_td3bcloss(pair):
     assert all(w.grad is None for w in fused.qvalue_network.parameters())
 
 
+def torchrl_key(name: str) -> str:
+    """A BodyEnsemble parameter's key in a TorchRL loss's flattened stacked critic parameters."""
+    return "module." + name.replace("__", ".")  # TorchRL stacks the body under "module"
+
+
 @pytest.fixture
 def softmod_pair():
     """TorchRL's TD3BCLoss and the fused loss, both with Soft-Mod networks holding the same weights."""
@@ -101,8 +106,8 @@ def softmod_pair():
         for net, params in ((fused.qvalue_network, reference.qvalue_network_params),
                             (fused.target_qvalue_network, reference.target_qvalue_network_params)):
             flat = params.flatten_keys(".")
-            for name, p in net.named_parameters():  # TorchRL stacks the body under "module"
-                p.copy_(flat["module." + name.replace("__", ".")])
+            for name, p in net.named_parameters():
+                p.copy_(flat[torchrl_key(name)])
     copy_params(fused.target_actor_network, reference.target_actor_network_params)
     return reference, fused
 
@@ -119,7 +124,7 @@ def test_a_soft_modular_body_ensemble_gives_torchrl_td3bcloss_values_and_gradien
     ref_grads = dict(zip(ref_params.keys(), torch.autograd.grad(ref_loss, list(ref_params.values())), strict=True))
     names, params = zip(*fused.qvalue_network.named_parameters(), strict=True)
     for name, grad in zip(names, torch.autograd.grad(loss, params), strict=True):
-        torch.testing.assert_close(grad, ref_grads["module." + name.replace("__", ".")])
+        torch.testing.assert_close(grad, ref_grads[torchrl_key(name)])
     ref_actor, _ = reference.actor_loss(data.clone())
     actor, _ = fused.actor_loss(data)
     torch.testing.assert_close(actor, ref_actor)
