@@ -6,7 +6,7 @@ defaults:
 name: pcgrad
 _target_: srtd_torchrl.methods.PCGradTD3BC
 hidden: [160, 160, 160, 160, 160, 160]   # appendix B.2
-gradient_mode: batched           # one vmapped backward for all task gradients | loop: one per task
+gradient_mode: split             # each task's gradient from its own rows | batched / loop: whole-batch backward per task
 seed: ${seed}                    # order of the projections
 loss:
   _target_: srtd_torchrl.objectives.PerSampleTD3BCLoss  # TD3BCLoss with each sample's own BC term

@@ -5,9 +5,13 @@
 task's samples in the batch; their gradients come from **one** batched backward pass
 (``torch.autograd.grad(..., is_grads_batched=True)``, a vmap over the task weightings of the
 same graph; exact, since each task loss is a weighted sum of per-sample losses), or from one
-backward per task with ``mode="loop"`` (same numbers, for losses vmap cannot trace). Each
-task gradient is projected off every other task gradient it conflicts with (negative dot
-product), the others visited in random order, and the projections are summed.
+backward per task with ``mode="loop"`` (same numbers, for losses vmap cannot trace). Both run
+a backward over the whole batch per task. :meth:`PCGrad.step_tasks` instead takes task losses
+computed on each task's own rows (:func:`split_by_task`), so that the T backward passes
+together cost one pass over the batch; :class:`PCGradTD3BC` does that by default
+(``gradient_mode="split"``). Each task gradient is projected off every other task gradient it
+conflicts with (negative dot product), the others visited in random order, and the
+projections are summed.
 
 Example:
     >>> import torch
@@ -29,19 +33,30 @@ from srtd_torchrl.methods.td3bc import TD3BC
 from srtd_torchrl.objectives.per_sample_td3bc import PerSampleTD3BCLoss
 
 GRADIENT_MODES = ("batched", "loop")
+TD3BC_GRADIENT_MODES = ("split", *GRADIENT_MODES)
 
 
 def project_conflicting(grads: torch.Tensor, *, generator: torch.Generator) -> torch.Tensor:
-    """PCGrad's combined update from per-task gradients ``[T, P]``."""
-    projected = grads.clone()
-    for i in range(len(grads)):
-        for j in torch.randperm(len(grads), generator=generator).tolist():
+    """PCGrad's combined update from per-task gradients ``[T, P]``.
+
+    Every projected gradient stays a linear combination of the task gradients, so the
+    projections run on its ``T`` coefficients and the ``[T, T]`` Gram matrix: one ``[T, P]``
+    product in all instead of a length-``P`` dot product per pair of tasks.
+    """
+    gram = (grads @ grads.T).tolist()
+    tasks = len(grads)
+    summed = [0.0] * tasks
+    for i in range(tasks):
+        coefficients = [0.0] * tasks
+        coefficients[i] = 1.0
+        for j in torch.randperm(tasks, generator=generator).tolist():
             if j == i:
                 continue
-            dot = projected[i] @ grads[j]
+            dot = sum(c * g for c, g in zip(coefficients, gram[j], strict=True))
             if dot < 0:
-                projected[i] -= dot / grads[j].pow(2).sum().clamp_min(1e-20) * grads[j]
-    return projected.sum(0)
+                coefficients[j] -= dot / max(gram[j][j], 1e-20)
+        summed = [s + c for s, c in zip(summed, coefficients, strict=True)]
+    return torch.tensor(summed, dtype=grads.dtype) @ grads
 
 
 def per_task_gradients(per_sample: torch.Tensor, task_id: torch.Tensor, params: Sequence[torch.Tensor], *,
@@ -69,6 +84,22 @@ def _flat(grad: torch.Tensor | None, param: torch.Tensor, *, batch: int | None =
     return grad.reshape(-1) if batch is None else grad.reshape(batch, -1)
 
 
+def split_by_task(batch: TensorDictBase, task_id: torch.Tensor) -> list[TensorDictBase]:
+    """The rows of each present task, in ascending task order (one gather, then views)."""
+    order = task_id.argsort(stable=True)
+    counts = torch.bincount(task_id)
+    return list(batch[order].split(counts[counts > 0].tolist()))
+
+
+def task_loss_gradients(task_losses: Sequence[torch.Tensor], params: Sequence[torch.Tensor]) -> torch.Tensor:
+    """``[T, P]`` gradients of each scalar task loss (each from its own graph) w.r.t. ``params``."""
+    rows = []
+    for loss in task_losses:
+        grads = torch.autograd.grad(loss, params, allow_unused=True)
+        rows.append(torch.cat([_flat(g, p) for g, p in zip(grads, params, strict=True)]))
+    return torch.stack(rows)
+
+
 class PCGrad:
     """Applies PCGrad to ``params`` and steps ``optimizer``.
 
@@ -88,14 +119,22 @@ class PCGrad:
 
     def step(self, per_sample: torch.Tensor, task_id: torch.Tensor) -> torch.Tensor:
         """Projected step on the per-sample losses ``[B]`` of tasks ``task_id`` ``[B]``; returns the mean loss."""
-        combined = project_conflicting(per_task_gradients(per_sample, task_id, self.params, mode=self.mode),
-                                       generator=self.generator)
+        self._apply(per_task_gradients(per_sample, task_id, self.params, mode=self.mode))
+        return per_sample.detach().mean()
+
+    def step_tasks(self, task_losses: Sequence[torch.Tensor], sizes: Sequence[int]) -> torch.Tensor:
+        """Projected step on scalar task losses, each over its task's ``sizes[t]`` rows; returns the batch mean."""
+        self._apply(task_loss_gradients(task_losses, self.params))
+        weights = torch.tensor(sizes, dtype=torch.float32) / sum(sizes)
+        return torch.stack([loss.detach() for loss in task_losses]) @ weights
+
+    def _apply(self, task_grads: torch.Tensor) -> None:
+        combined = project_conflicting(task_grads, generator=self.generator)
         offset = 0
         for param in self.params:
             param.grad = combined[offset: offset + param.numel()].view_as(param).clone()
             offset += param.numel()
         self.optimizer.step()
-        return per_sample.detach().mean()
 
 
 DEFAULT_PCGRAD_LOSS = partial(PerSampleTD3BCLoss, bounds=(-1.0, 1.0), alpha=2.5, policy_noise=0.2, noise_clip=0.5,
@@ -110,31 +149,63 @@ class PCGradTD3BC(TD3BC):
     has that task's BC term. Appendix B.2: 6x160 networks, otherwise Table 1.
 
     Keyword Args:
-        gradient_mode: ``"batched"`` or ``"loop"`` (see :func:`per_task_gradients`).
+        gradient_mode: ``"split"`` (each task's losses and gradients on its own rows, with the
+            actor's ``lambda`` over the whole batch; needs the loss's ``actor_terms``, as
+            ``PerSampleTD3BCLoss`` has), or ``"batched"`` / ``"loop"`` over the whole batch's
+            per-sample losses (see :func:`per_task_gradients`). All three give the same
+            gradients; ``"split"`` draws the target smoothing noise per task sub-batch.
         seed: seed of the projection order.
     """
 
     def __init__(self, *, loss: Callable[..., LossModule] = DEFAULT_PCGRAD_LOSS,
-                 hidden: Sequence[int] = (160,) * 6, gradient_mode: str = "batched", seed: int = 0, **kwargs) -> None:
+                 hidden: Sequence[int] = (160,) * 6, gradient_mode: str = "split", seed: int = 0, **kwargs) -> None:
         super().__init__(loss=loss, hidden=hidden, **kwargs)
-        if getattr(self.loss_module, "reduction", "none") != "none":
-            raise ValueError("PCGrad needs per-sample losses: build the loss with reduction='none'")
         module = self.loss_module
+        if getattr(module, "reduction", "none") != "none":
+            raise ValueError("PCGrad needs per-sample losses: build the loss with reduction='none'")
+        if gradient_mode not in TD3BC_GRADIENT_MODES:
+            raise ValueError(f"gradient_mode must be one of {TD3BC_GRADIENT_MODES}, got {gradient_mode!r}")
+        if gradient_mode == "split" and not hasattr(module, "actor_terms"):
+            raise ValueError(f"gradient_mode='split' needs a loss with actor_terms (such as PerSampleTD3BCLoss); "
+                             f"{type(module).__name__} has none: use 'batched'")
+        self.gradient_mode = gradient_mode
+        pcgrad_mode = "batched" if gradient_mode == "split" else gradient_mode
         self.pcgrad = {
             "critic": PCGrad(self.optimizers["critic"], module.qvalue_network_params.values(True, True),
-                             mode=gradient_mode, seed=seed),
+                             mode=pcgrad_mode, seed=seed),
             "actor": PCGrad(self.optimizers["actor"], module.actor_network_params.values(True, True),
-                            mode=gradient_mode, seed=seed + 1),
+                            mode=pcgrad_mode, seed=seed + 1),
         }
 
     def _update(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
+        actor_step = int(self.num_updates + 1) % self.policy_delay == 0
+        self.optimizers["critic"].zero_grad(set_to_none=True)
+        if self.gradient_mode == "split":
+            losses = self._split_steps(split_by_task(batch, batch.get("task_id")), actor_step=actor_step)
+        else:
+            losses = self._batch_steps(batch, actor_step=actor_step)
+        if actor_step:
+            self.target_updater.step()
+        return losses
+
+    def _batch_steps(self, batch: TensorDictBase, *, actor_step: bool) -> dict[str, torch.Tensor]:
         task_id = batch.get("task_id")
         loss_qvalue, _ = self.loss_module.qvalue_loss(batch)
-        self.optimizers["critic"].zero_grad(set_to_none=True)
         losses = {"loss_qvalue": self.pcgrad["critic"].step(loss_qvalue, task_id)}
-        if int(self.num_updates + 1) % self.policy_delay == 0:
+        if actor_step:
             loss_actor, _ = self.loss_module.actor_loss(batch)
             self.optimizers["actor"].zero_grad(set_to_none=True)
             losses["loss_actor"] = self.pcgrad["actor"].step(loss_actor, task_id)
-            self.target_updater.step()
+        return losses
+
+    def _split_steps(self, tasks: list[TensorDictBase], *, actor_step: bool) -> dict[str, torch.Tensor]:
+        sizes = [len(rows) for rows in tasks]
+        critic_losses = [self.loss_module.qvalue_loss(rows)[0].mean() for rows in tasks]
+        losses = {"loss_qvalue": self.pcgrad["critic"].step_tasks(critic_losses, sizes)}
+        if actor_step:
+            terms = [self.loss_module.actor_terms(rows) for rows in tasks]
+            lmbd = self.loss_module.alpha / torch.cat([q for q, _ in terms]).abs().mean().detach()
+            self.optimizers["actor"].zero_grad(set_to_none=True)
+            losses["loss_actor"] = self.pcgrad["actor"].step_tasks([(bc - lmbd * q).mean() for q, bc in terms],
+                                                                  sizes)
         return losses

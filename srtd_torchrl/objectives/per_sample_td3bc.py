@@ -7,7 +7,9 @@ per-task average of those values (what PCGrad differentiates) then has the whole
 gradient in every task's gradient. Here sample ``i`` carries ``mean_j (pi(s_i)_j - a_ij)^2``,
 so a task's average is that task's TD3+BC loss, and the batch average is TorchRL's loss
 (``tests/objectives/test_per_sample_td3bc.py`` checks the values and gradients). ``lambda =
-alpha / mean_i |Q_1|`` stays the batch's, detached; the critic loss is TorchRL's.
+alpha / mean_i |Q_1|`` stays the batch's, detached; the critic loss is TorchRL's. :meth:`actor_terms`
+gives the per-sample ``Q_1`` and BC terms alone, for a caller that computes them on parts of a
+batch and takes ``lambda`` over the whole (PCGrad's per-task sub-batches).
 
 Example:
     >>> import torch
@@ -32,8 +34,8 @@ from torchrl.objectives import TD3BCLoss
 class PerSampleTD3BCLoss(TD3BCLoss):
     """``TD3BCLoss`` with a per-sample behaviour-cloning term in :meth:`actor_loss`; same arguments."""
 
-    def actor_loss(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-        """``-lambda Q_1(s_i, pi(s_i)) + mean_j (pi(s_i)_j - a_ij)^2`` per sample, reduced by ``reduction``."""
+    def actor_terms(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
+        """Per-sample ``Q_1(s_i, pi(s_i))`` (critic parameters detached) and BC term, each ``[B]``."""
         keys = self.tensor_keys
         actor_td = tensordict.select(*self.actor_network.in_keys, strict=False)
         with self.actor_network_params.to_module(self.actor_network):
@@ -41,7 +43,11 @@ class PerSampleTD3BCLoss(TD3BCLoss):
         critic_td = actor_td.select(*self.qvalue_network.in_keys, strict=False)
         with self.qvalue_network_params[0].detach().to_module(self.qvalue_network):  # the first critic
             q = self.qvalue_network(critic_td).get(keys.state_action_value).squeeze(-1)
-        bc = (actor_td.get(keys.action) - tensordict.get(keys.action)).pow(2).mean(-1)
+        return q, (actor_td.get(keys.action) - tensordict.get(keys.action)).pow(2).mean(-1)
+
+    def actor_loss(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        """``-lambda Q_1(s_i, pi(s_i)) + mean_j (pi(s_i)_j - a_ij)^2`` per sample, reduced by ``reduction``."""
+        q, bc = self.actor_terms(tensordict)
         lmbd = self.alpha / q.abs().mean().detach()
         loss = self._reduce_loss(-lmbd * q + bc, tensordict=tensordict,
                                  weights=self._maybe_get_priority_weight(tensordict))

@@ -1,8 +1,12 @@
+from functools import partial
+
 import pytest
 import torch
+from torchrl.objectives import TD3BCLoss
 
 from srtd_torchrl.methods import PCGradTD3BC
-from srtd_torchrl.methods.pcgrad import per_task_gradients, project_conflicting
+from srtd_torchrl.methods.pcgrad import per_task_gradients, project_conflicting, split_by_task
+from srtd_torchrl.objectives import PerSampleTD3BCLoss
 from tests.methods.test_td3bc import make_batch
 
 GEN = torch.Generator
@@ -31,9 +35,35 @@ def test_no_projected_gradient_conflicts_with_an_original_one_it_was_projected_o
     torch.testing.assert_close(project_conflicting(g, generator=GEN().manual_seed(2)), projected.sum(0))
 
 
-def _method(mode):
+def _method(mode, **kwargs):
     torch.manual_seed(0)
-    return PCGradTD3BC(observation_dim=3, context_dim=2, action_dim=2, hidden=(16, 16), gradient_mode=mode)
+    return PCGradTD3BC(observation_dim=3, context_dim=2, action_dim=2, hidden=(16, 16), gradient_mode=mode,
+                       **kwargs)
+
+
+def test_split_by_task_keeps_every_row_once_grouped_by_task():
+    batch = make_batch(n=10)
+    batch["task_id"] = torch.tensor([2, 0, 2, 2, 0, 4, 2, 0, 4, 2])
+    batch["row"] = torch.arange(10)
+    parts = split_by_task(batch, batch["task_id"])
+    assert [p["task_id"].unique().tolist() for p in parts] == [[0], [2], [4]]
+    assert [p["row"].tolist() for p in parts] == [[1, 4, 7], [0, 2, 3, 6, 9], [5, 8]]
+
+
+def test_split_mode_takes_the_same_steps_as_whole_batch_gradients():
+    """Without smoothing noise (the one random draw split mode takes per task), both modes agree."""
+    batch = make_batch()
+    batch["task_id"] = torch.tensor([0] * 30 + [1] * 9 + [2] * 25)[torch.randperm(64, generator=GEN().manual_seed(3))]
+    noiseless = partial(PerSampleTD3BCLoss, bounds=(-1.0, 1.0), policy_noise=0.0, reduction="none")
+    methods = [_method(mode, loss=noiseless) for mode in ("split", "batched")]
+    logs = [[m.update(batch) for _ in range(4)] for m in methods]
+    for key in ("loss_qvalue", "loss_actor"):
+        torch.testing.assert_close(logs[0][-1][key], logs[1][-1][key])
+    split, batched = (m.loss_module for m in methods)
+    for a, b in zip(split.parameters(), batched.parameters(), strict=True):
+        torch.testing.assert_close(a, b)
+    assert not torch.allclose(next(split.actor_network_params.values(True, True)),
+                              next(_method("split").loss_module.actor_network_params.values(True, True)))
 
 
 def test_batched_task_gradients_equal_one_backward_per_task():
@@ -53,13 +83,14 @@ def test_batched_task_gradients_equal_one_backward_per_task():
 def test_pcgrad_td3bc_trains_and_refuses_reduced_losses():
     batch = make_batch()
     batch["task_id"] = torch.arange(64) % 2
-    method = _method("batched")
-    losses = [method.update(batch) for _ in range(4)]
-    assert "loss_actor" in losses[1].keys() and all(torch.isfinite(v) for v in losses[-1].values())
-    from functools import partial
-
-    from torchrl.objectives import TD3BCLoss
-
+    for mode in ("split", "batched"):
+        method = _method(mode)
+        losses = [method.update(batch) for _ in range(4)]
+        assert "loss_actor" in losses[1].keys() and all(torch.isfinite(v) for v in losses[-1].values())
+    sizes = dict(observation_dim=3, context_dim=2, action_dim=2, hidden=(8,))
     with pytest.raises(ValueError, match="reduction='none'"):
-        PCGradTD3BC(observation_dim=3, context_dim=2, action_dim=2, hidden=(8,),
-                    loss=partial(TD3BCLoss, bounds=(-1.0, 1.0), reduction="mean"))
+        PCGradTD3BC(**sizes, loss=partial(TD3BCLoss, bounds=(-1.0, 1.0), reduction="mean"))
+    with pytest.raises(ValueError, match="actor_terms .*TD3BCLoss has none"):
+        PCGradTD3BC(**sizes, loss=partial(TD3BCLoss, bounds=(-1.0, 1.0), reduction="none"))
+    with pytest.raises(ValueError, match="gradient_mode must be one of"):
+        PCGradTD3BC(**sizes, gradient_mode="vmap")
