@@ -66,6 +66,8 @@ VARIANTS = {  # row -> (conf/method entry, extra overrides)
     "cds": ("cds", []),
     "pcgrad": ("pcgrad", []),
     "pcgrad:batched": ("pcgrad", ["method.gradient_mode=batched"]),  # whole-batch task gradients
+    "pcgrad:bf16": ("pcgrad", ["method.precision=bf16"]),
+    "pcgrad_torchrl": ("pcgrad_torchrl", []),
     "softmod": ("softmod", []),
     "softmod:bf16": ("softmod", ["method.precision=bf16"]),
     "softmod_torchrl": ("cql_torchrl", ["+body@method.body=softmod"]),
@@ -77,7 +79,8 @@ ROWS = [*VARIANTS, "plain_td3bc", "plain_cql", "srtd_pretrain"]
 TD3BC_ROWS = {"td3bc": TASKS, "td3bc:bf16": TASKS, "td3bc:bf16+compile": TASKS, "td3bc_torchrl": TASKS,
               "plain_td3bc": TASKS, "srtd_agent": LATENT, "srtd_agent:bf16": LATENT}  # row -> context size
 CQL_ROWS = ("cql", "cql:bf16", "plain_cql")  # rows whose update is the reference CQL(H) math
-BASELINES = {"td3bc_torchrl": (*TD3BC_ROWS, "pcgrad", "pcgrad:batched"),  # TorchRL loop -> the rows it is for
+BASELINES = {"td3bc_torchrl": TD3BC_ROWS,  # TorchRL loop -> the rows it is for
+             "pcgrad_torchrl": ("pcgrad", "pcgrad:batched", "pcgrad:bf16", "pcgrad_torchrl"),
              "cql_torchrl": (*CQL_ROWS, "cql_torchrl", "cds"),
              "softmod_td3bc_torchrl": ("softmod_td3bc", "softmod_td3bc:bf16", "softmod_td3bc_torchrl"),
              "softmod_torchrl": ("softmod", "softmod:bf16", "softmod_torchrl")}

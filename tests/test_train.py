@@ -17,7 +17,7 @@ def store(tmp_path_factory):
 
 
 SMALL = {"td3bc": [], "td3bc_torchrl": [], "cql": ["method.loss.num_random=2"], "cql_torchrl": ["method.loss.num_random=2"],
-         "pcgrad": [],
+         "pcgrad": [], "pcgrad_torchrl": [],
          "softmod": ["method.body.hidden=32", "method.body.representation=16", "method.loss.num_random=2"],
          "softmod_td3bc": ["method.body.hidden=32", "method.body.representation=16"]}
 

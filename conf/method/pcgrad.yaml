@@ -1,13 +1,13 @@
-# PCGrad (Yu et al. 2020) over per-task TD3+BC losses (appendix B.2): 6x160 networks, else Table 1.
+# PCGrad (Yu et al. 2020) over per-task TD3+BC losses (appendix B.2) on the fused TD3+BC step:
+# 6x160 networks, else Table 1. method=pcgrad_torchrl runs it on torchrl.objectives.TD3BCLoss.
 defaults:
-  - td3bc_torchrl
+  - td3bc
   - _self_
 
 name: pcgrad
-_target_: srtd_torchrl.methods.PCGradTD3BC
+_target_: srtd_torchrl.methods.FusedPCGradTD3BC
 hidden: [160, 160, 160, 160, 160, 160]   # appendix B.2
 gradient_mode: split             # each task's gradient from its own rows | batched / loop: whole-batch backward per task
 seed: ${seed}                    # order of the projections
 loss:
-  _target_: srtd_torchrl.objectives.PerSampleTD3BCLoss  # TD3BCLoss with each sample's own BC term
-  reduction: none                # per-sample losses, averaged per task by PCGrad
+  reduction: none                # per-sample losses (each with its own BC term), averaged per task by PCGrad

@@ -98,6 +98,9 @@ class FusedTD3BC(OfflineMethod):
         if int(self.num_updates + 1) % self.policy_delay == 0:
             loss_actor, _ = self._actor_loss(batch)
             step(self.optimizers["actor"], loss_actor)
-            self.loss_module.update_targets(self.tau)
+            self._update_targets()
             losses["loss_actor"] = loss_actor
         return losses
+
+    def _update_targets(self) -> None:
+        self.loss_module.update_targets(self.tau)

@@ -8,8 +8,9 @@ same graph; exact, since each task loss is a weighted sum of per-sample losses),
 backward per task with ``mode="loop"`` (same numbers, for losses vmap cannot trace). Both run
 a backward over the whole batch per task. :meth:`PCGrad.step_tasks` instead takes task losses
 computed on each task's own rows (:func:`split_by_task`), so that the T backward passes
-together cost one pass over the batch; :class:`PCGradTD3BC` does that by default
-(``gradient_mode="split"``). Each task gradient is projected off every other task gradient it
+together cost one pass over the batch; the TD3+BC methods do that by default
+(``gradient_mode="split"``): :class:`FusedPCGradTD3BC` on the fused TD3+BC step
+(``method=pcgrad``) and :class:`PCGradTD3BC` on TorchRL's ``TD3BCLoss`` (``method=pcgrad_torchrl``). Each task gradient is projected off every other task gradient it
 conflicts with (negative dot product), the others visited in random order, and the
 projections are summed.
 
@@ -29,7 +30,9 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.objectives import LossModule
 
+from srtd_torchrl.methods.fused_td3bc import FusedTD3BC
 from srtd_torchrl.methods.td3bc import TD3BC
+from srtd_torchrl.objectives.fused_td3bc import FusedTD3BCLoss
 from srtd_torchrl.objectives.per_sample_td3bc import PerSampleTD3BCLoss
 
 GRADIENT_MODES = ("batched", "loop")
@@ -139,27 +142,27 @@ class PCGrad:
 
 DEFAULT_PCGRAD_LOSS = partial(PerSampleTD3BCLoss, bounds=(-1.0, 1.0), alpha=2.5, policy_noise=0.2, noise_clip=0.5,
                               loss_function="l2", reduction="none")
+DEFAULT_FUSED_PCGRAD_LOSS = partial(FusedTD3BCLoss, reduction="none")
 
 
-class PCGradTD3BC(TD3BC):
-    """TD3+BC whose critic and actor steps go through :class:`PCGrad` over the batch's tasks.
+class PCGradSteps:
+    """PCGrad's critic and actor steps for a TD3+BC method, mixed in before the method's class.
 
-    Takes :class:`TD3BC`'s arguments; the loss must use ``reduction="none"``, and by default
-    is :class:`~srtd_torchrl.objectives.PerSampleTD3BCLoss`, so that each task's actor loss
-    has that task's BC term. Appendix B.2: 6x160 networks, otherwise Table 1.
-
-    Keyword Args:
-        gradient_mode: ``"split"`` (each task's losses and gradients on its own rows, with the
-            actor's ``lambda`` over the whole batch; needs the loss's ``actor_terms``, as
-            ``PerSampleTD3BCLoss`` has), or ``"batched"`` / ``"loop"`` over the whole batch's
-            per-sample losses (see :func:`per_task_gradients`). All three give the same
-            gradients; ``"split"`` draws the target smoothing noise per task sub-batch.
-        seed: seed of the projection order.
+    The method has ``_update_targets``, and its ``loss_module`` gives per-sample losses
+    (``reduction="none"``) from ``qvalue_loss`` / ``actor_loss`` and, for
+    ``gradient_mode="split"``, per-sample ``(Q_1, BC)`` from ``actor_terms``. Gradient modes:
+    ``"split"`` (each task's losses and gradients on its own rows, with the actor's ``lambda``
+    over the whole batch), or ``"batched"`` / ``"loop"`` over the whole batch's per-sample
+    losses (see :func:`per_task_gradients`). All three give the same gradients; ``"split"``
+    draws the target smoothing noise per task sub-batch.
     """
 
-    def __init__(self, *, loss: Callable[..., LossModule] = DEFAULT_PCGRAD_LOSS,
-                 hidden: Sequence[int] = (160,) * 6, gradient_mode: str = "split", seed: int = 0, **kwargs) -> None:
-        super().__init__(loss=loss, hidden=hidden, **kwargs)
+    loss_module: LossModule
+    optimizers: dict[str, torch.optim.Optimizer]
+    policy_delay: int
+    num_updates: torch.Tensor
+
+    def _init_pcgrad(self, *, gradient_mode: str, seed: int) -> None:
         module = self.loss_module
         if getattr(module, "reduction", "none") != "none":
             raise ValueError("PCGrad needs per-sample losses: build the loss with reduction='none'")
@@ -169,23 +172,19 @@ class PCGradTD3BC(TD3BC):
             raise ValueError(f"gradient_mode='split' needs a loss with actor_terms (such as PerSampleTD3BCLoss); "
                              f"{type(module).__name__} has none: use 'batched'")
         self.gradient_mode = gradient_mode
-        pcgrad_mode = "batched" if gradient_mode == "split" else gradient_mode
-        self.pcgrad = {
-            "critic": PCGrad(self.optimizers["critic"], module.qvalue_network_params.values(True, True),
-                             mode=pcgrad_mode, seed=seed),
-            "actor": PCGrad(self.optimizers["actor"], module.actor_network_params.values(True, True),
-                            mode=pcgrad_mode, seed=seed + 1),
-        }
+        mode = "batched" if gradient_mode == "split" else gradient_mode
+        self.pcgrad = {name: PCGrad(self.optimizers[name], self.optimizers[name].param_groups[0]["params"],
+                                    mode=mode, seed=seed + offset)
+                       for offset, name in enumerate(("critic", "actor"))}
 
     def _update(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
         actor_step = int(self.num_updates + 1) % self.policy_delay == 0
-        self.optimizers["critic"].zero_grad(set_to_none=True)
         if self.gradient_mode == "split":
             losses = self._split_steps(split_by_task(batch, batch.get("task_id")), actor_step=actor_step)
         else:
             losses = self._batch_steps(batch, actor_step=actor_step)
         if actor_step:
-            self.target_updater.step()
+            self._update_targets()
         return losses
 
     def _batch_steps(self, batch: TensorDictBase, *, actor_step: bool) -> dict[str, torch.Tensor]:
@@ -194,7 +193,6 @@ class PCGradTD3BC(TD3BC):
         losses = {"loss_qvalue": self.pcgrad["critic"].step(loss_qvalue, task_id)}
         if actor_step:
             loss_actor, _ = self.loss_module.actor_loss(batch)
-            self.optimizers["actor"].zero_grad(set_to_none=True)
             losses["loss_actor"] = self.pcgrad["actor"].step(loss_actor, task_id)
         return losses
 
@@ -205,7 +203,46 @@ class PCGradTD3BC(TD3BC):
         if actor_step:
             terms = [self.loss_module.actor_terms(rows) for rows in tasks]
             lmbd = self.loss_module.alpha / torch.cat([q for q, _ in terms]).abs().mean().detach()
-            self.optimizers["actor"].zero_grad(set_to_none=True)
             losses["loss_actor"] = self.pcgrad["actor"].step_tasks([(bc - lmbd * q).mean() for q, bc in terms],
                                                                   sizes)
         return losses
+
+
+class FusedPCGradTD3BC(PCGradSteps, FusedTD3BC):
+    """PCGrad over per-task TD3+BC losses on the fused step (``method=pcgrad``).
+
+    Takes :class:`~srtd_torchrl.methods.FusedTD3BC`'s arguments (``precision="bf16"`` too, not
+    ``compile``); the loss is a ``FusedTD3BCLoss`` with ``reduction="none"``, whose per-sample
+    actor losses carry each sample's own BC term. Appendix B.2: 6x160 networks, otherwise Table 1.
+
+    Keyword Args:
+        gradient_mode: ``"split"``, ``"batched"`` or ``"loop"`` (see :class:`PCGradSteps`).
+        seed: seed of the projection order.
+    """
+
+    def __init__(self, *, loss: Callable[..., LossModule] = DEFAULT_FUSED_PCGRAD_LOSS,
+                 hidden: Sequence[int] = (160,) * 6, gradient_mode: str = "split", seed: int = 0,
+                 compile: bool = False, **kwargs) -> None:
+        if compile:
+            raise ValueError("compile: PCGrad's per-task sub-batches change shape every update; use compile=False")
+        super().__init__(loss=loss, hidden=hidden, **kwargs)
+        self._init_pcgrad(gradient_mode=gradient_mode, seed=seed)
+
+
+class PCGradTD3BC(PCGradSteps, TD3BC):
+    """PCGrad over per-task TD3+BC losses on TorchRL's ``TD3BCLoss`` (``method=pcgrad_torchrl``).
+
+    Takes :class:`~srtd_torchrl.methods.TD3BC`'s arguments; the loss must use
+    ``reduction="none"``, and by default is :class:`~srtd_torchrl.objectives.PerSampleTD3BCLoss`,
+    so that each task's actor loss has that task's BC term. Appendix B.2: 6x160 networks,
+    otherwise Table 1.
+
+    Keyword Args:
+        gradient_mode: ``"split"``, ``"batched"`` or ``"loop"`` (see :class:`PCGradSteps`).
+        seed: seed of the projection order.
+    """
+
+    def __init__(self, *, loss: Callable[..., LossModule] = DEFAULT_PCGRAD_LOSS,
+                 hidden: Sequence[int] = (160,) * 6, gradient_mode: str = "split", seed: int = 0, **kwargs) -> None:
+        super().__init__(loss=loss, hidden=hidden, **kwargs)
+        self._init_pcgrad(gradient_mode=gradient_mode, seed=seed)

@@ -99,6 +99,9 @@ class TD3BC(OfflineMethod):
         if int(self.num_updates + 1) % self.policy_delay == 0:
             loss_actor, _ = self.loss_module.actor_loss(batch)
             step(self.optimizers["actor"], loss_actor)
-            self.target_updater.step()
+            self._update_targets()
             losses["loss_actor"] = loss_actor
         return losses
+
+    def _update_targets(self) -> None:
+        self.target_updater.step()

@@ -15,6 +15,10 @@ With the same weights and the same random state it returns TorchRL's ``TD3BCLoss
 * actor: ``mean_b(-lambda Q_1(s, pi(s)) + mean((pi(s) - a)^2))``, ``lambda = alpha / mean|Q_1|``
   with the critic's parameters detached.
 
+``reduction="none"`` returns both losses per sample (``[B]``), each sample's actor loss with its
+own BC term, as :class:`~srtd_torchrl.objectives.PerSampleTD3BCLoss` does for TorchRL's loss
+(PCGrad averages them per task); :meth:`actor_terms` gives the per-sample ``Q_1`` and BC terms.
+
 Example:
     >>> import torch
     >>> from tensordict import TensorDict
@@ -43,6 +47,8 @@ from srtd_torchrl.modules.body_ensemble import BodyEnsemble
 from srtd_torchrl.modules.ensemble import EnsembleMLP
 from srtd_torchrl.objectives.ensemble_critic import EnsembleCriticLoss
 
+REDUCTIONS = ("mean", "none")
+
 
 class FusedTD3BCLoss(EnsembleCriticLoss):
     """TD3+BC over ``observation ++ task_context`` with an ensemble critic.
@@ -58,6 +64,7 @@ class FusedTD3BCLoss(EnsembleCriticLoss):
         noise_clip: clip of that noise (0.5).
         gamma: discount.
         precision: ``"fp32"`` or ``"bf16"`` (networks under autocast, losses in float32).
+        reduction: ``"mean"`` (scalar losses) or ``"none"`` (per-sample losses).
     """
 
     out_keys = ["loss_actor", "loss_qvalue", "bc_loss", "lmbd"]
@@ -65,9 +72,12 @@ class FusedTD3BCLoss(EnsembleCriticLoss):
     def __init__(
         self, *, actor_network: TensorDictModule, qvalue_network: EnsembleMLP | BodyEnsemble,
         bounds: tuple[float, float] = (-1.0, 1.0), alpha: float = 2.5, policy_noise: float = 0.2,
-        noise_clip: float = 0.5, gamma: float = 0.99, precision: str = "fp32",
+        noise_clip: float = 0.5, gamma: float = 0.99, precision: str = "fp32", reduction: str = "mean",
     ) -> None:
         super().__init__(precision=precision)
+        if reduction not in REDUCTIONS:
+            raise ValueError(f"reduction: got {reduction!r}, expected one of {REDUCTIONS}")
+        self.reduction = reduction
         self.actor_network = actor_network
         self.qvalue_network = qvalue_network
         self.target_actor_network = copy.deepcopy(actor_network).requires_grad_(False)
@@ -81,7 +91,7 @@ class FusedTD3BCLoss(EnsembleCriticLoss):
         return (torch.randn_like(action) * self.policy_noise).clamp(-self.noise_clip, self.noise_clip)
 
     def qvalue_loss(self, td: TensorDictBase) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-        """The critics' loss (sum over critics of the mean squared TD error) and detached values."""
+        """The critics' loss (sum over critics of the squared TD error, averaged over the batch) and detached values."""
         keys = self.tensor_keys
         action = td.get(keys.action)
         noise = self._smoothing_noise(action)
@@ -98,20 +108,32 @@ class FusedTD3BCLoss(EnsembleCriticLoss):
         with self._autocast():
             q = self.qvalue_network(*self._state(td), action)
         q = q.float()
-        loss = (q - target).pow(2).sum(0).mean()
+        loss = self._reduce((q - target).pow(2).sum(0).squeeze(-1))
         return loss, {"pred_value": q.detach().squeeze(-1), "target_value": target.squeeze(-1)}
+
+    def actor_terms(self, td: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
+        """Per-sample ``Q_1(s, pi(s))`` (critic parameters detached) and BC term ``mean_j (pi(s)_j - a_j)^2``, ``[B]``."""
+        q, squared_error = self._actor_outputs(td)
+        return q, squared_error.mean(-1)
 
     def actor_loss(self, td: TensorDictBase) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """``-lambda Q_1(s, pi(s)) + BC`` (critic parameters detached) and its parts."""
+        q, squared_error = self._actor_outputs(td)
+        lmbd = self.alpha / q.abs().mean().detach()
+        if self.reduction == "none":
+            return -lmbd * q + squared_error.mean(-1), {"bc_loss": squared_error.mean().detach(), "lmbd": lmbd}
+        bc_loss = squared_error.mean()
+        return (-lmbd * q + bc_loss).mean(), {"bc_loss": bc_loss.detach(), "lmbd": lmbd}
+
+    def _actor_outputs(self, td: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
         observation, context = self._state(td)
         with self._autocast():
             action = self.actor_network.module(observation, context)
             q = self.qvalue_network(observation, context, action, members=1, detach=True)
-        action, q = action.float(), q.float()[0].squeeze(-1)
-        bc_loss = (action - td.get(self.tensor_keys.action)).pow(2).mean()
-        lmbd = self.alpha / q.abs().mean().detach()
-        loss = (-lmbd * q + bc_loss).mean()
-        return loss, {"bc_loss": bc_loss.detach(), "lmbd": lmbd}
+        return q.float()[0].squeeze(-1), (action.float() - td.get(self.tensor_keys.action)).pow(2)
+
+    def _reduce(self, per_sample: torch.Tensor) -> torch.Tensor:
+        return per_sample.mean() if self.reduction == "mean" else per_sample
 
     def forward(self, td: TensorDictBase) -> TensorDict:
         loss_qvalue, _ = self.qvalue_loss(td)

@@ -4,9 +4,9 @@ import pytest
 import torch
 from torchrl.objectives import TD3BCLoss
 
-from srtd_torchrl.methods import PCGradTD3BC
+from srtd_torchrl.methods import FusedPCGradTD3BC, PCGradTD3BC
 from srtd_torchrl.methods.pcgrad import per_task_gradients, project_conflicting, split_by_task
-from srtd_torchrl.objectives import PerSampleTD3BCLoss
+from srtd_torchrl.objectives import FusedTD3BCLoss, PerSampleTD3BCLoss
 from tests.methods.test_td3bc import make_batch
 
 GEN = torch.Generator
@@ -35,10 +35,13 @@ def test_no_projected_gradient_conflicts_with_an_original_one_it_was_projected_o
     torch.testing.assert_close(project_conflicting(g, generator=GEN().manual_seed(2)), projected.sum(0))
 
 
-def _method(mode, **kwargs):
+METHODS = {FusedPCGradTD3BC: partial(FusedTD3BCLoss, reduction="none"),
+           PCGradTD3BC: partial(PerSampleTD3BCLoss, bounds=(-1.0, 1.0), reduction="none")}
+
+
+def _method(mode, cls=PCGradTD3BC, **kwargs):
     torch.manual_seed(0)
-    return PCGradTD3BC(observation_dim=3, context_dim=2, action_dim=2, hidden=(16, 16), gradient_mode=mode,
-                       **kwargs)
+    return cls(observation_dim=3, context_dim=2, action_dim=2, hidden=(16, 16), gradient_mode=mode, **kwargs)
 
 
 def test_split_by_task_keeps_every_row_once_grouped_by_task():
@@ -50,20 +53,33 @@ def test_split_by_task_keeps_every_row_once_grouped_by_task():
     assert [p["row"].tolist() for p in parts] == [[1, 4, 7], [0, 2, 3, 6, 9], [5, 8]]
 
 
-def test_split_mode_takes_the_same_steps_as_whole_batch_gradients():
+@pytest.mark.parametrize("cls", list(METHODS), ids=lambda c: c.__name__)
+def test_split_mode_takes_the_same_steps_as_whole_batch_gradients(cls):
     """Without smoothing noise (the one random draw split mode takes per task), both modes agree."""
     batch = make_batch()
     batch["task_id"] = torch.tensor([0] * 30 + [1] * 9 + [2] * 25)[torch.randperm(64, generator=GEN().manual_seed(3))]
-    noiseless = partial(PerSampleTD3BCLoss, bounds=(-1.0, 1.0), policy_noise=0.0, reduction="none")
-    methods = [_method(mode, loss=noiseless) for mode in ("split", "batched")]
+    noiseless = partial(METHODS[cls], policy_noise=0.0)
+    methods = [_method(mode, cls, loss=noiseless) for mode in ("split", "batched")]
     logs = [[m.update(batch) for _ in range(4)] for m in methods]
     for key in ("loss_qvalue", "loss_actor"):
         torch.testing.assert_close(logs[0][-1][key], logs[1][-1][key])
     split, batched = (m.loss_module for m in methods)
     for a, b in zip(split.parameters(), batched.parameters(), strict=True):
         torch.testing.assert_close(a, b)
-    assert not torch.allclose(next(split.actor_network_params.values(True, True)),
-                              next(_method("split").loss_module.actor_network_params.values(True, True)))
+    untrained = _method("split", cls).loss_module
+    assert not torch.allclose(next(split.parameters()), next(untrained.parameters()))
+
+
+def test_fused_and_torchrl_pcgrad_differ_only_in_the_step_they_run_on():
+    batch = make_batch()
+    batch["task_id"] = torch.arange(64) % 4
+    fused, torchrl = _method("split", FusedPCGradTD3BC), _method("split", PCGradTD3BC)
+    assert fused.loss_module.reduction == torchrl.loss_module.reduction == "none"
+    assert [p.shape for p in fused.pcgrad["actor"].params] == [p.shape for p in torchrl.pcgrad["actor"].params]
+    critic_sizes = [sum(p.numel() for p in m.pcgrad["critic"].params) for m in (fused, torchrl)]
+    assert critic_sizes[0] == critic_sizes[1]  # both twin critics, fused or stacked
+    for method in (fused, torchrl):
+        assert torch.isfinite(torch.stack(list(method.update(batch).values()))).all()
 
 
 def test_batched_task_gradients_equal_one_backward_per_task():
@@ -80,17 +96,35 @@ def test_batched_task_gradients_equal_one_backward_per_task():
     torch.testing.assert_close(grads[0], grads[1])
 
 
-def test_pcgrad_td3bc_trains_and_refuses_reduced_losses():
+@pytest.mark.parametrize("cls", list(METHODS), ids=lambda c: c.__name__)
+def test_pcgrad_td3bc_trains_in_every_mode(cls):
     batch = make_batch()
     batch["task_id"] = torch.arange(64) % 2
-    for mode in ("split", "batched"):
-        method = _method(mode)
+    for mode in ("split", "batched", "loop"):
+        method = _method(mode, cls)
         losses = [method.update(batch) for _ in range(4)]
         assert "loss_actor" in losses[1].keys() and all(torch.isfinite(v) for v in losses[-1].values())
+
+
+def test_fused_pcgrad_runs_under_bf16_autocast():
+    batch = make_batch()
+    batch["task_id"] = torch.arange(64) % 3
+    method = _method("split", FusedPCGradTD3BC, precision="bf16")
+    before = [p.detach().clone() for p in method.loss_module.actor_network.parameters()]
+    losses = [method.update(batch) for _ in range(2)]
+    assert all(torch.isfinite(v) for v in losses[-1].values())
+    assert all(not torch.equal(a, p) for a, p in zip(before, method.loss_module.actor_network.parameters()))
+
+
+def test_pcgrad_refuses_reduced_losses_split_without_actor_terms_and_compile():
     sizes = dict(observation_dim=3, context_dim=2, action_dim=2, hidden=(8,))
     with pytest.raises(ValueError, match="reduction='none'"):
         PCGradTD3BC(**sizes, loss=partial(TD3BCLoss, bounds=(-1.0, 1.0), reduction="mean"))
+    with pytest.raises(ValueError, match="reduction='none'"):
+        FusedPCGradTD3BC(**sizes, loss=FusedTD3BCLoss)
     with pytest.raises(ValueError, match="actor_terms .*TD3BCLoss has none"):
         PCGradTD3BC(**sizes, loss=partial(TD3BCLoss, bounds=(-1.0, 1.0), reduction="none"))
     with pytest.raises(ValueError, match="gradient_mode must be one of"):
-        PCGradTD3BC(**sizes, gradient_mode="vmap")
+        FusedPCGradTD3BC(**sizes, gradient_mode="vmap")
+    with pytest.raises(ValueError, match="compile: PCGrad"):
+        FusedPCGradTD3BC(**sizes, compile=True)

@@ -13,7 +13,7 @@ from srtd_torchrl.modules import (
     make_ensemble_qvalue,
     make_qvalue,
 )
-from srtd_torchrl.objectives import FusedTD3BCLoss
+from srtd_torchrl.objectives import FusedTD3BCLoss, PerSampleTD3BCLoss
 from tests.objectives.torchrl_pairs import assert_critic_grads_equal, copy_critics, copy_params
 
 OBS, CTX, ACT, HIDDEN = 5, 3, 2, (32, 32)
@@ -31,30 +31,35 @@ def batch(n=64, seed=0):
     }, [n])
 
 
-def fused_from_torchrl(reference: TD3BCLoss, actor) -> FusedTD3BCLoss:
+def fused_from_torchrl(reference: TD3BCLoss, actor, reduction: str = "mean") -> FusedTD3BCLoss:
     """A FusedTD3BCLoss holding exactly the reference's online and target weights."""
     critics = EnsembleMLP(members=2, in_features=OBS + CTX + ACT, out_features=1, hidden=HIDDEN)
-    fused = FusedTD3BCLoss(actor_network=copy.deepcopy(actor), qvalue_network=critics, gamma=0.99)
+    fused = FusedTD3BCLoss(actor_network=copy.deepcopy(actor), qvalue_network=critics, gamma=0.99,
+                           reduction=reduction)
     copy_critics(fused, reference)
     copy_params(fused.actor_network, reference.actor_network_params)
     copy_params(fused.target_actor_network, reference.target_actor_network_params)
     return fused
 
 
-@pytest.fixture
-def pair():
+def make_pair(loss=TD3BCLoss, reduction="mean"):
     torch.manual_seed(0)
     actor = make_deterministic_actor(observation_dim=OBS, context_dim=CTX, action_dim=ACT, hidden=HIDDEN)
     qvalue = make_qvalue(observation_dim=OBS, context_dim=CTX, action_dim=ACT, hidden=HIDDEN)
-    reference = TD3BCLoss(actor_network=actor, qvalue_network=qvalue, bounds=(-1.0, 1.0), alpha=2.5,
-                          policy_noise=0.2, noise_clip=0.5, loss_function="l2")
+    reference = loss(actor_network=actor, qvalue_network=qvalue, bounds=(-1.0, 1.0), alpha=2.5,
+                     policy_noise=0.2, noise_clip=0.5, loss_function="l2", reduction=reduction)
     reference.make_value_estimator(gamma=0.99)
     with torch.no_grad():  # targets apart from the online weights, so a mix-up would show
         for p in reference.target_qvalue_network_params.values(True, True):
             p.mul_(0.9)
         for p in reference.target_actor_network_params.values(True, True):
             p.mul_(1.1)
-    return reference, fused_from_torchrl(reference, actor)
+    return reference, fused_from_torchrl(reference, actor, reduction)
+
+
+@pytest.fixture
+def pair():
+    return make_pair()
 
 
 def test_critic_loss_and_gradients_equal_torchrl_td3bcloss(pair):
@@ -81,6 +86,28 @@ def test_actor_loss_and_gradients_equal_torchrl_td3bcloss(pair):
     for g, ref in zip(grads, ref_grads, strict=True):
         torch.testing.assert_close(g, ref)
     assert all(w.grad is None for w in fused.qvalue_network.parameters())
+
+
+def test_per_sample_losses_equal_per_sample_td3bcloss():
+    """reduction='none': each sample's critic loss, and its actor loss with its own BC term."""
+    reference, fused = make_pair(PerSampleTD3BCLoss, "none")
+    data = batch()
+    torch.manual_seed(1)
+    ref_loss, _ = reference.qvalue_loss(data.clone())
+    torch.manual_seed(1)
+    loss, _ = fused.qvalue_loss(data)
+    assert loss.shape == (64,) and loss.std() > 0
+    torch.testing.assert_close(loss, ref_loss)
+    ref_actor, ref_meta = reference.actor_loss(data.clone())
+    actor, meta = fused.actor_loss(data)
+    assert actor.shape == (64,)
+    torch.testing.assert_close(actor, ref_actor)
+    torch.testing.assert_close(meta["lmbd"], ref_meta["lmbd"])
+    q, bc = fused.actor_terms(data)
+    torch.testing.assert_close(-meta["lmbd"] * q + bc, actor)
+    torch.testing.assert_close(bc.mean(), meta["bc_loss"])
+    with pytest.raises(ValueError, match="reduction: got 'sum'"):
+        FusedTD3BCLoss(actor_network=fused.actor_network, qvalue_network=fused.qvalue_network, reduction="sum")
 
 
 def torchrl_key(name: str) -> str:
