@@ -1,5 +1,5 @@
 # TD3+BC on torchrl.objectives.TD3BCLoss: the reference the fused default (method=td3bc) is checked
-# against, and the base of PCGrad and of custom TD3BCLoss subclasses (+body@method.body=softmod:
+# against, and the base of pcgrad_torchrl and of custom TD3BCLoss subclasses (+body@method.body=softmod:
 # Soft-Mod on TorchRL's loss).
 name: td3bc_torchrl
 conditioning: one_hot            # task_context = one_hot(task_id)
