@@ -177,6 +177,14 @@ class PCGradSteps:
                                     mode=mode, seed=seed + offset)
                        for offset, name in enumerate(("critic", "actor"))}
 
+    def get_extra_state(self) -> dict[str, torch.Tensor]:
+        """The projection orders' generator states, so that a resumed run projects as the uninterrupted one."""
+        return {name: pcgrad.generator.get_state() for name, pcgrad in self.pcgrad.items()}
+
+    def set_extra_state(self, state: dict[str, torch.Tensor]) -> None:
+        for name, pcgrad in self.pcgrad.items():
+            pcgrad.generator.set_state(state[name])
+
     def _update(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
         actor_step = int(self.num_updates + 1) % self.policy_delay == 0
         if self.gradient_mode == "split":

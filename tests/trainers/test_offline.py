@@ -13,9 +13,10 @@ def store(tmp_path_factory):
     return synthetic_mt10_store(tmp_path_factory.mktemp("store"))
 
 
-def test_interrupted_run_resumes_to_the_same_end(store, tmp_path, monkeypatch):
-    cfg = train_cfg(store.root, "scale.train.updates.default=40", "scale.train.checkpoint_every=10",
-                    "scale.train.log_every=1", "scale.train.eval_every=0")
+@pytest.mark.parametrize("method", ["td3bc", "pcgrad"])  # pcgrad: its projection order is checkpointed too
+def test_interrupted_run_resumes_to_the_same_end(store, tmp_path, monkeypatch, method):
+    cfg = train_cfg(store.root, f"method={method}", "scale.train.updates.default=40",
+                    "scale.train.checkpoint_every=10", "scale.train.log_every=1", "scale.train.eval_every=0")
     reference = run_training(cfg, tmp_path / "reference", progress=False)
     original = OfflineMethod.update
 
