@@ -27,6 +27,7 @@ import torch
 from torch import nn
 from torch.func import functional_call, stack_module_state
 
+from srtd_torchrl.modules.ensemble import first_members
 from srtd_torchrl.modules.mlp import BodyFactory, ObservationNormalizer
 
 
@@ -82,10 +83,10 @@ class BodyEnsemble(nn.Module):
             first = self.normalizer(first)
         batch_shape = first.shape[:-1]
         flat = tuple(x.reshape(-1, x.shape[-1]) for x in (first, *rest))
-        params = {name: getattr(self, _attribute(name))[:k] for name in self._param_names}
+        params = {name: first_members(getattr(self, _attribute(name)), k) for name in self._param_names}
         if detach:
             params = {name: value.detach() for name, value in params.items()}
-        buffers = {name: getattr(self, _attribute(name))[:k] for name in self._buffer_names}
+        buffers = {name: first_members(getattr(self, _attribute(name)), k) for name in self._buffer_names}
         template = self._template
 
         def member(p: dict[str, torch.Tensor], b: dict[str, torch.Tensor]) -> torch.Tensor:

@@ -24,6 +24,16 @@ from torch import nn
 from srtd_torchrl.modules.mlp import ObservationNormalizer
 
 
+def first_members(stacked: torch.Tensor, k: int) -> torch.Tensor:
+    """The first ``k`` members of stacked parameters, as the tensor itself when ``k`` is all of them.
+
+    A slice would make the backward pass allocate a zero-filled gradient of the full stack and
+    copy into it, once per call: in CQL's chunked critic calls that was about 300 such
+    copies per update.
+    """
+    return stacked if k == stacked.shape[0] else stacked[:k]
+
+
 class EnsembleMLP(nn.Module):
     """``members`` ReLU MLPs over the concatenation of the inputs, output ``[members, *batch, out]``.
 
@@ -65,7 +75,9 @@ class EnsembleMLP(nn.Module):
         x = x.reshape(1, -1, x.shape[-1]).expand(k, -1, -1)
         last = len(self.weights) - 1
         for i, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
-            weight, bias = (weight[:k].detach(), bias[:k].detach()) if detach else (weight[:k], bias[:k])
+            weight, bias = first_members(weight, k), first_members(bias, k)
+            if detach:
+                weight, bias = weight.detach(), bias.detach()
             x = torch.baddbmm(bias, x, weight)
             if i < last:
                 x = torch.relu_(x)

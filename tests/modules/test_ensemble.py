@@ -3,6 +3,7 @@ import torch
 from torch import nn
 
 from srtd_torchrl.modules import EnsembleMLP
+from srtd_torchrl.modules.ensemble import first_members
 
 
 def separate_mlps(ensemble: EnsembleMLP) -> list[nn.Sequential]:
@@ -61,3 +62,25 @@ def test_members_start_different_with_he_scale():
     assert not torch.equal(w[0], w[1])
     assert w[0].std().item() == pytest.approx((2 / 256) ** 0.5, rel=0.05)
     assert all(torch.count_nonzero(b) == 0 for b in ensemble.biases)
+
+
+def graph_node_names(out: torch.Tensor) -> set[str]:
+    """Names of every autograd node between ``out`` and the leaves."""
+    names, stack, seen = set(), [out.grad_fn], set()
+    while stack:
+        node = stack.pop()
+        if node is None or node in seen:
+            continue
+        seen.add(node)
+        names.add(type(node).__name__)
+        stack.extend(fn for fn, _ in node.next_functions)
+    return names
+
+
+def test_a_call_on_all_members_backpropagates_into_the_parameters_without_slicing_them():
+    stacked = torch.randn(2, 3, 4)
+    assert first_members(stacked, 2) is stacked
+    assert first_members(stacked, 1).shape == (1, 3, 4) and first_members(stacked, 1)._base is stacked
+    critics = EnsembleMLP(members=2, in_features=3, out_features=1, hidden=(8,))
+    assert "SliceBackward0" not in graph_node_names(critics(torch.randn(5, 3)))
+    assert "SliceBackward0" in graph_node_names(critics(torch.randn(5, 3), members=1))
