@@ -63,6 +63,9 @@ VARIANTS = {  # row -> (conf/method entry, extra overrides)
     "cql": ("cql", []),
     "cql:bf16": ("cql", ["method.precision=bf16"]),
     "cql_torchrl": ("cql_torchrl", []),
+    "cql:ftz": ("cql", ["flush_denormal=true"]),
+    "cql:saturated": ("cql", []),  # the policy's output layer scaled up, see saturate_policy
+    "cql:saturated+ftz": ("cql", ["flush_denormal=true"]),
     "cds": ("cds", []),
     "pcgrad": ("pcgrad", []),
     "pcgrad:batched": ("pcgrad", ["method.gradient_mode=batched"]),  # whole-batch task gradients
@@ -81,7 +84,7 @@ TD3BC_ROWS = {"td3bc": TASKS, "td3bc:bf16": TASKS, "td3bc:bf16+compile": TASKS, 
 CQL_ROWS = ("cql", "cql:bf16", "plain_cql")  # rows whose update is the reference CQL(H) math
 BASELINES = {"td3bc_torchrl": TD3BC_ROWS,  # TorchRL loop -> the rows it is for
              "pcgrad_torchrl": ("pcgrad", "pcgrad:batched", "pcgrad:bf16", "pcgrad_torchrl"),
-             "cql_torchrl": (*CQL_ROWS, "cql_torchrl", "cds"),
+             "cql_torchrl": (*CQL_ROWS, "cql_torchrl", "cds", "cql:ftz", "cql:saturated", "cql:saturated+ftz"),
              "softmod_td3bc_torchrl": ("softmod_td3bc", "softmod_td3bc:bf16", "softmod_td3bc_torchrl"),
              "softmod_torchrl": ("softmod", "softmod:bf16", "softmod_torchrl")}
 
@@ -134,7 +137,17 @@ def build_row(name: str, data: TensorDict, batch_override: int | None) -> tuple[
     context = TD3BC_ROWS.get(name, TASKS)
     source = data if context == TASKS else with_context(data, context)
     method = build_method(cfg, observation_dim=OBS, context_dim=context, action_dim=ACT, normalizer=None)
+    if "saturated" in name:
+        saturate_policy(method)
     return method.update, memmap_buffer(source, batch_size=batch, seed=0).sample, batch
+
+
+@torch.no_grad()
+def saturate_policy(method, scale: float = 30.0) -> None:
+    """Scale the actor's output layer so that its tanh-Gaussian saturates, as a trained CQL policy's can;
+    the critics' backward then carries subnormal floats."""
+    for param in list(method.loss_module.actor_network.parameters())[-2:]:
+        param.mul_(scale)
 
 
 def timed_block(update: Callable, sample: Callable, *, seconds: float, min_updates: int = 2) -> float:
@@ -149,6 +162,8 @@ def timed_block(update: Callable, sample: Callable, *, seconds: float, min_updat
 def serve_row(conn: Connection, name: str, batch_override: int | None, threads: int, warmup: int) -> None:
     """A row's process: build and warm the row, send its batch size, then time a block per request."""
     try:
+        if "flush_denormal=true" in VARIANTS.get(name, ("", []))[1]:
+            torch.set_flush_denormal(True)  # before this process's first parallel op, so its OpenMP threads inherit it
         torch.set_num_threads(threads)
         with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
             update, sample, batch = build_row(name, synthetic_transitions(50 * EPISODE * TASKS), batch_override)

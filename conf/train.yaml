@@ -10,6 +10,8 @@ defaults:
 seed: 0                          # seeds networks, sampling and evaluation
 data_root: data                  # the dataset store (see srtd-collect)
 zero_shot: null                  # e.g. mt50: also evaluate on that suite (embedding methods; appendix Table 4)
+flush_denormal: false            # true: flush subnormal floats to zero (CPU FTZ/DAZ, as XLA does), set before the first
+                                 # parallel op so every OpenMP thread has it; see README Benchmarks (saturated CQL policies)
 
 hydra:
   run:

@@ -81,6 +81,8 @@ def build_method(cfg: DictConfig, *, observation_dim: int, context_dim: int, act
 
 def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> TrainingSetup:
     """Load and check everything (and run an embedding method's embedding stage) before the agent."""
+    if cfg.flush_denormal:  # threads inherit it only if set before they start: first thing in a run's process
+        torch.set_flush_denormal(True)
     torch.manual_seed(int(cfg.seed))
     spec = MixSpec.from_config(cfg.dataset, source=f"conf/dataset/{cfg.dataset.name}.yaml")
     gamma = cfg.method.quality.gamma if "quality" in cfg.method else 0.99

@@ -51,6 +51,17 @@ def test_same_seed_same_first_losses(store, tmp_path):
     assert first_losses(3) == first_losses(3) != first_losses(4)
 
 
+def test_flush_denormal_flushes_subnormal_floats(store, tmp_path):
+    import torch
+
+    try:
+        prepare(train_cfg(store.root, "flush_denormal=true"), tmp_path)
+        assert float(torch.tensor([1e-39]) * 2) == 0.0
+    finally:
+        torch.set_flush_denormal(False)
+    assert float(torch.tensor([1e-39]) * 2) > 0.0
+
+
 def test_bad_configs_fail_before_training(store, tmp_path):
     with pytest.raises(MissingConfigException, match="method/sac"):
         train_cfg(store.root, "method=sac")
