@@ -12,6 +12,7 @@ collect_seed: 0                  # seed of the collection (datasets are shared a
 seed: 0                          # seed of training and evaluation
 data_root: data
 zero_shot: null                  # as in train.yaml
+flush_denormal: false            # as in train.yaml
 
 hydra:
   run:
