@@ -74,11 +74,7 @@ def per_task_gradients(per_sample: torch.Tensor, task_id: torch.Tensor, params: 
         return torch.cat([_flat(g, p, batch=len(tasks)) for g, p in zip(grads, params, strict=True)], dim=1)
     if mode != "loop":
         raise ValueError(f"mode must be one of {GRADIENT_MODES}, got {mode!r}")
-    rows = []
-    for k in range(len(tasks)):
-        grads = torch.autograd.grad(per_sample @ weights[k], params, retain_graph=True, allow_unused=True)
-        rows.append(torch.cat([_flat(g, p) for g, p in zip(grads, params, strict=True)]))
-    return torch.stack(rows)
+    return task_loss_gradients([per_sample @ w for w in weights], params, retain_graph=True)
 
 
 def _flat(grad: torch.Tensor | None, param: torch.Tensor, *, batch: int | None = None) -> torch.Tensor:
@@ -94,11 +90,12 @@ def split_by_task(batch: TensorDictBase, task_id: torch.Tensor) -> list[TensorDi
     return list(batch[order].split(counts[counts > 0].tolist()))
 
 
-def task_loss_gradients(task_losses: Sequence[torch.Tensor], params: Sequence[torch.Tensor]) -> torch.Tensor:
-    """``[T, P]`` gradients of each scalar task loss (each from its own graph) w.r.t. ``params``."""
+def task_loss_gradients(task_losses: Sequence[torch.Tensor], params: Sequence[torch.Tensor], *,
+                        retain_graph: bool = False) -> torch.Tensor:
+    """``[T, P]`` gradients of each scalar task loss w.r.t. ``params`` (``retain_graph`` when the losses share one)."""
     rows = []
     for loss in task_losses:
-        grads = torch.autograd.grad(loss, params, allow_unused=True)
+        grads = torch.autograd.grad(loss, params, retain_graph=retain_graph, allow_unused=True)
         rows.append(torch.cat([_flat(g, p) for g, p in zip(grads, params, strict=True)]))
     return torch.stack(rows)
 
