@@ -10,7 +10,8 @@ a backward over the whole batch per task. :meth:`PCGrad.step_tasks` instead take
 computed on each task's own rows (:func:`split_by_task`), so that the T backward passes
 together cost one pass over the batch; the TD3+BC methods do that by default
 (``gradient_mode="split"``): :class:`FusedPCGradTD3BC` on the fused TD3+BC step
-(``method=pcgrad``) and :class:`PCGradTD3BC` on TorchRL's ``TD3BCLoss`` (``method=pcgrad_torchrl``). Each task gradient is projected off every other task gradient it
+(``method=pcgrad``) and :class:`PCGradTD3BC` on TorchRL's ``TD3BCLoss``
+(``method=pcgrad_torchrl``). Each task gradient is projected off every other task gradient it
 conflicts with (negative dot product), the others visited in random order, and the
 projections are summed.
 
@@ -34,6 +35,7 @@ from srtd_torchrl.methods.fused_td3bc import FusedTD3BC
 from srtd_torchrl.methods.td3bc import TD3BC
 from srtd_torchrl.objectives.fused_td3bc import FusedTD3BCLoss
 from srtd_torchrl.objectives.per_sample_td3bc import PerSampleTD3BCLoss
+from srtd_torchrl.objectives.td3bc_lambda import td3bc_lambda
 
 GRADIENT_MODES = ("batched", "loop")
 TD3BC_GRADIENT_MODES = ("split", *GRADIENT_MODES)
@@ -207,7 +209,7 @@ class PCGradSteps:
         losses = {"loss_qvalue": self.pcgrad["critic"].step_tasks(critic_losses, sizes)}
         if actor_step:
             terms = [self.loss_module.actor_terms(rows) for rows in tasks]
-            lmbd = self.loss_module.alpha / torch.cat([q for q, _ in terms]).abs().mean().detach()
+            lmbd = td3bc_lambda(torch.cat([q for q, _ in terms]), alpha=self.loss_module.alpha)
             losses["loss_actor"] = self.pcgrad["actor"].step_tasks([(bc - lmbd * q).mean() for q, bc in terms],
                                                                   sizes)
         return losses

@@ -8,6 +8,7 @@ from srtd_torchrl.objectives.fused_cql import FusedCQLLoss
 from srtd_torchrl.objectives.fused_td3bc import FusedTD3BCLoss
 from srtd_torchrl.objectives.mmd import mmd
 from srtd_torchrl.objectives.per_sample_td3bc import PerSampleTD3BCLoss
+from srtd_torchrl.objectives.td3bc_lambda import td3bc_lambda
 
 __all__ = [
     "EnsembleCriticLoss",
@@ -19,4 +20,5 @@ __all__ = [
     "TaskEmbeddingLoss",
     "mmd",
     "reinitialize_critic_copies",
+    "td3bc_lambda",
 ]

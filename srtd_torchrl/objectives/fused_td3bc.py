@@ -46,6 +46,7 @@ from tensordict.nn import TensorDictModule
 from srtd_torchrl.modules.body_ensemble import BodyEnsemble
 from srtd_torchrl.modules.ensemble import EnsembleMLP
 from srtd_torchrl.objectives.ensemble_critic import EnsembleCriticLoss
+from srtd_torchrl.objectives.td3bc_lambda import td3bc_lambda
 
 REDUCTIONS = ("mean", "none")
 
@@ -112,14 +113,14 @@ class FusedTD3BCLoss(EnsembleCriticLoss):
         return loss, {"pred_value": q.detach().squeeze(-1), "target_value": target.squeeze(-1)}
 
     def actor_terms(self, td: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
-        """Per-sample ``Q_1(s, pi(s))`` (critic parameters detached) and BC term ``mean_j (pi(s)_j - a_j)^2``, ``[B]``."""
+        """Per-sample ``Q_1(s, pi(s))`` (critic parameters detached) and BC term ``mean_j (pi(s)_j - a_j)^2``."""
         q, squared_error = self._actor_outputs(td)
         return q, squared_error.mean(-1)
 
     def actor_loss(self, td: TensorDictBase) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """``-lambda Q_1(s, pi(s)) + BC`` (critic parameters detached) and its parts."""
         q, squared_error = self._actor_outputs(td)
-        lmbd = self.alpha / q.abs().mean().detach()
+        lmbd = td3bc_lambda(q, alpha=self.alpha)
         if self.reduction == "none":
             return -lmbd * q + squared_error.mean(-1), {"bc_loss": squared_error.mean().detach(), "lmbd": lmbd}
         bc_loss = squared_error.mean()

@@ -30,6 +30,8 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.objectives import TD3BCLoss
 
+from srtd_torchrl.objectives.td3bc_lambda import td3bc_lambda
+
 
 class PerSampleTD3BCLoss(TD3BCLoss):
     """``TD3BCLoss`` with a per-sample behaviour-cloning term in :meth:`actor_loss`; same arguments."""
@@ -48,7 +50,7 @@ class PerSampleTD3BCLoss(TD3BCLoss):
     def actor_loss(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """``-lambda Q_1(s_i, pi(s_i)) + mean_j (pi(s_i)_j - a_ij)^2`` per sample, reduced by ``reduction``."""
         q, bc = self.actor_terms(tensordict)
-        lmbd = self.alpha / q.abs().mean().detach()
+        lmbd = td3bc_lambda(q, alpha=self.alpha)
         loss = self._reduce_loss(-lmbd * q + bc, tensordict=tensordict,
                                  weights=self._maybe_get_priority_weight(tensordict))
         return loss, {"state_action_value_actor": q.detach(), "bc_loss": bc.mean().detach(), "lmbd": lmbd}

@@ -113,7 +113,7 @@ def test_fused_pcgrad_runs_under_bf16_autocast():
     before = [p.detach().clone() for p in method.loss_module.actor_network.parameters()]
     losses = [method.update(batch) for _ in range(2)]
     assert all(torch.isfinite(v) for v in losses[-1].values())
-    assert all(not torch.equal(a, p) for a, p in zip(before, method.loss_module.actor_network.parameters()))
+    assert all(not torch.equal(a, p) for a, p in zip(before, method.loss_module.actor_network.parameters(), strict=True))
 
 
 def test_pcgrad_refuses_reduced_losses_split_without_actor_terms_and_compile():
