@@ -1,10 +1,13 @@
-"""Analytic FLOPs of one TD3+BC or CQL update and this machine's matrix-multiply throughput.
+"""Analytic FLOPs of one TD3+BC or CQL update, and this machine's matrix-multiply and memory-copy throughput.
 
 A linear layer ``[B, i] -> [B, o]`` costs ``2 B i o`` FLOPs forward; its backward costs as much
 again for the weight gradient and again for the input gradient (skipped for the first layer,
 whose input is data). Elementwise work is left out: it is small beside the products and it is
 what an implementation can shave off, so ``FLOPs / time`` against the measured matmul peak is
-the fraction of the machine's roof a step reaches.
+the fraction of the machine's roof a step reaches. The copy bandwidth tells how dear those
+elementwise passes are: an activation of a paper-sized twin critic (``[2, 1280, 256]`` float32,
+2.6 MB) is about the size of this CPU's L2 cache (2 MB per core), an update's working set of
+tens of MB is far past it.
 """
 
 from __future__ import annotations
@@ -59,4 +62,21 @@ def matmul_gflops(dtype: torch.dtype, m: int, k: int, n: int, *, seconds: float 
         elapsed = time.perf_counter() - start
         spent += elapsed
         best = max(best, 10 * 2 * m * k * n / elapsed / 1e9)
+    return best
+
+
+def copy_gbps(megabytes: float, *, seconds: float = 0.5) -> float:
+    """Measured GB/s (bytes read plus written) of copying a ``megabytes``-sized float32 buffer, best repetition."""
+    source = torch.randn(int(megabytes * 2**20) // 4)
+    target = torch.empty_like(source)
+    for _ in range(3):
+        target.copy_(source)
+    best, spent = 0.0, 0.0
+    while spent < seconds:
+        start = time.perf_counter()
+        for _ in range(5):
+            target.copy_(source)
+        elapsed = time.perf_counter() - start
+        spent += elapsed
+        best = max(best, 5 * 2 * source.nbytes / elapsed / 1e9)
     return best

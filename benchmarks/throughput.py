@@ -11,8 +11,9 @@ each row's ratio is against the TorchRL loop of its family. Rows are timed in
 interleaved rounds (every row once per round; the median round is reported), so a machine whose
 speed drifts slows every row alike; each row lives in its own process, as a training run does (in
 one process, a step after CQL's gigabyte-sized ones ran up to 2x slower here). The same run
-measures the fp32 and bf16 matrix-multiply peaks, the analytic FLOPs of a TD3+BC and a CQL update
-(``flops.py``) and the sampler's transitions/s and windows/s. Prints tables and writes
+measures the fp32 and bf16 matrix-multiply peaks, the memory-copy bandwidth, the analytic FLOPs
+of a TD3+BC and a CQL update (``flops.py``) and the sampler's transitions/s and windows/s. Prints
+tables and writes
 ``benchmarks/results/throughput-<date>.json``.
 
     python benchmarks/throughput.py                         # everything, about 10 minutes on 2 cores
@@ -36,7 +37,7 @@ from multiprocessing.connection import Connection
 from pathlib import Path
 
 import torch
-from flops import cql_update_flops, matmul_gflops, td3bc_update_flops
+from flops import copy_gbps, cql_update_flops, matmul_gflops, td3bc_update_flops
 from hydra import compose, initialize_config_module
 from plain_cql import PlainCQL
 from plain_td3bc import PlainTD3BC
@@ -245,6 +246,8 @@ def main() -> None:
              "bf16_square_1024": matmul_gflops(torch.bfloat16, 1024, 1024, 1024),
              "bf16_layer": matmul_gflops(torch.bfloat16, 1280, 256, 256)}
     print("matmul GFLOP/s: " + ", ".join(f"{k} {v:.0f}" for k, v in peaks.items()), flush=True)
+    bandwidth = {"copy_2.5MB": copy_gbps(2.5), "copy_64MB": copy_gbps(64)}  # one activation; past the L2 cache
+    print("memory copy GB/s: " + ", ".join(f"{k} {v:.1f}" for k, v in bandwidth.items()), flush=True)
     rates: dict[str, list[float]] = {name: [] for name in workers}
     for round_ in range(args.rounds):
         for name, worker in workers.items():
@@ -296,7 +299,7 @@ def main() -> None:
     out = args.output_dir / f"throughput-{stamp}.json"
     tmp = out.with_name(f".{out.name}.tmp")
     tmp.write_text(json.dumps({
-        "rows": rows, "matmul_gflops": peaks, "sampler": sampler, "consumption": consumption,
+        "rows": rows, "matmul_gflops": peaks, "copy_gbps": bandwidth, "sampler": sampler, "consumption": consumption,
         "threads": args.threads, "rounds": args.rounds, "seconds": args.seconds, "cpu_count": os.cpu_count(),
         "machine": platform.processor() or platform.machine(), "torch_device": "cpu",
         "package_versions": package_versions(), "date": stamp,

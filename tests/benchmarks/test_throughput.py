@@ -35,6 +35,7 @@ def test_benchmark_prints_tables_and_writes_json(tmp_path):
         "softmod_td3bc": "softmod_td3bc_torchrl", "softmod_td3bc_torchrl": "softmod_td3bc_torchrl"}
     assert rows["cql"]["vs_baseline"] == rows["cql"]["updates_per_s"] / rows["cql_torchrl"]["updates_per_s"]
     assert report["matmul_gflops"]["fp32_layer"] > 0 and report["sampler"]["windows_per_s"] > 0
+    assert "memory copy GB/s: copy_2.5MB" in done.stdout and report["copy_gbps"]["copy_64MB"] > 0
 
 
 def test_flops_of_a_td3bc_update_count_every_product():
