@@ -13,8 +13,7 @@ speed drifts slows every row alike; each row lives in its own process, as a trai
 one process, a step after CQL's gigabyte-sized ones ran up to 2x slower here). The same run
 measures the fp32 and bf16 matrix-multiply peaks, the memory-copy bandwidth, the analytic FLOPs
 of a TD3+BC and a CQL update (``flops.py``) and the sampler's transitions/s and windows/s. Prints
-tables and writes
-``benchmarks/results/throughput-<date>.json``.
+tables and writes ``benchmarks/results/throughput-<date>.json``.
 
     python benchmarks/throughput.py                         # everything, about 10 minutes on 2 cores
     python benchmarks/throughput.py --methods td3bc td3bc:bf16 td3bc_torchrl --rounds 5
