@@ -3,11 +3,12 @@ from functools import partial
 import pytest
 import torch
 
-from srtd_torchrl.methods import FusedTD3BC
+from srtd_torchrl.methods import TD3BC, FusedTD3BC
 from srtd_torchrl.modules import BodyEnsemble, SoftModularBody
 from tests.methods.critic_init import assert_independently_he_initialized
 from tests.methods.test_td3bc import make as make_td3bc
 from tests.methods.test_td3bc import make_batch
+from tests.objectives.torchrl_pairs import copy_critics, copy_params, linear_layers
 
 
 def make(**kw):
@@ -31,6 +32,31 @@ def test_critic_step_leaves_actor_and_targets_then_the_actor_step_moves_them():
     assert not unchanged("actor", loss.actor_network)
     assert not unchanged("target_q", loss.target_qvalue_network)
     assert not unchanged("target_actor", loss.target_actor_network)
+
+
+def test_updates_take_the_torchrl_methods_steps_from_the_same_weights():
+    """Eight updates (four actor steps and target updates) of the fused method and of TD3BC on
+    TorchRL's TD3BCLoss, from the same weights and smoothing noise, end at the same online and
+    target weights: losses, optimizers, policy delay and Polyak update all agree."""
+    reference, fused = make_td3bc(TD3BC), make()
+    ref_loss, loss = reference.loss_module, fused.loss_module
+    copy_critics(loss, ref_loss)
+    copy_params(loss.actor_network, ref_loss.actor_network_params)
+    copy_params(loss.target_actor_network, ref_loss.target_actor_network_params)
+    data = make_batch()
+    for update in range(8):
+        for method in (reference, fused):
+            torch.manual_seed(update)
+            method.update(data)
+    for net, params in ((loss.qvalue_network, ref_loss.qvalue_network_params),
+                        (loss.target_qvalue_network, ref_loss.target_qvalue_network_params)):
+        for w, b, (ref_w, ref_b) in zip(net.weights, net.biases, linear_layers(params), strict=True):
+            torch.testing.assert_close(w, ref_w.transpose(1, 2), rtol=1e-4, atol=1e-5)
+            torch.testing.assert_close(b, ref_b.unsqueeze(1), rtol=1e-4, atol=1e-5)
+    for net, params in ((loss.actor_network, ref_loss.actor_network_params),
+                        (loss.target_actor_network, ref_loss.target_actor_network_params)):
+        for p, ref in zip(net.parameters(), params.values(True, True), strict=True):
+            torch.testing.assert_close(p, ref, rtol=1e-4, atol=1e-5)
 
 
 def test_bf16_learns_like_fp32():
