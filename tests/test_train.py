@@ -3,6 +3,7 @@
 import json
 
 import pytest
+import torch
 from hydra.errors import MissingConfigException
 
 from srtd_torchrl.errors import DatasetError, MixError, SrtdError
@@ -52,8 +53,6 @@ def test_same_seed_same_first_losses(store, tmp_path):
 
 
 def test_flush_denormal_flushes_subnormal_floats(store, tmp_path):
-    import torch
-
     try:
         prepare(train_cfg(store.root, "flush_denormal=true"), tmp_path)
         assert float(torch.tensor([1e-39]) * 2) == 0.0

@@ -8,7 +8,7 @@ from srtd_torchrl.modules import BodyEnsemble, SoftModularBody
 from tests.methods.critic_init import assert_independently_he_initialized
 from tests.methods.test_td3bc import make as make_td3bc
 from tests.methods.test_td3bc import make_batch
-from tests.objectives.torchrl_pairs import copy_critics, copy_params, linear_layers
+from tests.objectives.torchrl_pairs import assert_same_td3bc_weights, copy_td3bc_weights
 
 
 def make(**kw):
@@ -39,24 +39,13 @@ def test_updates_take_the_torchrl_methods_steps_from_the_same_weights():
     TorchRL's TD3BCLoss, from the same weights and smoothing noise, end at the same online and
     target weights: losses, optimizers, policy delay and Polyak update all agree."""
     reference, fused = make_td3bc(TD3BC), make()
-    ref_loss, loss = reference.loss_module, fused.loss_module
-    copy_critics(loss, ref_loss)
-    copy_params(loss.actor_network, ref_loss.actor_network_params)
-    copy_params(loss.target_actor_network, ref_loss.target_actor_network_params)
+    copy_td3bc_weights(fused.loss_module, reference.loss_module)
     data = make_batch()
     for update in range(8):
         for method in (reference, fused):
             torch.manual_seed(update)
             method.update(data)
-    for net, params in ((loss.qvalue_network, ref_loss.qvalue_network_params),
-                        (loss.target_qvalue_network, ref_loss.target_qvalue_network_params)):
-        for w, b, (ref_w, ref_b) in zip(net.weights, net.biases, linear_layers(params), strict=True):
-            torch.testing.assert_close(w, ref_w.transpose(1, 2), rtol=1e-4, atol=1e-5)
-            torch.testing.assert_close(b, ref_b.unsqueeze(1), rtol=1e-4, atol=1e-5)
-    for net, params in ((loss.actor_network, ref_loss.actor_network_params),
-                        (loss.target_actor_network, ref_loss.target_actor_network_params)):
-        for p, ref in zip(net.parameters(), params.values(True, True), strict=True):
-            torch.testing.assert_close(p, ref, rtol=1e-4, atol=1e-5)
+    assert_same_td3bc_weights(fused.loss_module, reference.loss_module, rtol=1e-4, atol=1e-5)
 
 
 def test_bf16_learns_like_fp32():

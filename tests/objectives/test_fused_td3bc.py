@@ -14,7 +14,7 @@ from srtd_torchrl.modules import (
     make_qvalue,
 )
 from srtd_torchrl.objectives import FusedTD3BCLoss, PerSampleTD3BCLoss
-from tests.objectives.torchrl_pairs import assert_critic_grads_equal, copy_critics, copy_params
+from tests.objectives.torchrl_pairs import assert_critic_grads_equal, copy_params, copy_td3bc_weights
 
 OBS, CTX, ACT, HIDDEN = 5, 3, 2, (32, 32)
 
@@ -36,9 +36,7 @@ def fused_from_torchrl(reference: TD3BCLoss, actor, reduction: str = "mean") -> 
     critics = EnsembleMLP(members=2, in_features=OBS + CTX + ACT, out_features=1, hidden=HIDDEN)
     fused = FusedTD3BCLoss(actor_network=copy.deepcopy(actor), qvalue_network=critics, gamma=0.99,
                            reduction=reduction)
-    copy_critics(fused, reference)
-    copy_params(fused.actor_network, reference.actor_network_params)
-    copy_params(fused.target_actor_network, reference.target_actor_network_params)
+    copy_td3bc_weights(fused, reference)
     return fused
 
 

@@ -32,6 +32,26 @@ def copy_params(net: torch.nn.Module, params: TensorDict) -> None:
         p.copy_(ref)
 
 
+def copy_td3bc_weights(fused: LossModule, reference: LossModule) -> None:
+    """Give a fused TD3+BC loss the reference ``TD3BCLoss``'s online and target actor and critics."""
+    copy_critics(fused, reference)
+    copy_params(fused.actor_network, reference.actor_network_params)
+    copy_params(fused.target_actor_network, reference.target_actor_network_params)
+
+
+def assert_same_td3bc_weights(fused: LossModule, reference: LossModule, **tolerance: float) -> None:
+    """The fused loss's online and target actor and critics equal the reference ``TD3BCLoss``'s."""
+    for net, params in ((fused.qvalue_network, reference.qvalue_network_params),
+                        (fused.target_qvalue_network, reference.target_qvalue_network_params)):
+        for w, b, (ref_w, ref_b) in zip(net.weights, net.biases, linear_layers(params), strict=True):
+            torch.testing.assert_close(w, ref_w.transpose(1, 2), **tolerance)
+            torch.testing.assert_close(b, ref_b.unsqueeze(1), **tolerance)
+    for net, params in ((fused.actor_network, reference.actor_network_params),
+                        (fused.target_actor_network, reference.target_actor_network_params)):
+        for p, ref in zip(net.parameters(), params.values(True, True), strict=True):
+            torch.testing.assert_close(p, ref, **tolerance)
+
+
 def assert_critic_grads_equal(loss: torch.Tensor, ref_loss: torch.Tensor, net: EnsembleMLP,
                               reference: LossModule) -> None:
     """The ensemble's weight and bias gradients of ``loss`` equal the reference critics' of ``ref_loss``."""
