@@ -8,6 +8,7 @@ defaults:
   - _self_
 
 seed: 0                          # seeds networks, sampling and evaluation
+device: cpu                      # the networks' device: cpu, cuda, cuda:<index> or auto (data and envs stay on the CPU)
 data_root: data                  # the dataset store (see srtd-collect)
 zero_shot: null                  # e.g. mt50: also evaluate on that suite (embedding methods; appendix Table 4)
 flush_denormal: false            # true: flush subnormal floats to zero (CPU FTZ/DAZ, as XLA does), set before the first

@@ -31,6 +31,7 @@ from srtd_torchrl.data import DatasetStore, MixData, MixSpec, load_mix
 from srtd_torchrl.data.buffer import memmap_buffer
 from srtd_torchrl.data.metadata import write_json_atomic
 from srtd_torchrl.data.task_rewards import TASK_REWARDS_KEY, task_rewards
+from srtd_torchrl.device import resolve_device
 from srtd_torchrl.embedding.imaginary import imaginary_demonstrations, with_imagined
 from srtd_torchrl.embedding.stage import run_embedding_stage
 from srtd_torchrl.errors import MixError, SrtdError, exit_on_bad_input
@@ -54,6 +55,7 @@ class TrainingSetup:
     method: OfflineMethod
     evaluator: SuiteEvaluator
     updates: int
+    device: torch.device
     zero_shot: SuiteEvaluator | None = None
     imagined: int = 0
 
@@ -84,6 +86,7 @@ def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> Trainin
     if cfg.flush_denormal:  # threads inherit it only if set before they start: first thing in a run's process
         torch.set_flush_denormal(True)
     torch.manual_seed(int(cfg.seed))
+    device = resolve_device(str(cfg.device))
     spec = MixSpec.from_config(cfg.dataset, source=f"conf/dataset/{cfg.dataset.name}.yaml")
     gamma = cfg.method.quality.gamma if "quality" in cfg.method else 0.99
     mix = load_mix(DatasetStore(cfg.data_root), spec, suite=cfg.env.name, gamma=gamma)
@@ -99,7 +102,7 @@ def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> Trainin
         raise MixError(spec.source, "batch_size", f"got {batch_size}, expected 1..{mix.data.batch_size[0]} "
                        "(the number of transitions in the mix)")
     if cfg.method.conditioning == "embedding":
-        conditioning = run_embedding_stage(cfg, mix, run_dir / "embedding", progress=progress)
+        conditioning = run_embedding_stage(cfg, mix, run_dir / "embedding", progress=progress, device=device)
     else:
         conditioning = make_conditioning(cfg.method.conditioning, num_tasks=mix.suite.num_tasks)
     conditioning.annotate(mix.data)
@@ -119,7 +122,7 @@ def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> Trainin
     if cfg.scale.train.normalize_observations:
         normalizer = ObservationNormalizer.from_data(mix.data["observation"])
     method = build_method(cfg, observation_dim=mix.observation_dim, context_dim=conditioning.dim,
-                          action_dim=mix.action_dim, normalizer=normalizer)
+                          action_dim=mix.action_dim, normalizer=normalizer).to(device)
     env_kwargs = {k: cfg.env[k] for k in ("max_episode_steps", "reward_transform", "benchmark_seed")}
     evaluator = SuiteEvaluator(mix.suite, tasks=list(mix.assignment), env_kwargs=env_kwargs, seed=int(cfg.seed),
                                episodes_per_task=int(cfg.scale.train.eval_episodes))
@@ -127,7 +130,7 @@ def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> Trainin
     if cfg.zero_shot:
         zero_shot = SuiteEvaluator(cfg.zero_shot, env_kwargs=env_kwargs, seed=int(cfg.seed),
                                    episodes_per_task=int(cfg.scale.train.eval_episodes))
-    return TrainingSetup(mix, conditioning, buffer, method, evaluator, updates_for(cfg), zero_shot,
+    return TrainingSetup(mix, conditioning, buffer, method, evaluator, updates_for(cfg), device, zero_shot,
                          0 if imagined is None else imagined.batch_size[0])
 
 
@@ -178,7 +181,7 @@ def run_training(cfg: DictConfig, run_dir: Path, *, progress: bool = True, label
     trainer = OfflineTrainer(method=setup.method, buffer=setup.buffer, total_updates=setup.updates, run_dir=run_dir,
                              logger=logger, evaluate=evaluate, eval_every=int(train.eval_every),
                              checkpoint_every=int(train.checkpoint_every), log_every=int(train.log_every),
-                             progress=progress)
+                             progress=progress, device=setup.device)
     began = time.perf_counter()
     outcome = trainer.train()
     final = evaluate(setup.method)

@@ -198,3 +198,32 @@ def test_a_refused_method_setting_names_the_method_config(store, override, probl
     cfg = train_cfg(store.root, "method=cql", override)
     with pytest.raises(SrtdError, match=f"conf/method/cql.yaml: method: {problem}"):
         build_method(cfg, observation_dim=3, context_dim=2, action_dim=2, normalizer=None)
+
+
+def test_a_device_this_machine_lacks_fails_before_training(store, tmp_path, monkeypatch):
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    with pytest.raises(SrtdError, match="conf/train.yaml: device: got 'cuda', but this machine has no CUDA device"):
+        prepare(train_cfg(store.root, "device=cuda"), tmp_path)
+    with pytest.raises(SrtdError, match="device: got 'gpu', expected 'cpu', 'cuda', 'cuda:<index>' or 'auto'"):
+        prepare(train_cfg(store.root, "device=gpu"), tmp_path)
+    assert not list(tmp_path.rglob("checkpoint.pt"))
+
+
+def test_auto_without_a_gpu_trains_on_the_cpu_as_the_default_does(store, tmp_path, monkeypatch):
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    default = run_training(train_cfg(store.root, "scale.train.updates.default=5"), tmp_path / "cpu", progress=False)
+    auto = run_training(train_cfg(store.root, "scale.train.updates.default=5", "device=auto"), tmp_path / "auto",
+                        progress=False)
+    assert auto["last_losses"] == default["last_losses"] and auto["config"]["device"] == "auto"
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+@pytest.mark.parametrize("method", ["td3bc", "cql", "pcgrad", "srtd_id"])
+def test_training_on_a_gpu_evaluates_and_resumes(store, tmp_path, method):
+    overrides = ["device=cuda", f"method={method}", "scale.train.updates.default=20", "scale.train.checkpoint_every=10",
+                 "scale.train.eval_every=10", "scale.embedding.epochs=1", *SMALL.get(method, [])]
+    first = run_training(train_cfg(store.root, *overrides), tmp_path, progress=False)
+    assert first["updates"] == 20 and all(v == v for v in first["last_losses"].values())
+    again = run_training(train_cfg(store.root, *overrides[:2], "scale.train.updates.default=30",
+                                   *overrides[3:]), tmp_path, progress=False)
+    assert again["resumed_from"] == 20 and again["updates"] == 30

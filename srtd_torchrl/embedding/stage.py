@@ -43,14 +43,18 @@ def estimate_quality(cfg: DictConfig, mix: MixData) -> None:
         mix.data.set(QUALITY_KEY, values)
 
 
-def run_embedding_stage(cfg: DictConfig, mix: MixData, folder: Path, *, progress: bool = True
-                        ) -> EmbeddingConditioning:
-    """Pre-train (or reload) the embeddings of ``cfg.method`` on ``mix``; returns the agent's conditioning."""
+def run_embedding_stage(cfg: DictConfig, mix: MixData, folder: Path, *, progress: bool = True,
+                        device: torch.device | str = "cpu") -> EmbeddingConditioning:
+    """Pre-train (or reload) the embeddings of ``cfg.method`` on ``mix``; returns the agent's conditioning.
+
+    Pre-training runs on ``device``; the trained learner comes back on the CPU, where the data it
+    annotates and the evaluation context it encodes live.
+    """
     estimate_quality(cfg, mix)
     with torch.random.fork_rng():
         torch.manual_seed(int(cfg.seed))
         learner = EmbeddingLearner(observation_dim=mix.observation_dim, action_dim=mix.action_dim,
-                                   n=int(cfg.method.n), **cfg.method.embedding)
+                                   n=int(cfg.method.n), **cfg.method.embedding).to(device)
     stage = cfg.scale.embedding
     buffer = make_mix_buffer(mix, batch_size=int(stage.batch_size), sampling="window", past=int(cfg.method.n),
                              future=int(cfg.method.n), seed=int(cfg.seed))
@@ -58,5 +62,5 @@ def run_embedding_stage(cfg: DictConfig, mix: MixData, folder: Path, *, progress
     logger = get_logger("csv", logger_name=str(folder), experiment_name="logs") if cfg.logger.backend else None
     OfflineTrainer(method=learner, buffer=buffer, total_updates=updates, run_dir=folder, logger=logger,
                    checkpoint_every=int(stage.checkpoint_every), log_every=int(stage.log_every), progress=progress,
-                   description="embedding").train()
-    return EmbeddingConditioning(learner)
+                   description="embedding", device=device).train()
+    return EmbeddingConditioning(learner.cpu())

@@ -31,6 +31,7 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from srtd_torchrl.conditioning import TaskContext
+from srtd_torchrl.device import module_device
 from srtd_torchrl.envs.metaworld_env import NUM_CONFIGURATIONS
 from srtd_torchrl.envs.suites import Suite, get_suite
 from srtd_torchrl.modules import TASK_CONTEXT
@@ -107,7 +108,12 @@ class SuiteEvaluator:
 
     @torch.no_grad()
     def evaluate(self, policy: TensorDictModuleBase, context: TaskContext) -> EvaluationResult:
-        """Score ``policy``, conditioned by ``context``, on every task."""
+        """Score ``policy``, conditioned by ``context``, on every task.
+
+        The envs and ``context`` run on the CPU; each step's inputs go to the policy's device and its
+        actions come back.
+        """
+        device = module_device(policy)
         n = len(self.envs)
         last = np.zeros(n)
         anywhere = np.zeros(n)
@@ -123,7 +129,7 @@ class SuiteEvaluator:
                 success_now = np.zeros(n, dtype=bool)
                 while active.any():
                     td = TensorDict({"observation": obs, TASK_CONTEXT: context.current()}, batch_size=[n])
-                    action = policy(td).get("action").clamp(-1.0, 1.0)
+                    action = policy(td.to(device)).get("action").clamp(-1.0, 1.0).cpu()
                     rewards = torch.zeros(n, 1)
                     next_obs = obs.clone()
                     for i in np.flatnonzero(active):

@@ -47,7 +47,7 @@ class CDS(FusedCQL):
     def relabel(self, batch: TensorDictBase) -> TensorDictBase:
         """The batch offered to other tasks: a uniform other task each, its reward and context."""
         task = batch.get("task_id")
-        target = (task + torch.randint(1, self.num_tasks, task.shape)) % self.num_tasks
+        target = (task + torch.randint(1, self.num_tasks, task.shape, device=task.device)) % self.num_tasks
         shared = batch.clone()
         context = torch.nn.functional.one_hot(target, self.num_tasks).to(batch.get(TASK_CONTEXT).dtype)
         rewards = batch.get(TASK_REWARDS_KEY)
@@ -69,7 +69,7 @@ class CDS(FusedCQL):
         shared = self.relabel(batch)
         own_q, shared_q = self.conservative_q(torch.cat([batch, shared])).split(batch.shape[0])  # one critic pass
         task, target = batch.get("task_id"), shared.get("task_id")
-        threshold = torch.full((self.num_tasks,), float("inf"))
+        threshold = torch.full((self.num_tasks,), float("inf"), device=own_q.device)
         for i in range(self.num_tasks):
             own = own_q[task == i]
             if own.numel():

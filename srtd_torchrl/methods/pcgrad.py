@@ -61,7 +61,7 @@ def project_conflicting(grads: torch.Tensor, *, generator: torch.Generator) -> t
             if dot < 0:
                 coefficients[j] -= dot / max(gram[j][j], 1e-20)
         summed = [s + c for s, c in zip(summed, coefficients, strict=True)]
-    return torch.tensor(summed, dtype=grads.dtype) @ grads
+    return torch.tensor(summed, dtype=grads.dtype, device=grads.device) @ grads
 
 
 def per_task_gradients(per_sample: torch.Tensor, task_id: torch.Tensor, params: Sequence[torch.Tensor], *,
@@ -81,7 +81,7 @@ def per_task_gradients(per_sample: torch.Tensor, task_id: torch.Tensor, params: 
 
 def _flat(grad: torch.Tensor | None, param: torch.Tensor, *, batch: int | None = None) -> torch.Tensor:
     if grad is None:
-        return torch.zeros(param.numel() if batch is None else (batch, param.numel()))
+        return torch.zeros(param.numel() if batch is None else (batch, param.numel()), device=param.device)
     return grad.reshape(-1) if batch is None else grad.reshape(batch, -1)
 
 
@@ -127,8 +127,8 @@ class PCGrad:
     def step_tasks(self, task_losses: Sequence[torch.Tensor], sizes: Sequence[int]) -> torch.Tensor:
         """Projected step on scalar task losses, each over its task's ``sizes[t]`` rows; returns the batch mean."""
         self._apply(task_loss_gradients(task_losses, self.params))
-        weights = torch.tensor(sizes, dtype=torch.float32) / sum(sizes)
-        return torch.stack([loss.detach() for loss in task_losses]) @ weights
+        losses = torch.stack([loss.detach() for loss in task_losses])
+        return losses @ (torch.tensor(sizes, dtype=losses.dtype, device=losses.device) / sum(sizes))
 
     def _apply(self, task_grads: torch.Tensor) -> None:
         combined = project_conflicting(task_grads, generator=self.generator)

@@ -39,11 +39,11 @@ def save_checkpoint(path: Path, payload: dict[str, Any]) -> None:
 def load_checkpoint(path: Path) -> dict[str, Any]:
     """Read a checkpoint, checking it has every part a resume needs."""
     try:
-        outer = torch.load(path, weights_only=False)
+        outer = torch.load(path, map_location="cpu", weights_only=False)
         blob = outer["payload"]
         if hashlib.sha256(blob).hexdigest() != outer["sha256"]:
             raise ValueError("checksum mismatch")
-        payload = torch.load(io.BytesIO(blob), weights_only=False)
+        payload = torch.load(io.BytesIO(blob), map_location="cpu", weights_only=False)
     except Exception as err:  # torch raises several types for damaged files
         problem = f"unreadable checkpoint ({type(err).__name__}: {err}); delete it to restart"
         raise CheckpointError(path, None, problem) from None

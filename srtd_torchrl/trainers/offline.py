@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 import torch
+from tensordict import TensorDictBase
 from torchrl.data import ReplayBuffer
 from torchrl.record.loggers import Logger
 from tqdm import tqdm
@@ -52,18 +53,21 @@ class OfflineTrainer:
         log_every: updates between logged (and shown) losses.
         progress: show a progress bar.
         description: the progress bar's label.
+        device: where ``method`` lives; each sampled batch is sent there (the buffer stays on the CPU),
+            and on a GPU its random state is checkpointed too.
     """
 
     def __init__(
         self, *, method: Learner, buffer: ReplayBuffer, total_updates: int, run_dir: Path,
         logger: Logger | None = None, evaluate: Callable[[Learner], EvaluationResult] | None = None,
         eval_every: int = 0, checkpoint_every: int = 10_000, log_every: int = 100, progress: bool = True,
-        description: str = "train",
+        description: str = "train", device: torch.device | str = "cpu",
     ) -> None:
         self.method, self.buffer, self.total_updates = method, buffer, total_updates
         self.run_dir, self.logger, self.evaluate = Path(run_dir), logger, evaluate
         self.eval_every, self.checkpoint_every, self.log_every = eval_every, checkpoint_every, log_every
         self.progress, self.description = progress, description
+        self.device = torch.device(device)
         self.evaluations: list[dict[str, Any]] = []
 
     @property
@@ -78,7 +82,7 @@ class OfflineTrainer:
         bar = tqdm(total=self.total_updates, initial=start, unit="upd", desc=self.description,
                    disable=not self.progress, dynamic_ncols=True)
         while updates < self.total_updates:
-            losses = self.method.update(self.buffer.sample())
+            losses = self.method.update(self._sample())
             updates += 1
             bar.update(1)
             if updates % self.log_every == 0 or updates == self.total_updates:
@@ -91,6 +95,10 @@ class OfflineTrainer:
                 self._checkpoint(updates)
         bar.close()
         return TrainingOutcome(updates, time.perf_counter() - began, start, last, self.evaluations)
+
+    def _sample(self) -> TensorDictBase:
+        batch = self.buffer.sample()
+        return batch if self.device.type == "cpu" else batch.to(self.device, non_blocking=True)
 
     def _evaluate(self, updates: int) -> EvaluationResult:
         result = self.evaluate(self.method)
@@ -105,11 +113,13 @@ class OfflineTrainer:
                 self.logger.log_scalar(name, value, step=updates)
 
     def _checkpoint(self, updates: int) -> None:
+        cuda_rng = torch.cuda.get_rng_state(self.device) if self.device.type == "cuda" else None
         save_checkpoint(self.checkpoint_path, {
             "method": self.method.state_dict(),
             "optimizers": self.method.optimizer_state(),
             "updates": updates,
             "torch_rng": torch.get_rng_state(),
+            "cuda_rng": cuda_rng,
             "sampler_rng": self.buffer._rng.get_state(),
             "evaluations": self.evaluations,
         })
@@ -124,6 +134,8 @@ class OfflineTrainer:
         except (RuntimeError, KeyError, ValueError) as err:
             raise CheckpointError(self.checkpoint_path, "method", f"does not fit this run's method ({err})") from None
         torch.set_rng_state(payload["torch_rng"])
+        if self.device.type == "cuda" and payload.get("cuda_rng") is not None:
+            torch.cuda.set_rng_state(payload["cuda_rng"], self.device)
         self.buffer._rng.set_state(payload["sampler_rng"])
         self.evaluations = list(payload.get("evaluations", []))
         updates = int(payload["updates"])

@@ -1,9 +1,15 @@
-"""A training run interrupted mid-way resumes to the same final update count, without duplicated log rows."""
+"""A training run interrupted mid-way resumes to the same final update count, without duplicated log rows;
+batches go to the trainer's device."""
 
 import pytest
+import torch
+from tensordict import TensorDict
+from torch import nn
 
-from srtd_torchrl.methods.base import OfflineMethod
+from srtd_torchrl.data.buffer import memmap_buffer
+from srtd_torchrl.methods.base import Learner, OfflineMethod
 from srtd_torchrl.train import run_training
+from srtd_torchrl.trainers import OfflineTrainer
 from srtd_torchrl.trainers.checkpoint import CheckpointError
 from tests.train_fixtures import synthetic_mt10_store, train_cfg
 
@@ -59,3 +65,26 @@ def test_a_checkpoint_of_another_method_is_refused(store, tmp_path):
     with pytest.raises(CheckpointError, match="method: does not fit"):
         run_training(train_cfg(store.root, "scale.train.updates.default=10", "method.hidden=[16]"), tmp_path,
                      progress=False)
+
+
+class DeviceRecorder(Learner):
+    """A learner that records the device of every batch it is given."""
+
+    def __init__(self):
+        super().__init__()
+        self.loss_module = nn.Identity()
+        self.devices = []
+
+    def _update(self, batch):
+        self.devices.append(batch.device)
+        return {"loss": torch.zeros(())}
+
+
+def test_each_batch_goes_to_the_trainers_device(tmp_path):
+    data = TensorDict({"observation": torch.randn(8, 3)}, [8])
+    buffer = memmap_buffer(data, batch_size=4, seed=0)
+    learner = DeviceRecorder()
+    OfflineTrainer(method=learner, buffer=buffer, total_updates=3, run_dir=tmp_path, progress=False,
+                   device="meta").train()
+    assert learner.devices == [torch.device("meta")] * 3
+    assert buffer.sample()["observation"].device == torch.device("cpu")  # the storage stays on the CPU
