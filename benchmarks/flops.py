@@ -49,33 +49,47 @@ def cql_update_flops(*, batch: int, observation_dim: int, action_dim: int, hidde
     return critic_step + actor_step
 
 
-def matmul_gflops(dtype: torch.dtype, m: int, k: int, n: int, *, seconds: float = 1.0) -> float:
-    """Measured ``[m, k] @ [k, n]`` GFLOP/s (best of the timed repetitions)."""
-    a, b = torch.randn(m, k).to(dtype), torch.randn(k, n).to(dtype)
+def synchronize(device: torch.device) -> None:
+    """Wait for ``device``'s queued kernels (a GPU's run asynchronously; the CPU's are done on return)."""
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def matmul_gflops(dtype: torch.dtype, m: int, k: int, n: int, *, seconds: float = 1.0,
+                  device: torch.device | str = "cpu") -> float:
+    """Measured ``[m, k] @ [k, n]`` GFLOP/s on ``device`` (best of the timed repetitions)."""
+    device = torch.device(device)
+    a, b = torch.randn(m, k, device=device).to(dtype), torch.randn(k, n, device=device).to(dtype)
     for _ in range(3):
         a @ b
     best, spent = 0.0, 0.0
     while spent < seconds:
+        synchronize(device)
         start = time.perf_counter()
         for _ in range(10):
             a @ b
+        synchronize(device)
         elapsed = time.perf_counter() - start
         spent += elapsed
         best = max(best, 10 * 2 * m * k * n / elapsed / 1e9)
     return best
 
 
-def copy_gbps(megabytes: float, *, seconds: float = 0.5) -> float:
-    """Measured GB/s (bytes read plus written) of copying a ``megabytes``-sized float32 buffer, best repetition."""
-    source = torch.randn(int(megabytes * 2**20) // 4)
+def copy_gbps(megabytes: float, *, seconds: float = 0.5, device: torch.device | str = "cpu") -> float:
+    """Measured GB/s (bytes read plus written) of copying a ``megabytes``-sized float32 buffer on ``device``,
+    best repetition."""
+    device = torch.device(device)
+    source = torch.randn(int(megabytes * 2**20) // 4, device=device)
     target = torch.empty_like(source)
     for _ in range(3):
         target.copy_(source)
     best, spent = 0.0, 0.0
     while spent < seconds:
+        synchronize(device)
         start = time.perf_counter()
         for _ in range(5):
             target.copy_(source)
+        synchronize(device)
         elapsed = time.perf_counter() - start
         spent += elapsed
         best = max(best, 5 * 2 * source.nbytes / elapsed / 1e9)

@@ -26,12 +26,12 @@ class PlainCQL:
 
     def __init__(self, *, observation_dim: int, action_dim: int, hidden: tuple[int, ...] = (256, 256, 256),
                  actor_lr: float = 1e-4, critic_lr: float = 1e-4, gamma: float = 0.99, tau: float = 0.005,
-                 num_random: int = 10) -> None:
-        self.actor = mlp(observation_dim, 2 * action_dim, hidden)
-        self.q1 = mlp(observation_dim + action_dim, 1, hidden)
-        self.q2 = mlp(observation_dim + action_dim, 1, hidden)
+                 num_random: int = 10, device: torch.device | str = "cpu") -> None:
+        self.actor = mlp(observation_dim, 2 * action_dim, hidden).to(device)
+        self.q1 = mlp(observation_dim + action_dim, 1, hidden).to(device)
+        self.q2 = mlp(observation_dim + action_dim, 1, hidden).to(device)
         self.targets = [copy.deepcopy(n).requires_grad_(False) for n in (self.q1, self.q2)]
-        self.log_alpha = torch.zeros((), requires_grad=True)
+        self.log_alpha = torch.zeros((), requires_grad=True, device=device)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=actor_lr)
         self.critic_opt = torch.optim.Adam([*self.q1.parameters(), *self.q2.parameters()], lr=critic_lr)
         self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=actor_lr)
@@ -61,7 +61,7 @@ class PlainCQL:
             repeated, next_repeated = state.repeat_interleave(k, 0), next_state.repeat_interleave(k, 0)
             current, current_lp = self.sample(repeated)
             following, following_lp = self.sample(next_repeated)
-            uniform = torch.empty(n * k, self.action_dim).uniform_(-1.0, 1.0)
+            uniform = torch.empty(n * k, self.action_dim, device=state.device).uniform_(-1.0, 1.0)
         critic_loss = 0.0
         for q in (self.q1, self.q2):
             data_q = q(torch.cat([state, action], -1)).squeeze(-1)

@@ -28,10 +28,11 @@ class PlainTD3BC:
 
     def __init__(self, *, observation_dim: int, action_dim: int, hidden: tuple[int, ...] = (256, 256, 256),
                  lr: float = 1e-4, gamma: float = 0.99, tau: float = 0.005, alpha: float = 2.5,
-                 policy_noise: float = 0.2, noise_clip: float = 0.5, policy_delay: int = 2) -> None:
-        self.actor = mlp(observation_dim, action_dim, hidden)
-        self.q1 = mlp(observation_dim + action_dim, 1, hidden)
-        self.q2 = mlp(observation_dim + action_dim, 1, hidden)
+                 policy_noise: float = 0.2, noise_clip: float = 0.5, policy_delay: int = 2,
+                 device: torch.device | str = "cpu") -> None:
+        self.actor = mlp(observation_dim, action_dim, hidden).to(device)
+        self.q1 = mlp(observation_dim + action_dim, 1, hidden).to(device)
+        self.q2 = mlp(observation_dim + action_dim, 1, hidden).to(device)
         self.targets = [copy.deepcopy(n).requires_grad_(False) for n in (self.actor, self.q1, self.q2)]
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=lr)
         self.critic_opt = torch.optim.Adam([*self.q1.parameters(), *self.q2.parameters()], lr=lr)

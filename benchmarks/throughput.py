@@ -18,6 +18,7 @@ tables and writes ``benchmarks/results/throughput-<date>.json``.
     python benchmarks/throughput.py                         # everything, about 10 minutes on 2 cores
     python benchmarks/throughput.py --methods td3bc td3bc:bf16 td3bc_torchrl --rounds 5
     python benchmarks/throughput.py --methods cql cql:bf16 plain_cql cql_torchrl
+    python benchmarks/throughput.py --device cuda           # on a GPU: the networks there, data on the CPU
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ from multiprocessing.connection import Connection
 from pathlib import Path
 
 import torch
-from flops import copy_gbps, cql_update_flops, matmul_gflops, td3bc_update_flops
+from flops import copy_gbps, cql_update_flops, matmul_gflops, synchronize, td3bc_update_flops
 from hydra import compose, initialize_config_module
 from plain_cql import PlainCQL
 from plain_td3bc import PlainTD3BC
@@ -46,7 +47,9 @@ from srtd_torchrl.conditioning import OneHotConditioning
 from srtd_torchrl.config import CONFIG_MODULE
 from srtd_torchrl.data.buffer import memmap_buffer
 from srtd_torchrl.data.samplers import WindowSampler, episode_bounds
+from srtd_torchrl.device import resolve_device
 from srtd_torchrl.embedding import EmbeddingLearner
+from srtd_torchrl.errors import SrtdError
 from srtd_torchrl.train import build_method
 from srtd_torchrl.versions import package_versions
 
@@ -118,28 +121,36 @@ def window_buffer(data: TensorDict, *, batch: int, n: int):
                          batch_size=batch, seed=0)
 
 
-def build_row(name: str, data: TensorDict, batch_override: int | None) -> tuple[Callable, Callable, int]:
-    """``(update, sample, batch)`` of one row."""
+def on_device(sample: Callable[[], TensorDict], device: torch.device) -> Callable[[], TensorDict]:
+    """``sample``, its batches sent to ``device`` as the trainer sends them (the buffer stays on the CPU)."""
+    return sample if device.type == "cpu" else lambda: sample().to(device, non_blocking=True)
+
+
+def build_row(name: str, data: TensorDict, batch_override: int | None, device: torch.device
+              ) -> tuple[Callable, Callable, int]:
+    """``(update, sample, batch)`` of one row, its networks on ``device``."""
     torch.manual_seed(0)
     if name == "srtd_pretrain":
         cfg = compose("train", overrides=["method=srtd", "scale=paper"])
         batch = batch_override or int(cfg.scale.embedding.batch_size)
-        learner = EmbeddingLearner(observation_dim=OBS, action_dim=ACT, n=int(cfg.method.n), **cfg.method.embedding)
+        learner = EmbeddingLearner(observation_dim=OBS, action_dim=ACT, n=int(cfg.method.n),
+                                   **cfg.method.embedding).to(device)
         buffer = window_buffer(data, batch=batch, n=int(cfg.method.n))
-        return learner.update, buffer.sample, batch
+        return learner.update, on_device(buffer.sample, device), batch
     cfg = compose("train", overrides=["method=td3bc", "scale=paper"])
     batch = batch_override or int(cfg.scale.train.batch_size)
     if name in ("plain_td3bc", "plain_cql"):
-        learner = (PlainTD3BC if name == "plain_td3bc" else PlainCQL)(observation_dim=OBS + TASKS, action_dim=ACT)
-        return learner.update, memmap_buffer(data, batch_size=batch, seed=0).sample, batch
+        learner = (PlainTD3BC if name == "plain_td3bc" else PlainCQL)(observation_dim=OBS + TASKS, action_dim=ACT,
+                                                                      device=device)
+        return learner.update, on_device(memmap_buffer(data, batch_size=batch, seed=0).sample, device), batch
     entry, overrides = VARIANTS[name]
     cfg = compose("train", overrides=[f"method={entry}", "scale=paper", "seed=0", *overrides])
     context = TD3BC_ROWS.get(name, TASKS)
     source = data if context == TASKS else with_context(data, context)
-    method = build_method(cfg, observation_dim=OBS, context_dim=context, action_dim=ACT, normalizer=None)
+    method = build_method(cfg, observation_dim=OBS, context_dim=context, action_dim=ACT, normalizer=None).to(device)
     if "saturated" in name:
         saturate_policy(method)
-    return method.update, memmap_buffer(source, batch_size=batch, seed=0).sample, batch
+    return method.update, on_device(memmap_buffer(source, batch_size=batch, seed=0).sample, device), batch
 
 
 @torch.no_grad()
@@ -150,28 +161,33 @@ def saturate_policy(method, scale: float = 30.0) -> None:
         param.mul_(scale)
 
 
-def timed_block(update: Callable, sample: Callable, *, seconds: float, min_updates: int = 2) -> float:
-    """Updates/s over a block of at least ``seconds`` (sampling included)."""
+def timed_block(update: Callable, sample: Callable, *, seconds: float, device: torch.device,
+                min_updates: int = 2) -> float:
+    """Updates/s over a block of at least ``seconds`` (sampling included; a GPU's queued work finished)."""
+    synchronize(device)
     done, start = 0, time.perf_counter()
     while done < min_updates or time.perf_counter() - start < seconds:
         update(sample())
         done += 1
+    synchronize(device)
     return done / (time.perf_counter() - start)
 
 
-def serve_row(conn: Connection, name: str, batch_override: int | None, threads: int, warmup: int) -> None:
+def serve_row(conn: Connection, name: str, batch_override: int | None, threads: int, warmup: int,
+              device: torch.device) -> None:
     """A row's process: build and warm the row, send its batch size, then time a block per request."""
     try:
         if "flush_denormal=true" in VARIANTS.get(name, ("", []))[1]:
             torch.set_flush_denormal(True)  # before this process's first parallel op, so its OpenMP threads inherit it
         torch.set_num_threads(threads)
         with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
-            update, sample, batch = build_row(name, synthetic_transitions(50 * EPISODE * TASKS), batch_override)
+            update, sample, batch = build_row(name, synthetic_transitions(50 * EPISODE * TASKS), batch_override,
+                                              device)
         for _ in range(warmup):
             update(sample())
         conn.send(batch)
         while (seconds := conn.recv()) is not None:
-            conn.send(timed_block(update, sample, seconds=seconds))
+            conn.send(timed_block(update, sample, seconds=seconds, device=device))
     except Exception:  # the parent raises it with the row's name
         conn.send(traceback.format_exc())
 
@@ -179,11 +195,13 @@ def serve_row(conn: Connection, name: str, batch_override: int | None, threads: 
 class RowProcess:
     """One benchmark row in its own process; only the row asked to :meth:`time` runs."""
 
-    def __init__(self, name: str, *, batch_override: int | None, threads: int, warmup: int) -> None:
-        context = multiprocessing.get_context("fork")  # start before the parent runs parallel kernels
+    def __init__(self, name: str, *, batch_override: int | None, threads: int, warmup: int,
+                 device: torch.device) -> None:
+        # CPU: forked before the parent runs parallel kernels; CUDA cannot be used in a forked child
+        context = multiprocessing.get_context("fork" if device.type == "cpu" else "spawn")
         self.name = name
         self._conn, child = context.Pipe()
-        self._process = context.Process(target=serve_row, args=(child, name, batch_override, threads, warmup),
+        self._process = context.Process(target=serve_row, args=(child, name, batch_override, threads, warmup, device),
                                         daemon=True)
         self._process.start()
         child.close()
@@ -234,18 +252,25 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=torch.get_num_threads())
     parser.add_argument("--batch", type=int, default=None, help="override the paper batch sizes (1280; SRTD 2048)")
     parser.add_argument("--output-dir", type=Path, default=RESULTS, help="where the JSON goes")
+    parser.add_argument("--device", default="cpu", help="where the networks run: cpu, cuda, cuda:<index> or auto")
     args = parser.parse_args()
-    workers = {name: RowProcess(name, batch_override=args.batch, threads=args.threads, warmup=args.warmup)
+    try:
+        device = resolve_device(args.device, where="benchmarks/throughput.py", key="--device")
+    except SrtdError as err:
+        parser.error(str(err))
+    workers = {name: RowProcess(name, batch_override=args.batch, threads=args.threads, warmup=args.warmup,
+                                device=device)
                for name in args.methods}  # built and warmed up side by side, then timed one at a time
     batches = {name: worker.batch() for name, worker in workers.items()}
     torch.set_num_threads(args.threads)
     data = synthetic_transitions(50 * EPISODE * TASKS)
-    peaks = {"fp32_square_1024": matmul_gflops(torch.float32, 1024, 1024, 1024),
-             "fp32_layer": matmul_gflops(torch.float32, 1280, 256, 256),
-             "bf16_square_1024": matmul_gflops(torch.bfloat16, 1024, 1024, 1024),
-             "bf16_layer": matmul_gflops(torch.bfloat16, 1280, 256, 256)}
+    peaks = {"fp32_square_1024": matmul_gflops(torch.float32, 1024, 1024, 1024, device=device),
+             "fp32_layer": matmul_gflops(torch.float32, 1280, 256, 256, device=device),
+             "bf16_square_1024": matmul_gflops(torch.bfloat16, 1024, 1024, 1024, device=device),
+             "bf16_layer": matmul_gflops(torch.bfloat16, 1280, 256, 256, device=device)}
     print("matmul GFLOP/s: " + ", ".join(f"{k} {v:.0f}" for k, v in peaks.items()), flush=True)
-    bandwidth = {"copy_2.5MB": copy_gbps(2.5), "copy_64MB": copy_gbps(64)}  # one activation; past the L2 cache
+    bandwidth = {"copy_2.5MB": copy_gbps(2.5, device=device),  # one activation
+                 "copy_64MB": copy_gbps(64, device=device)}  # past this CPU's L2 cache
     print("memory copy GB/s: " + ", ".join(f"{k} {v:.1f}" for k, v in bandwidth.items()), flush=True)
     rates: dict[str, list[float]] = {name: [] for name in workers}
     for round_ in range(args.rounds):
@@ -300,7 +325,8 @@ def main() -> None:
     tmp.write_text(json.dumps({
         "rows": rows, "matmul_gflops": peaks, "copy_gbps": bandwidth, "sampler": sampler, "consumption": consumption,
         "threads": args.threads, "rounds": args.rounds, "seconds": args.seconds, "cpu_count": os.cpu_count(),
-        "machine": platform.processor() or platform.machine(), "torch_device": "cpu",
+        "machine": platform.processor() or platform.machine(), "torch_device": str(device),
+        "gpu": torch.cuda.get_device_name(device) if device.type == "cuda" else None,
         "package_versions": package_versions(), "date": stamp,
     }, indent=2))
     tmp.replace(out)

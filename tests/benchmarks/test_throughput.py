@@ -5,6 +5,9 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+import torch
+
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
@@ -36,6 +39,14 @@ def test_benchmark_prints_tables_and_writes_json(tmp_path):
     assert rows["cql"]["vs_baseline"] == rows["cql"]["updates_per_s"] / rows["cql_torchrl"]["updates_per_s"]
     assert report["matmul_gflops"]["fp32_layer"] > 0 and report["sampler"]["windows_per_s"] > 0
     assert "memory copy GB/s: copy_2.5MB" in done.stdout and report["copy_gbps"]["copy_64MB"] > 0
+    assert report["torch_device"] == "cpu" and report["gpu"] is None
+
+
+def test_a_device_this_machine_lacks_is_refused_before_any_row_starts(tmp_path):
+    done = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "throughput.py"), "--device", "gpu",
+                           "--output-dir", str(tmp_path)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and "--device: got 'gpu', expected 'cpu', 'cuda'" in done.stderr
+    assert not list(tmp_path.iterdir())
 
 
 def test_flops_of_a_td3bc_update_count_every_product():
@@ -53,3 +64,17 @@ def test_flops_of_a_cql_update_grow_with_the_sampled_actions():
     # 10 more actions of each kind: 30 more rows per state, forward and backward, in both critics
     extra = cql_update_flops(**paper, num_random=20) - cql_update_flops(**paper)
     assert extra == 2 * 30 * (3 * critic - first)
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_the_benchmark_times_the_rows_on_a_gpu(tmp_path):
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "throughput.py"), "--device", "cuda", "--methods", "td3bc",
+         "td3bc:bf16", "td3bc_torchrl", "plain_td3bc", "cql", "srtd_pretrain", "--rounds", "1", "--seconds", "0.1",
+         "--warmup", "1", "--batch", "32", "--output-dir", str(tmp_path)],
+        capture_output=True, text=True, timeout=600,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    report = json.loads(next(tmp_path.glob("throughput-*.json")).read_text())
+    assert report["torch_device"] == "cuda" and report["gpu"]
+    assert all(r["updates_per_s"] > 0 for r in report["rows"])
