@@ -47,3 +47,12 @@ def test_scales_share_their_keys_and_paper_sizes_follow_the_authors_code():
     assert scales["paper"].sac.total_steps == 1_000_000
     assert dict(scales["paper"].episodes) == {"MR": 150, "RP": 100, "ME": 50, "MIX-EPI": 100}
     assert scales["paper"].embedding.epochs == 300 and scales["paper"].embedding.batch_size == 2048
+
+
+def test_srtd_run_takes_every_key_and_override_of_srtd_train():
+    overrides = ["dataset=me10", "method=cql", "device=auto", "seed=3"]
+    with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
+        train = compose("train", overrides=overrides)
+        run = compose("run", overrides=overrides)
+    assert set(train) <= set(run) and set(run) - set(train) == {"behavior", "collect_seed"}
+    assert all(run[key] == train[key] for key in train)
