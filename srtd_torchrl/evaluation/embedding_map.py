@@ -57,11 +57,15 @@ def draw_maps(panels: list[tuple[np.ndarray, np.ndarray, list[str], str]], outpu
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from sklearn.manifold import TSNE
+    from threadpoolctl import threadpool_limits
 
     fig, axes = plt.subplots(1, len(panels), figsize=(6 * len(panels), 5.5), squeeze=False)
     for axis, (z, task_id, tasks, title) in zip(axes[0], panels, strict=True):
         tsne = TSNE(n_components=2, perplexity=min(30.0, len(z) - 1.0), random_state=seed, init="pca")
-        points = tsne.fit_transform(z)
+        # One OpenMP thread: scikit-learn's and PyTorch's OpenMP runtimes stalled a 200-point fit
+        # for 43 s (against 1 s) when a PyTorch op ran between two fits in one process.
+        with threadpool_limits(1, user_api="openmp"):
+            points = tsne.fit_transform(z)
         colours = plt.get_cmap("tab10" if len(tasks) <= 10 else "tab20")
         for index in np.unique(task_id):
             rows = task_id == index
