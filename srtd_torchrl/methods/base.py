@@ -24,14 +24,23 @@ class Learner(nn.Module, ABC):
     Attributes:
         loss_module: the TorchRL loss; its ``forward(td)`` returns the ``loss_*`` entries.
         optimizers: named optimizers, saved and restored with checkpoints.
+        num_updates: the update count as a buffer (it travels with ``state_dict``); read
+            :attr:`updates_done` instead, which never waits for a GPU.
     """
 
     def __init__(self) -> None:
         super().__init__()
         self.optimizers: dict[str, torch.optim.Optimizer] = {}
         self.register_buffer("num_updates", torch.zeros((), dtype=torch.int64))
+        self._updates_done = 0
+        self.register_load_state_dict_post_hook(_read_update_count)
 
     loss_module: LossModule
+
+    @property
+    def updates_done(self) -> int:
+        """Updates so far, kept on the host beside the ``num_updates`` buffer."""
+        return self._updates_done
 
     @abstractmethod
     def _update(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
@@ -40,7 +49,8 @@ class Learner(nn.Module, ABC):
     def update(self, batch: TensorDictBase) -> TensorDict:
         """One update: losses as a TensorDict of detached scalars."""
         losses = self._update(batch)
-        self.num_updates += 1
+        self._updates_done += 1
+        self.num_updates.fill_(self._updates_done)
         return TensorDict({k: v.detach() for k, v in losses.items()}, batch_size=[])
 
     def optimizer_state(self) -> dict[str, Any]:
@@ -49,6 +59,10 @@ class Learner(nn.Module, ABC):
     def load_optimizer_state(self, state: dict[str, Any]) -> None:
         for name, opt in self.optimizers.items():
             opt.load_state_dict(state[name])
+
+
+def _read_update_count(module: Learner, incompatible_keys: Any) -> None:
+    module._updates_done = int(module.num_updates)
 
 
 class OfflineMethod(Learner):

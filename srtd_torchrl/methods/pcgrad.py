@@ -159,7 +159,7 @@ class PCGradSteps:
     loss_module: LossModule
     optimizers: dict[str, torch.optim.Optimizer]
     policy_delay: int
-    num_updates: torch.Tensor
+    updates_done: int
 
     def _init_pcgrad(self, *, gradient_mode: str, seed: int) -> None:
         module = self.loss_module
@@ -185,7 +185,7 @@ class PCGradSteps:
             pcgrad.generator.set_state(state[name])
 
     def _update(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
-        actor_step = int(self.num_updates + 1) % self.policy_delay == 0
+        actor_step = (self.updates_done + 1) % self.policy_delay == 0
         if self.gradient_mode == "split":
             losses = self._split_steps(split_by_task(batch, batch.get("task_id")), actor_step=actor_step)
         else:

@@ -96,7 +96,7 @@ class TD3BC(OfflineMethod):
         loss_qvalue, _ = self.loss_module.qvalue_loss(batch)
         step(self.optimizers["critic"], loss_qvalue)
         losses = {"loss_qvalue": loss_qvalue}
-        if int(self.num_updates + 1) % self.policy_delay == 0:
+        if (self.updates_done + 1) % self.policy_delay == 0:
             loss_actor, _ = self.loss_module.actor_loss(batch)
             step(self.optimizers["actor"], loss_actor)
             self._update_targets()

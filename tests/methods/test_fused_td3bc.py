@@ -34,6 +34,19 @@ def test_critic_step_leaves_actor_and_targets_then_the_actor_step_moves_them():
     assert not unchanged("target_actor", loss.target_actor_network)
 
 
+def test_a_reloaded_method_goes_on_with_the_policy_delay_where_it_stopped():
+    method, data = make(policy_delay=2), make_batch()
+    for _ in range(3):
+        method.update(data)
+    assert method.updates_done == 3 and int(method.num_updates) == 3
+    reloaded = make(policy_delay=2)
+    assert "loss_actor" not in reloaded.update(data).keys()  # a fresh method's first update is critic-only
+    reloaded.load_state_dict(method.state_dict())
+    assert reloaded.updates_done == 3
+    assert "loss_actor" in reloaded.update(data).keys()  # the 4th update is an actor step
+    assert reloaded.updates_done == 4 and int(reloaded.num_updates) == 4
+
+
 def test_updates_take_the_torchrl_methods_steps_from_the_same_weights():
     """Eight updates (four actor steps and target updates) of the fused method and of TD3BC on
     TorchRL's TD3BCLoss, from the same weights and smoothing noise, end at the same online and
