@@ -33,6 +33,11 @@ from srtd_torchrl.data.metadata import write_json_atomic
 from srtd_torchrl.data.task_rewards import TASK_REWARDS_KEY, task_rewards
 from srtd_torchrl.device import resolve_device
 from srtd_torchrl.embedding.imaginary import imaginary_demonstrations, with_imagined
+from srtd_torchrl.embedding.imagination_quality import (
+    ImaginationQuality,
+    imagination_quality,
+    warn_of_poor_imagination,
+)
 from srtd_torchrl.embedding.stage import run_embedding_stage
 from srtd_torchrl.errors import MixError, SrtdError, exit_on_bad_input
 from srtd_torchrl.evaluation import SuiteEvaluator
@@ -58,6 +63,7 @@ class TrainingSetup:
     device: torch.device
     zero_shot: SuiteEvaluator | None = None
     imagined: int = 0
+    imagination: ImaginationQuality | None = None
 
 
 def updates_for(cfg: DictConfig) -> int:
@@ -113,9 +119,12 @@ def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> Trainin
                             "take the one-hot context of their new task)")
         mix.data.set(TASK_REWARDS_KEY, task_rewards(mix, benchmark_seed=int(cfg.env.benchmark_seed),
                                                     progress=progress))
-    data, imagined = mix.data, None
+    data, imagined, imagination = mix.data, None, None
     if cfg.method.get("imaginary"):
         imagined = imaginary_demonstrations(data, conditioning.learner, seed=int(cfg.seed), **cfg.method.imaginary)
+        imagination = imagination_quality(data, conditioning.learner, seed=int(cfg.seed))
+        warn_of_poor_imagination(imagination, embedding_epochs=int(cfg.scale.embedding.epochs),
+                                 sr_weight=float(cfg.method.embedding.sr_weight))
         data = with_imagined(data, imagined)
     buffer = memmap_buffer(data, batch_size=batch_size, seed=int(cfg.seed))
     normalizer = None
@@ -131,7 +140,8 @@ def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> Trainin
         zero_shot = SuiteEvaluator(cfg.zero_shot, env_kwargs=env_kwargs, seed=int(cfg.seed),
                                    episodes_per_task=int(cfg.scale.train.eval_episodes))
     return TrainingSetup(mix, conditioning, buffer, method, evaluator, updates_for(cfg), device, zero_shot,
-                         0 if imagined is None else imagined.batch_size[0])
+                         0 if imagined is None else imagined.batch_size[0], imagination)
+
 
 
 def method_label(cfg: DictConfig, overrides: list[str]) -> str:
@@ -197,6 +207,7 @@ def run_training(cfg: DictConfig, run_dir: Path, *, progress: bool = True, label
         **final.as_dict(),
         "headline": headline(final, setup.mix),
         "imagined_transitions": setup.imagined,
+        "imagination_quality": None if setup.imagination is None else setup.imagination.as_dict(),
         "updates": outcome.updates,
         "resumed_from": outcome.resumed_from,
         "train_wall_time_s": outcome.wall_time_s,

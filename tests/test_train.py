@@ -1,11 +1,13 @@
 """srtd-train end to end on tiny synthetic data: results, bad configs, reproducibility."""
 
 import json
+import warnings
 
 import pytest
 import torch
 from hydra.errors import MissingConfigException
 
+from srtd_torchrl.embedding.imagination_quality import ImaginationQualityWarning
 from srtd_torchrl.errors import DatasetError, MixError, SrtdError
 from srtd_torchrl.modules import BodyEnsemble
 from srtd_torchrl.train import build_method, prepare, run_training
@@ -93,11 +95,17 @@ def test_a_body_target_from_the_command_line_builds_the_fused_critics_from_it(st
 
 @pytest.mark.parametrize("method", ["te", "srtd", "srtd_id", "srtd_hca"])
 def test_embedding_methods_run_end_to_end(store, tmp_path, method):
-    results = run_training(train_cfg(store.root, f"method={method}", "method.embedding.skill_hidden=[32]",
-                                     "method.embedding.task_hidden=[32]"), tmp_path, progress=False)
+    cfg = train_cfg(store.root, f"method={method}", "method.embedding.skill_hidden=[32]",
+                    "method.embedding.task_hidden=[32]")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ImaginationQualityWarning)
+        results = run_training(cfg, tmp_path, progress=False)
+    # a few embedding updates leave the decoders untrained: SRTD+ID says so, the others imagine nothing
+    assert any(w.category is ImaginationQualityWarning for w in caught) == (method == "srtd_id")
     assert results["method"] == method and results["updates"] == 30
     assert (tmp_path / "embedding" / "checkpoint.pt").exists()
     assert results["imagined_transitions"] == (200 if method == "srtd_id" else 0)  # half of 400 real ones
+    assert (results["imagination_quality"] is None) == (method != "srtd_id")
     assert results["config"]["method"]["conditioning"] == "embedding"
 
 

@@ -14,7 +14,8 @@ embedding:
   lr: 1.0e-4                     # Table 3
   weight_decay: 1.0e-3           # authors' code, on every embedding network
   mmd_weight: 100.0              # authors' code: effective lambda
-  sr_weight: 0.01                # authors' code: weight of L_SR (0 gives TE)
+  sr_weight: 0.01                # authors' code: weight of L_SR (0 gives TE); on relative rewards (R <= ~1)
+                                 # it left z unaligned with b after 30 epochs, 1.0 aligned it (README, Table 1)
   kernel: imq                    # authors' code: inverse multiquadric
   kernel_scale: 2.0              # authors' code: C = 2 * latent_dim * 2
 quality:                         # R(s, a) in L_SR

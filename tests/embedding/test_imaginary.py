@@ -2,22 +2,16 @@ import pytest
 import torch
 
 from srtd_torchrl.data import FIELDS
-from srtd_torchrl.embedding import IMAGINED, EmbeddingConditioning, EmbeddingLearner, imaginary_demonstrations
+from srtd_torchrl.embedding import IMAGINED, EmbeddingLearner, imaginary_demonstrations
 from srtd_torchrl.embedding.imaginary import with_imagined
 from srtd_torchrl.errors import SrtdError
 from srtd_torchrl.modules import TASK_CONTEXT
-from tests.conftest import synthetic_episode
+from tests.embedding.annotated_data import annotated_data
 
 
 @pytest.fixture
 def annotated():
-    from srtd_torchrl.data import episodes_to_tensordict
-
-    data = episodes_to_tensordict([synthetic_episode(10, seed=s) for s in range(3)], task_id=2)
-    torch.manual_seed(0)
-    learner = EmbeddingLearner(observation_dim=39, action_dim=4, n=2, skill_hidden=(16,), task_hidden=(16,))
-    EmbeddingConditioning(learner).annotate(data)
-    return data, learner
+    return annotated_data(task_ids=(2,), length=10)
 
 
 def test_imagined_transitions_have_the_format_keys_and_shapes_and_are_flagged(annotated):
