@@ -56,3 +56,12 @@ def test_srtd_run_takes_every_key_and_override_of_srtd_train():
         run = compose("run", overrides=overrides)
     assert set(train) <= set(run) and set(run) - set(train) == {"behavior", "collect_seed"}
     assert all(run[key] == train[key] for key in train)
+
+
+def test_the_quickstart_is_td3bc_on_scripted_me_data_at_its_cpu_alpha():
+    with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
+        cfg = compose("run", overrides=["+experiment=quickstart"])
+        paper = compose("run", overrides=["method=td3bc"])
+    assert (cfg.method.name, cfg.dataset.name, cfg.scale.name, cfg.behavior) == ("td3bc", "me10", "small", "scripted")
+    assert cfg.method.loss.alpha == 0.25 and paper.method.loss.alpha == 2.5
+    assert cfg.scale.train.updates.default == 10000 and cfg.data_root == "data/quickstart"

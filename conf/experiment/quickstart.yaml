@@ -1,12 +1,17 @@
 # @package _global_
-# The README's first run: MT10 with scripted behaviour data, TD3+BC, about 4 minutes on 2 CPU
+# The README's first run: MT10 with scripted behaviour data, TD3+BC, about 3 minutes on 2 CPU
 # cores. It shows the whole pipeline, not the paper's numbers (those need scale=paper).
 defaults:
   - override /scale: small
   - override /dataset: me10
+  - override /method: td3bc
 
 behavior: scripted
 data_root: data/quickstart
+method:
+  loss:
+    alpha: 0.25                  # not the paper's 2.5: at 10,000 updates on relative rewards the
+                                 # Q term undoes cloning (seeds 0-5: 33.67% here, 4.67% at 2.5; README)
 scale:
   scripted:
     episodes_per_level: 5
