@@ -143,7 +143,6 @@ def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> Trainin
                          0 if imagined is None else imagined.batch_size[0], imagination)
 
 
-
 def method_label(cfg: DictConfig, overrides: list[str]) -> str:
     """The method's name plus its command-line ``method.*`` overrides, e.g. ``srtd[n=8]``.
 

@@ -28,6 +28,12 @@ from srtd_torchrl.modules.embeddings import TaskEncoder
 EPISODE_KEY = "global_episode"
 
 
+def transition_episode_bounds(data: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
+    """First and last index of each transition's episode, by the mix's global episode ids where present."""
+    episode = data.get(EPISODE_KEY) if EPISODE_KEY in data.keys() else data.get("episode")
+    return episode_bounds(episode)
+
+
 class EmbeddingConditioning:
     """``task_context = z`` from the frozen task encoder of a trained :class:`EmbeddingLearner`.
 
@@ -44,14 +50,14 @@ class EmbeddingConditioning:
     @torch.no_grad()
     def embed(self, data: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
         """``(z_t, z_{t+1})`` ``[N, latent]`` for every transition of ``data`` (episodes contiguous)."""
-        episode = data.get(EPISODE_KEY) if EPISODE_KEY in data.keys() else data.get("episode")
-        start, end = episode_bounds(episode)
+        start, end = transition_episode_bounds(data)
         obs, act = data.get("observation"), data.get("action")
         reward, next_obs = data.get(("next", "reward")), data.get(("next", "observation"))
         offsets = torch.arange(-self.n, 1)  # t-n .. t
         current, following = [], []
-        for first in range(0, len(episode), self.chunk):
-            centre = torch.arange(first, min(first + self.chunk, len(episode)))
+        size = len(start)
+        for first in range(0, size, self.chunk):
+            centre = torch.arange(first, min(first + self.chunk, size))
             index, mask = window_index(centre, start, end, offsets)
             o, a, r = obs[index], act[index], reward[index]
             current.append(self.encoder(o[:, :-1], a[:, :-1], r[:, :-1], mask[:, :-1], obs[centre]))

@@ -40,8 +40,8 @@ import warnings
 import torch
 from tensordict import TensorDictBase
 
-from srtd_torchrl.data.samplers import episode_bounds, window_index
-from srtd_torchrl.embedding.conditioning import EPISODE_KEY
+from srtd_torchrl.data.samplers import window_index
+from srtd_torchrl.embedding.conditioning import transition_episode_bounds
 from srtd_torchrl.embedding.learner import EmbeddingLearner
 from srtd_torchrl.modules import TASK_CONTEXT
 
@@ -65,7 +65,7 @@ class ImaginationQuality:
     skill_gap_shuffled: float
     transitions: int
 
-    def as_dict(self) -> dict[str, float]:
+    def as_dict(self) -> dict[str, float | int]:
         return dataclasses.asdict(self)
 
     def problems(self) -> list[str]:
@@ -108,8 +108,7 @@ def imagination_quality(data: TensorDictBase, learner: EmbeddingLearner, *, tran
     size = data.batch_size[0]
     gen = torch.Generator().manual_seed(seed)
     rows = torch.randperm(size, generator=gen)[:transitions]
-    episode = data.get(EPISODE_KEY) if EPISODE_KEY in data.keys() else data.get("episode")
-    start, end = episode_bounds(episode)
+    start, end = transition_episode_bounds(data)
     window, mask = window_index(rows, start, end, torch.arange(-learner.n, learner.n))
     observation_all, action_all = data.get("observation"), data.get("action")
     observation, action, latent = observation_all[rows], action_all[rows], data.get(TASK_CONTEXT)[rows]
