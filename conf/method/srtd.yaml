@@ -18,6 +18,7 @@ embedding:
                                  # it left z unaligned with b after 30 epochs, 1.0 aligned it (README, Table 1)
   kernel: imq                    # authors' code: inverse multiquadric
   kernel_scale: 2.0              # authors' code: C = 2 * latent_dim * 2
+  residual_task_decoder: false   # true: p_theta predicts s' - s, not s' (not the paper's; README, Table 1)
 quality:                         # R(s, a) in L_SR
   estimate: episode_return       # authors' code: discounted return of the episode, clipped at 0
   gamma: 0.99                    # authors' code

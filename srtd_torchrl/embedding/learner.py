@@ -42,20 +42,22 @@ class EmbeddingLearner(Learner):
         sr_weight: weight of L_SR; 0 gives TE.
         kernel: MMD kernel (``imq`` or ``rbf``).
         kernel_scale: kernel constant scale.
+        residual_task_decoder: ``p_theta`` predicts ``s' - s`` instead of ``s'`` (not the paper's;
+            see :class:`~srtd_torchrl.modules.embeddings.TaskDecoder`).
     """
 
     def __init__(
         self, *, observation_dim: int, action_dim: int, n: int = 4, latent_dim: int = 4,
         skill_hidden: Sequence[int] = (256, 256, 256), task_hidden: Sequence[int] = (256, 256), lr: float = 1e-4,
         weight_decay: float = 1e-3, mmd_weight: float = 100.0, sr_weight: float = 1e-2, kernel: str = "imq",
-        kernel_scale: float = 2.0,
+        kernel_scale: float = 2.0, residual_task_decoder: bool = False,
     ) -> None:
         super().__init__()
         sizes = dict(observation_dim=observation_dim, action_dim=action_dim, latent_dim=latent_dim)
         prior = dict(mmd_weight=mmd_weight, kernel=kernel, kernel_scale=kernel_scale)
         self.n, self.latent_dim = n, latent_dim
         self.task_encoder = TaskEncoder(**sizes, n=n, hidden=tuple(task_hidden))
-        self.task_decoder = TaskDecoder(**sizes, hidden=tuple(task_hidden))
+        self.task_decoder = TaskDecoder(**sizes, hidden=tuple(task_hidden), residual=residual_task_decoder)
         task_loss = TaskEmbeddingLoss(self.task_encoder, self.task_decoder, **prior)
         self.skill_encoder = self.skill_decoder = None
         if sr_weight > 0:

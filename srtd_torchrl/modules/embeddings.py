@@ -78,15 +78,24 @@ class TaskEncoder(nn.Module):
 
 
 class TaskDecoder(nn.Module):
-    """``p_theta``: ``(s', r) = MLP(s ++ a ++ z)`` (2x256 in Table 3); returns ``(s', r)``."""
+    """``p_theta``: ``(s', r) = MLP(s ++ a ++ z)`` (2x256 in Table 3); returns ``(s', r)``.
+
+    ``residual=True`` predicts the change instead, ``s' = s + MLP(s ++ a ++ z)[:obs]``, the usual
+    parameterization of learned dynamics models (e.g. MBPO's). It is not the paper's: its decoder,
+    the default, predicts ``s'`` itself, which must then reproduce every observation dimension
+    that barely moves in one step.
+    """
 
     def __init__(self, *, observation_dim: int, action_dim: int, latent_dim: int = 4,
-                 hidden: Sequence[int] = (256, 256)) -> None:
+                 hidden: Sequence[int] = (256, 256), residual: bool = False) -> None:
         super().__init__()
-        self.observation_dim = observation_dim
+        self.observation_dim, self.residual = observation_dim, residual
         self.net = make_mlp(observation_dim + action_dim + latent_dim, observation_dim + 1, hidden=hidden)
 
     def forward(self, observation: torch.Tensor, action: torch.Tensor, latent: torch.Tensor
                 ) -> tuple[torch.Tensor, torch.Tensor]:
         out = self.net(torch.cat([observation, action, latent], dim=-1))
-        return out[..., : self.observation_dim], out[..., self.observation_dim:]
+        next_observation = out[..., : self.observation_dim]
+        if self.residual:
+            next_observation = observation + next_observation
+        return next_observation, out[..., self.observation_dim:]
