@@ -146,7 +146,7 @@ def markdown(report: dict) -> str:
 def bar_chart(report: dict, path: Path) -> None:
     methods, rows = report["methods"], report["rows"]
     width = 0.8 / len(methods)
-    fig, ax = plt.subplots(figsize=(1.8 * len(rows) + 2, 4))
+    fig, ax = plt.subplots(figsize=(max(6.0, 1.8 * len(rows) + 2), 4.5))
     for j, method in enumerate(methods):
         xs = [i + (j - (len(methods) - 1) / 2) * width for i in range(len(rows))]
         measured = [r["cells"][method]["measured"] for r in rows]
@@ -157,9 +157,11 @@ def bar_chart(report: dict, path: Path) -> None:
                    label="paper" if j == 0 else None, zorder=3)
     ax.set_xticks(range(len(rows)), [r["label"] for r in rows])
     ax.set_ylabel("MT10 success rate (%)")
-    ax.set_title(f"Table 1, CPU-sized ({report['behavior']} data, scale={report['scale']}); bars: measured, "
-                 "ticks: paper", fontsize=9)
-    ax.legend(fontsize=7, ncol=len(methods) + 1)
+    ax.set_ylim(bottom=0)  # a rate is never negative; a 3-seed CI can reach below 0
+    ax.set_title(f"Table 1, CPU-sized ({report['behavior']} data, scale={report['scale']})\n"
+                 "bars: measured, 95% CI over seeds; ticks: paper", fontsize=9)
+    ax.legend(fontsize=7, ncol=min(len(methods) + 1, 6), loc="upper center", bbox_to_anchor=(0.5, -0.1),
+              frameon=False)  # below the axes, where it hides no bar or tick
     fig.tight_layout()
     tmp = path.with_name(f".{path.name}.tmp.png")
     fig.savefig(tmp, dpi=120)
