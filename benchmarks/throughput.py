@@ -10,12 +10,13 @@ and CQL hand-written in plain PyTorch, ``plain_td3bc.py`` / ``plain_cql.py``) an
 each row's ratio is against the TorchRL loop of its family. Rows are timed in
 interleaved rounds (every row once per round; the median round is reported), so a machine whose
 speed drifts slows every row alike; each row lives in its own process, as a training run does (in
-one process, a step after CQL's gigabyte-sized ones ran up to 2x slower here). The same run
-measures the fp32 and bf16 matrix-multiply peaks, the memory-copy bandwidth, the analytic FLOPs
-of a TD3+BC and a CQL update (``flops.py``) and the sampler's transitions/s and windows/s. Prints
-tables and writes ``benchmarks/results/throughput-<date>.json``.
+one process, a step after CQL's gigabyte-sized ones ran up to 2x slower here). A ``:matmul-medium``
+row runs with ``matmul_precision=medium`` (float32 networks, bfloat16 products). The same run
+measures the fp32, bf16 and medium matrix-multiply peaks, the memory-copy bandwidth, the analytic
+FLOPs of a TD3+BC and a CQL update (``flops.py``) and the sampler's transitions/s and windows/s.
+Prints tables and writes ``benchmarks/results/throughput-<date>.json``.
 
-    python benchmarks/throughput.py                         # everything, about 10 minutes on 2 cores
+    python benchmarks/throughput.py                         # everything, about 15 minutes on 2 cores
     python benchmarks/throughput.py --methods td3bc td3bc:bf16 td3bc_torchrl --rounds 5
     python benchmarks/throughput.py --methods cql cql:bf16 plain_cql cql_torchrl
     python benchmarks/throughput.py --device cuda           # on a GPU: the networks there, data on the CPU
@@ -47,7 +48,7 @@ from srtd_torchrl.conditioning import OneHotConditioning
 from srtd_torchrl.config import CONFIG_MODULE
 from srtd_torchrl.data.buffer import memmap_buffer
 from srtd_torchrl.data.samplers import WindowSampler, episode_bounds
-from srtd_torchrl.device import resolve_device
+from srtd_torchrl.device import resolve_device, set_matmul_precision
 from srtd_torchrl.embedding import EmbeddingLearner
 from srtd_torchrl.errors import SrtdError
 from srtd_torchrl.train import build_method
@@ -60,11 +61,14 @@ VARIANTS = {  # row -> (conf/method entry, extra overrides)
     "td3bc": ("td3bc", []),
     "td3bc:bf16": ("td3bc", ["method.precision=bf16"]),
     "td3bc:bf16+compile": ("td3bc", ["method.precision=bf16", "method.compile=true"]),
+    "td3bc:matmul-medium": ("td3bc", ["matmul_precision=medium"]),
     "srtd_agent": ("srtd", []),
     "srtd_agent:bf16": ("srtd", ["method.precision=bf16"]),
+    "srtd_agent:matmul-medium": ("srtd", ["matmul_precision=medium"]),
     "td3bc_torchrl": ("td3bc_torchrl", []),
     "cql": ("cql", []),
     "cql:bf16": ("cql", ["method.precision=bf16"]),
+    "cql:matmul-medium": ("cql", ["matmul_precision=medium"]),
     "cql_torchrl": ("cql_torchrl", []),
     "cql:ftz": ("cql", ["flush_denormal=true"]),
     "cql:saturated": ("cql", []),  # the policy's output layer scaled up, see saturate_policy
@@ -73,22 +77,27 @@ VARIANTS = {  # row -> (conf/method entry, extra overrides)
     "pcgrad": ("pcgrad", []),
     "pcgrad:batched": ("pcgrad", ["method.gradient_mode=batched"]),  # whole-batch task gradients
     "pcgrad:bf16": ("pcgrad", ["method.precision=bf16"]),
+    "pcgrad:matmul-medium": ("pcgrad", ["matmul_precision=medium"]),
     "pcgrad_torchrl": ("pcgrad_torchrl", []),
     "softmod": ("softmod", []),
     "softmod:bf16": ("softmod", ["method.precision=bf16"]),
     "softmod_torchrl": ("cql_torchrl", ["+body@method.body=softmod"]),
     "softmod_td3bc": ("softmod_td3bc", []),
     "softmod_td3bc:bf16": ("softmod_td3bc", ["method.precision=bf16"]),
+    "softmod_td3bc:matmul-medium": ("softmod_td3bc", ["matmul_precision=medium"]),
     "softmod_td3bc_torchrl": ("td3bc_torchrl", ["+body@method.body=softmod"]),
 }
-ROWS = [*VARIANTS, "plain_td3bc", "plain_cql", "srtd_pretrain"]
-TD3BC_ROWS = {"td3bc": TASKS, "td3bc:bf16": TASKS, "td3bc:bf16+compile": TASKS, "td3bc_torchrl": TASKS,
-              "plain_td3bc": TASKS, "srtd_agent": LATENT, "srtd_agent:bf16": LATENT}  # row -> context size
-CQL_ROWS = ("cql", "cql:bf16", "plain_cql")  # rows whose update is the reference CQL(H) math
+PRETRAIN_ROWS = {"srtd_pretrain": [], "srtd_pretrain:matmul-medium": ["matmul_precision=medium"]}  # row -> overrides
+ROWS = [*VARIANTS, "plain_td3bc", "plain_cql", *PRETRAIN_ROWS]
+TD3BC_ROWS = {"td3bc": TASKS, "td3bc:bf16": TASKS, "td3bc:bf16+compile": TASKS, "td3bc:matmul-medium": TASKS,
+              "td3bc_torchrl": TASKS, "plain_td3bc": TASKS, "srtd_agent": LATENT, "srtd_agent:bf16": LATENT,
+              "srtd_agent:matmul-medium": LATENT}  # row -> context size
+CQL_ROWS = ("cql", "cql:bf16", "cql:matmul-medium", "plain_cql")  # rows whose update is the reference CQL(H) math
 BASELINES = {"td3bc_torchrl": TD3BC_ROWS,  # TorchRL loop -> the rows it is for
-             "pcgrad_torchrl": ("pcgrad", "pcgrad:batched", "pcgrad:bf16", "pcgrad_torchrl"),
+             "pcgrad_torchrl": ("pcgrad", "pcgrad:batched", "pcgrad:bf16", "pcgrad:matmul-medium", "pcgrad_torchrl"),
              "cql_torchrl": (*CQL_ROWS, "cql_torchrl", "cds", "cql:ftz", "cql:saturated", "cql:saturated+ftz"),
-             "softmod_td3bc_torchrl": ("softmod_td3bc", "softmod_td3bc:bf16", "softmod_td3bc_torchrl"),
+             "softmod_td3bc_torchrl": ("softmod_td3bc", "softmod_td3bc:bf16", "softmod_td3bc:matmul-medium",
+                                       "softmod_td3bc_torchrl"),
              "softmod_torchrl": ("softmod", "softmod:bf16", "softmod_torchrl")}
 
 
@@ -128,16 +137,19 @@ def on_device(sample: Callable[[], TensorDict], device: torch.device) -> Callabl
 
 def build_row(name: str, data: TensorDict, batch_override: int | None, device: torch.device
               ) -> tuple[Callable, Callable, int]:
-    """``(update, sample, batch)`` of one row, its networks on ``device``."""
+    """``(update, sample, batch)`` of one row, its networks on ``device`` (and this process's float32
+    matmul precision the row's)."""
     torch.manual_seed(0)
-    if name == "srtd_pretrain":
-        cfg = compose("train", overrides=["method=srtd", "scale=paper"])
+    if name in PRETRAIN_ROWS:
+        cfg = compose("train", overrides=["method=srtd", "scale=paper", *PRETRAIN_ROWS[name]])
+        set_matmul_precision(cfg.matmul_precision, where="benchmarks/throughput.py", key=name)
         batch = batch_override or int(cfg.scale.embedding.batch_size)
         learner = EmbeddingLearner(observation_dim=OBS, action_dim=ACT, n=int(cfg.method.n),
                                    **cfg.method.embedding).to(device)
         buffer = window_buffer(data, batch=batch, n=int(cfg.method.n))
         return learner.update, on_device(buffer.sample, device), batch
     cfg = compose("train", overrides=["method=td3bc", "scale=paper"])
+    set_matmul_precision(cfg.matmul_precision, where="benchmarks/throughput.py", key=name)
     batch = batch_override or int(cfg.scale.train.batch_size)
     if name in ("plain_td3bc", "plain_cql"):
         learner = (PlainTD3BC if name == "plain_td3bc" else PlainCQL)(observation_dim=OBS + TASKS, action_dim=ACT,
@@ -145,6 +157,7 @@ def build_row(name: str, data: TensorDict, batch_override: int | None, device: t
         return learner.update, on_device(memmap_buffer(data, batch_size=batch, seed=0).sample, device), batch
     entry, overrides = VARIANTS[name]
     cfg = compose("train", overrides=[f"method={entry}", "scale=paper", "seed=0", *overrides])
+    set_matmul_precision(cfg.matmul_precision, where="benchmarks/throughput.py", key=name)
     context = TD3BC_ROWS.get(name, TASKS)
     source = data if context == TASKS else with_context(data, context)
     method = build_method(cfg, observation_dim=OBS, context_dim=context, action_dim=ACT, normalizer=None).to(device)
@@ -268,6 +281,9 @@ def main() -> None:
              "fp32_layer": matmul_gflops(torch.float32, 1280, 256, 256, device=device),
              "bf16_square_1024": matmul_gflops(torch.bfloat16, 1024, 1024, 1024, device=device),
              "bf16_layer": matmul_gflops(torch.bfloat16, 1280, 256, 256, device=device)}
+    torch.set_float32_matmul_precision("medium")  # float32 operands, bfloat16 products
+    peaks["fp32_medium_layer"] = matmul_gflops(torch.float32, 1280, 256, 256, device=device)
+    torch.set_float32_matmul_precision("highest")
     print("matmul GFLOP/s: " + ", ".join(f"{k} {v:.0f}" for k, v in peaks.items()), flush=True)
     bandwidth = {"copy_2.5MB": copy_gbps(2.5, device=device),  # one activation
                  "copy_64MB": copy_gbps(64, device=device)}  # past this CPU's L2 cache
@@ -291,7 +307,8 @@ def main() -> None:
         elif name in CQL_ROWS:
             flops = cql_update_flops(batch=batch, observation_dim=OBS + TASKS, action_dim=ACT, hidden=(256, 256, 256))
         if flops is not None:
-            peak = peaks["bf16_layer" if "bf16" in name else "fp32_layer"]
+            peak = peaks["bf16_layer" if "bf16" in name else "fp32_medium_layer" if "matmul-medium" in name
+                         else "fp32_layer"]
             row |= {"gflop_per_update": flops / 1e9, "gflops": flops * row["updates_per_s"] / 1e9}
             row["fraction_of_peak"] = row["gflops"] / peak
         rows.append(row)
@@ -310,9 +327,9 @@ def main() -> None:
     sampler = sampler_rates(data, batch=args.batch or 1280, window_batch=args.batch or 2048, n=4,
                             seconds=min(args.seconds, 2.0))
     consumption = {"transitions_per_s": max((r["updates_per_s"] * r["batch"] for r in rows
-                                             if r["method"] != "srtd_pretrain"), default=None),
-                   "windows_per_s": next((r["updates_per_s"] * r["batch"] for r in rows
-                                          if r["method"] == "srtd_pretrain"), None)}
+                                             if r["method"] not in PRETRAIN_ROWS), default=None),
+                   "windows_per_s": max((r["updates_per_s"] * r["batch"] for r in rows
+                                         if r["method"] in PRETRAIN_ROWS), default=None)}
     print("\n| sampler | per second | fastest consumer | headroom |\n|---|---|---|---|")
     for key, value in sampler.items():
         used = consumption[key]

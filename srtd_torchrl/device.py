@@ -1,9 +1,17 @@
-"""Where a run's networks live: ``device`` in ``conf/train.yaml`` (``cpu``, ``cuda``, ``cuda:N``, ``auto``).
+"""Where a run's networks live and how precisely they multiply: ``device`` and ``matmul_precision``
+in ``conf/train.yaml``.
 
 Only the networks and their batches move. The datasets stay in their CPU memmaps (the trainer
 sends each sampled batch to the device), evaluation steps its environments on the CPU and sends
 each step's observations to the policy's device, and the embedding stage hands its frozen encoder
 back on the CPU, where the data is annotated and the rolling evaluation context is encoded.
+
+``matmul_precision`` is PyTorch's own float32 matrix-product setting
+(:func:`torch.set_float32_matmul_precision`), for the whole process: ``highest`` (IEEE float32, the
+default), ``high`` (TensorFloat-32 on GPUs that have it; float32 on this CPU) or ``medium`` (also
+bfloat16 products with float32 accumulation: oneDNN on CPUs with AMX or AVX512-BF16, and GPUs).
+Weights, activations, optimizer state and every other op stay float32, unlike
+``method.precision=bf16``, which autocasts the networks.
 
 Example:
     >>> from torch import nn
@@ -11,6 +19,9 @@ Example:
     device(type='cpu')
     >>> module_device(nn.Linear(2, 2))
     device(type='cpu')
+    >>> set_matmul_precision("highest")
+    >>> torch.get_float32_matmul_precision()
+    'highest'
 """
 
 from __future__ import annotations
@@ -23,6 +34,7 @@ from torch import nn
 from srtd_torchrl.errors import SrtdError
 
 CHOICES = "'cpu', 'cuda', 'cuda:<index>' or 'auto'"
+MATMUL_PRECISIONS = ("highest", "high", "medium")
 
 
 def resolve_device(name: str, *, where: str = "conf/train.yaml", key: str = "device") -> torch.device:
@@ -54,3 +66,13 @@ def module_device(module: nn.Module) -> torch.device:
     """The device of ``module``'s first parameter or buffer (the CPU for a module with neither)."""
     tensor = next(itertools.chain(module.parameters(), module.buffers()), None)
     return torch.device("cpu") if tensor is None else tensor.device
+
+
+def set_matmul_precision(name: str, *, where: str = "conf/train.yaml", key: str = "matmul_precision") -> None:
+    """Set this process's float32 matrix-product precision (``highest``, ``high`` or ``medium``).
+
+    Raises :class:`~srtd_torchrl.errors.SrtdError` naming ``where`` and ``key`` for any other name.
+    """
+    if name not in MATMUL_PRECISIONS:
+        raise SrtdError(where, key, f"got {name!r}, expected one of {', '.join(map(repr, MATMUL_PRECISIONS))}")
+    torch.set_float32_matmul_precision(name)

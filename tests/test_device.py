@@ -1,10 +1,11 @@
-"""``device`` names: the CPU, CUDA devices that exist, ``auto``; anything else is refused with the key."""
+"""``device`` names: the CPU, CUDA devices that exist, ``auto``; anything else is refused with the key.
+``matmul_precision``: the three PyTorch settings, and ``medium`` reaching the products."""
 
 import pytest
 import torch
 from torch import nn
 
-from srtd_torchrl.device import module_device, resolve_device
+from srtd_torchrl.device import module_device, resolve_device, set_matmul_precision
 from srtd_torchrl.errors import SrtdError
 
 
@@ -47,3 +48,29 @@ def test_module_device_reads_parameters_then_buffers():
     buffered.register_buffer("count", torch.zeros((), device="meta"))
     assert module_device(buffered) == torch.device("meta")
     assert module_device(nn.ReLU()) == torch.device("cpu")
+
+
+@pytest.fixture
+def restore_matmul_precision():
+    yield
+    torch.set_float32_matmul_precision("highest")
+
+
+@pytest.mark.skipif(not torch.ops.mkldnn._is_mkldnn_bf16_supported(), reason="needs a CPU with bfloat16 products")
+def test_medium_multiplies_float32_operands_rounded_to_bfloat16(restore_matmul_precision):
+    torch.manual_seed(0)
+    a, b = torch.randn(64, 32), torch.randn(32, 16)
+    rounded = a.bfloat16().float() @ b.bfloat16().float()
+    set_matmul_precision("medium")
+    assert torch.equal(a @ b, rounded) and (a @ b).dtype == torch.float32
+    set_matmul_precision("highest")
+    assert not torch.equal(a @ b, rounded)
+    torch.testing.assert_close(a @ b, a.double() @ b.double(), check_dtype=False)
+
+
+@pytest.mark.parametrize("name", ["low", "bf16", ""])
+def test_a_matmul_precision_pytorch_lacks_is_refused_with_the_choices(name, restore_matmul_precision):
+    with pytest.raises(SrtdError, match=f"conf/train.yaml: matmul_precision: got '{name}', expected one of "
+                                        "'highest', 'high', 'medium'"):
+        set_matmul_precision(name)
+    assert torch.get_float32_matmul_precision() == "highest"

@@ -63,6 +63,18 @@ def test_flush_denormal_flushes_subnormal_floats(store, tmp_path):
     assert float(torch.tensor([1e-39]) * 2) > 0.0
 
 
+def test_matmul_precision_is_set_for_the_run_and_a_bad_one_refused(store, tmp_path):
+    try:
+        prepare(train_cfg(store.root, "matmul_precision=medium"), tmp_path / "medium")
+        assert torch.get_float32_matmul_precision() == "medium"
+        prepare(train_cfg(store.root), tmp_path / "default")  # the next run in the same process is float32 again
+        assert torch.get_float32_matmul_precision() == "highest"
+        with pytest.raises(SrtdError, match="conf/train.yaml: matmul_precision: got 'bf16'"):
+            prepare(train_cfg(store.root, "matmul_precision=bf16"), tmp_path / "bad")
+    finally:
+        torch.set_float32_matmul_precision("highest")
+
+
 def test_bad_configs_fail_before_training(store, tmp_path):
     with pytest.raises(MissingConfigException, match="method/sac"):
         train_cfg(store.root, "method=sac")

@@ -8,6 +8,7 @@ from srtd_torchrl.methods import CQL, FusedCQL
 from srtd_torchrl.modules import BodyEnsemble, SoftModularBody
 from srtd_torchrl.objectives import FusedCQLLoss
 from tests.methods.critic_init import assert_independently_he_initialized
+from tests.methods.reduced_precision import MODES, train_in
 from tests.methods.test_td3bc import make_batch
 
 LOSSES = {CQL: partial(CQLLoss, loss_function="l2"), FusedCQL: FusedCQLLoss}
@@ -66,21 +67,18 @@ def test_one_step_moves_actor_critics_temperature_and_targets():
     assert not torch.equal(log_alpha, loss.log_alpha.detach())
 
 
-def test_bf16_learns_like_fp32():
-    """The stated tolerance: after 100 updates on one problem, bf16's TD and conservative losses
-    are within 15% of fp32's and its mean actions within 0.05 (mean absolute) of fp32's."""
+@pytest.mark.parametrize("mode", MODES)
+def test_reduced_precision_learns_like_fp32(mode):
+    """The stated tolerance: after 100 updates on one problem, the TD and conservative losses under
+    bf16 autocast (``precision="bf16"``) or bfloat16 products (``matmul_precision=medium``) are
+    within 15% of fp32's and the mean actions within 0.05 (mean absolute) of fp32's."""
     data = make_batch(n=128)
-    runs = {}
-    for precision in ("fp32", "bf16"):
-        method = make(precision=precision)
-        torch.manual_seed(1)
-        for _ in range(100):
-            losses = method.update(data)
-        runs[precision] = losses, method.policy(data.clone())["action"]
-    (losses32, act32), (losses16, act16) = runs["fp32"], runs["bf16"]
+    losses32, act32 = train_in("fp32", make, data, updates=100)
+    losses_low, act_low = train_in(mode, make, data, updates=100)
+    assert float(losses_low["loss_qvalue"]) != float(losses32["loss_qvalue"])  # it reached the products
     for key in ("loss_qvalue", "loss_cql"):
-        assert float(losses16[key]) == pytest.approx(float(losses32[key]), rel=0.15), key
-    assert (act16 - act32).abs().mean() < 0.05
+        assert float(losses_low[key]) == pytest.approx(float(losses32[key]), rel=0.15), key
+    assert (act_low - act32).abs().mean() < 0.05
 
 
 @BOTH

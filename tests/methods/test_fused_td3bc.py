@@ -6,6 +6,7 @@ import torch
 from srtd_torchrl.methods import TD3BC, FusedTD3BC
 from srtd_torchrl.modules import BodyEnsemble, SoftModularBody
 from tests.methods.critic_init import assert_independently_he_initialized
+from tests.methods.reduced_precision import MODES, train_in
 from tests.methods.test_td3bc import make as make_td3bc
 from tests.methods.test_td3bc import make_batch
 from tests.objectives.torchrl_pairs import assert_same_td3bc_weights, copy_td3bc_weights
@@ -61,20 +62,18 @@ def test_updates_take_the_torchrl_methods_steps_from_the_same_weights():
     assert_same_td3bc_weights(fused.loss_module, reference.loss_module, rtol=1e-4, atol=1e-5)
 
 
-def test_bf16_learns_like_fp32():
-    """The stated tolerance: after 300 updates on one problem, bf16's critic loss is within 15%
-    of fp32's and its actions within 0.05 (mean absolute) of fp32's."""
+@pytest.mark.parametrize("mode", MODES)
+def test_reduced_precision_learns_like_fp32(mode):
+    """The stated tolerance: after 300 updates on one problem, the critic loss under bf16 autocast
+    (``precision="bf16"``) or bfloat16 products (``matmul_precision=medium``) is within 15% of
+    fp32's and the actions within 0.05 (mean absolute) of fp32's."""
     data = make_batch(n=256)
-    runs = {}
-    for precision in ("fp32", "bf16"):
-        method = make(precision=precision)
-        torch.manual_seed(1)
-        for _ in range(300):
-            losses = method.update(data)
-        runs[precision] = float(losses["loss_qvalue"]), method.policy(data.clone())["action"]
-    (loss32, act32), (loss16, act16) = runs["fp32"], runs["bf16"]
-    assert loss16 == pytest.approx(loss32, rel=0.15)
-    assert (act16 - act32).abs().mean() < 0.05
+    losses32, act32 = train_in("fp32", make, data, updates=300)
+    losses_low, act_low = train_in(mode, make, data, updates=300)
+    loss32, loss_low = float(losses32["loss_qvalue"]), float(losses_low["loss_qvalue"])
+    assert loss_low != loss32  # the reduced precision reached the products
+    assert loss_low == pytest.approx(loss32, rel=0.15)
+    assert (act_low - act32).abs().mean() < 0.05
 
 
 @pytest.mark.slow

@@ -1,0 +1,19 @@
+"""Train a method under fp32 or one of the reduced precisions, for the tolerance tests."""
+
+import torch
+
+MODES = ["bf16", "matmul_medium"]  # method.precision=bf16 (autocast); matmul_precision=medium (bfloat16 products)
+
+
+def train_in(mode: str, make, data, *, updates: int):
+    """``(last losses, actions on data)`` of ``make(precision=...)`` after ``updates`` on ``data`` under
+    ``mode`` (``"fp32"`` or one of :data:`MODES`); the process's matmul precision is restored after."""
+    method = make(precision="bf16" if mode == "bf16" else "fp32")
+    torch.manual_seed(1)
+    torch.set_float32_matmul_precision("medium" if mode == "matmul_medium" else "highest")
+    try:
+        for _ in range(updates):
+            losses = method.update(data)
+    finally:
+        torch.set_float32_matmul_precision("highest")
+    return losses, method.policy(data.clone())["action"]
