@@ -67,13 +67,19 @@ def test_one_step_moves_actor_critics_temperature_and_targets():
     assert not torch.equal(log_alpha, loss.log_alpha.detach())
 
 
+@pytest.fixture(scope="module")
+def fp32_run():
+    """(batch, fp32 losses, fp32 actions) after 100 updates: the reference of both reduced precisions."""
+    data = make_batch(n=128)
+    return data, *train_in("fp32", make, data, updates=100)
+
+
 @pytest.mark.parametrize("mode", MODES)
-def test_reduced_precision_learns_like_fp32(mode):
+def test_reduced_precision_learns_like_fp32(mode, fp32_run):
     """The stated tolerance: after 100 updates on one problem, the TD and conservative losses under
     bf16 autocast (``precision="bf16"``) or bfloat16 products (``matmul_precision=medium``) are
     within 15% of fp32's and the mean actions within 0.05 (mean absolute) of fp32's."""
-    data = make_batch(n=128)
-    losses32, act32 = train_in("fp32", make, data, updates=100)
+    data, losses32, act32 = fp32_run
     losses_low, act_low = train_in(mode, make, data, updates=100)
     assert float(losses_low["loss_qvalue"]) != float(losses32["loss_qvalue"])  # it reached the products
     for key in ("loss_qvalue", "loss_cql"):

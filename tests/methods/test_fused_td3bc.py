@@ -62,13 +62,19 @@ def test_updates_take_the_torchrl_methods_steps_from_the_same_weights():
     assert_same_td3bc_weights(fused.loss_module, reference.loss_module, rtol=1e-4, atol=1e-5)
 
 
+@pytest.fixture(scope="module")
+def fp32_run():
+    """(batch, fp32 losses, fp32 actions) after 300 updates: the reference of both reduced precisions."""
+    data = make_batch(n=256)
+    return data, *train_in("fp32", make, data, updates=300)
+
+
 @pytest.mark.parametrize("mode", MODES)
-def test_reduced_precision_learns_like_fp32(mode):
+def test_reduced_precision_learns_like_fp32(mode, fp32_run):
     """The stated tolerance: after 300 updates on one problem, the critic loss under bf16 autocast
     (``precision="bf16"``) or bfloat16 products (``matmul_precision=medium``) is within 15% of
     fp32's and the actions within 0.05 (mean absolute) of fp32's."""
-    data = make_batch(n=256)
-    losses32, act32 = train_in("fp32", make, data, updates=300)
+    data, losses32, act32 = fp32_run
     losses_low, act_low = train_in(mode, make, data, updates=300)
     loss32, loss_low = float(losses32["loss_qvalue"]), float(losses_low["loss_qvalue"])
     assert loss_low != loss32  # the reduced precision reached the products
