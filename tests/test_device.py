@@ -60,12 +60,15 @@ def restore_matmul_precision():
 def test_medium_multiplies_float32_operands_rounded_to_bfloat16(restore_matmul_precision):
     torch.manual_seed(0)
     a, b = torch.randn(64, 32), torch.randn(32, 16)
-    rounded = a.bfloat16().float() @ b.bfloat16().float()
+    rounded, exact = a.bfloat16().float() @ b.bfloat16().float(), (a.double() @ b.double()).float()
     set_matmul_precision("medium")
-    assert torch.equal(a @ b, rounded) and (a @ b).dtype == torch.float32
+    medium = a @ b
+    assert medium.dtype == torch.float32
+    torch.testing.assert_close(medium, rounded, rtol=0, atol=1e-4)  # up to the order of float32 accumulation
+    assert (medium - exact).abs().max() > 1e-2
     set_matmul_precision("highest")
-    assert not torch.equal(a @ b, rounded)
-    torch.testing.assert_close(a @ b, a.double() @ b.double(), check_dtype=False)
+    torch.testing.assert_close(a @ b, exact, rtol=0, atol=1e-4)
+    assert (a @ b - rounded).abs().max() > 1e-2
 
 
 @pytest.mark.parametrize("name", ["low", "bf16", ""])
