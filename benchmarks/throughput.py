@@ -88,7 +88,8 @@ VARIANTS = {  # row -> (conf/method entry, extra overrides)
     "softmod_td3bc_torchrl": ("td3bc_torchrl", ["+body@method.body=softmod"]),
 }
 PRETRAIN_ROWS = {"srtd_pretrain": [], "srtd_pretrain:matmul-medium": ["matmul_precision=medium"]}  # row -> overrides
-ROWS = [*VARIANTS, "plain_td3bc", "plain_cql", *PRETRAIN_ROWS]
+PLAIN_ROWS = {"plain_td3bc": PlainTD3BC, "plain_cql": PlainCQL}  # row -> the plain-PyTorch learner
+ROWS = [*VARIANTS, *PLAIN_ROWS, *PRETRAIN_ROWS]
 TD3BC_ROWS = {"td3bc": TASKS, "td3bc:bf16": TASKS, "td3bc:bf16+compile": TASKS, "td3bc:matmul-medium": TASKS,
               "td3bc_torchrl": TASKS, "plain_td3bc": TASKS, "srtd_agent": LATENT, "srtd_agent:bf16": LATENT,
               "srtd_agent:matmul-medium": LATENT}  # row -> context size
@@ -141,23 +142,24 @@ def build_row(name: str, data: TensorDict, batch_override: int | None, device: t
     matmul precision the row's)."""
     torch.manual_seed(0)
     if name in PRETRAIN_ROWS:
-        cfg = compose("train", overrides=["method=srtd", "scale=paper", *PRETRAIN_ROWS[name]])
-        set_matmul_precision(cfg.matmul_precision, where="benchmarks/throughput.py", key=name)
+        overrides = ["method=srtd", *PRETRAIN_ROWS[name]]
+    elif name in PLAIN_ROWS:
+        overrides = ["method=td3bc"]  # only for the batch size and the matmul precision
+    else:
+        entry, extra = VARIANTS[name]
+        overrides = [f"method={entry}", "seed=0", *extra]
+    cfg = compose("train", overrides=["scale=paper", *overrides])
+    set_matmul_precision(cfg.matmul_precision, where="benchmarks/throughput.py", key=name)
+    if name in PRETRAIN_ROWS:
         batch = batch_override or int(cfg.scale.embedding.batch_size)
         learner = EmbeddingLearner(observation_dim=OBS, action_dim=ACT, n=int(cfg.method.n),
                                    **cfg.method.embedding).to(device)
         buffer = window_buffer(data, batch=batch, n=int(cfg.method.n))
         return learner.update, on_device(buffer.sample, device), batch
-    cfg = compose("train", overrides=["method=td3bc", "scale=paper"])
-    set_matmul_precision(cfg.matmul_precision, where="benchmarks/throughput.py", key=name)
     batch = batch_override or int(cfg.scale.train.batch_size)
-    if name in ("plain_td3bc", "plain_cql"):
-        learner = (PlainTD3BC if name == "plain_td3bc" else PlainCQL)(observation_dim=OBS + TASKS, action_dim=ACT,
-                                                                      device=device)
+    if name in PLAIN_ROWS:
+        learner = PLAIN_ROWS[name](observation_dim=OBS + TASKS, action_dim=ACT, device=device)
         return learner.update, on_device(memmap_buffer(data, batch_size=batch, seed=0).sample, device), batch
-    entry, overrides = VARIANTS[name]
-    cfg = compose("train", overrides=[f"method={entry}", "scale=paper", "seed=0", *overrides])
-    set_matmul_precision(cfg.matmul_precision, where="benchmarks/throughput.py", key=name)
     context = TD3BC_ROWS.get(name, TASKS)
     source = data if context == TASKS else with_context(data, context)
     method = build_method(cfg, observation_dim=OBS, context_dim=context, action_dim=ACT, normalizer=None).to(device)

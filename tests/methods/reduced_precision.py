@@ -2,6 +2,8 @@
 
 import torch
 
+from srtd_torchrl.device import set_matmul_precision
+
 MODES = ["bf16", "matmul_medium"]  # method.precision=bf16 (autocast); matmul_precision=medium (bfloat16 products)
 
 
@@ -10,10 +12,10 @@ def train_in(mode: str, make, data, *, updates: int):
     ``mode`` (``"fp32"`` or one of :data:`MODES`); the process's matmul precision is restored after."""
     method = make(precision="bf16" if mode == "bf16" else "fp32")
     torch.manual_seed(1)
-    torch.set_float32_matmul_precision("medium" if mode == "matmul_medium" else "highest")
+    set_matmul_precision("medium" if mode == "matmul_medium" else "highest")
     try:
         for _ in range(updates):
             losses = method.update(data)
     finally:
-        torch.set_float32_matmul_precision("highest")
+        set_matmul_precision("highest")
     return losses, method.policy(data.clone())["action"]
