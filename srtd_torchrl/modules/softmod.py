@@ -80,8 +80,10 @@ class SoftModularBody(nn.Module):
         x = self._inputs(observation, rest)
         routes = self.routing(observation, task_context, *rest)
         base = self.base_input(x)
-        out = torch.relu(torch.einsum("bh,mhk->bmk", base, self.module_weight[0]) + self.module_bias[0])
+        # unbind, not indexing: indexing's backward zero-fills a whole [layers, ...] gradient per layer
+        weights, biases = self.module_weight.unbind(0), self.module_bias.unbind(0)
+        out = torch.relu(torch.einsum("bh,mhk->bmk", base, weights[0]) + biases[0])
         for layer, route in enumerate(routes, start=1):
             mixed = torch.einsum("bjm,bmh->bjh", route, out)  # module j reads sum_m route[j, m] * out_m
-            out = torch.relu(torch.einsum("bjh,jhk->bjk", mixed, self.module_weight[layer]) + self.module_bias[layer])
+            out = torch.relu(torch.einsum("bjh,jhk->bjk", mixed, weights[layer]) + biases[layer])
         return self.head(out.sum(1))
