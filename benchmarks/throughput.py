@@ -48,7 +48,7 @@ from srtd_torchrl.conditioning import OneHotConditioning
 from srtd_torchrl.config import CONFIG_MODULE
 from srtd_torchrl.data.buffer import memmap_buffer
 from srtd_torchrl.data.samplers import WindowSampler, episode_bounds
-from srtd_torchrl.device import resolve_device, set_matmul_precision
+from srtd_torchrl.device import resolve_device, set_flush_denormal, set_matmul_precision
 from srtd_torchrl.embedding import EmbeddingLearner
 from srtd_torchrl.errors import SrtdError
 from srtd_torchrl.train import build_method
@@ -193,7 +193,7 @@ def serve_row(conn: Connection, name: str, batch_override: int | None, threads: 
     """A row's process: build and warm the row, send its batch size, then time a block per request."""
     try:
         if "flush_denormal=true" in VARIANTS.get(name, ("", []))[1]:
-            torch.set_flush_denormal(True)  # before this process's first parallel op, so its OpenMP threads inherit it
+            set_flush_denormal(True, where="benchmarks/throughput.py", key=name)  # before the first parallel op
         torch.set_num_threads(threads)
         with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
             update, sample, batch = build_row(name, synthetic_transitions(50 * EPISODE * TASKS), batch_override,

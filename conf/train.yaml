@@ -12,7 +12,8 @@ device: cpu                      # the networks' device: cpu, cuda, cuda:<index>
 data_root: data                  # the dataset store (see srtd-collect)
 zero_shot: null                  # e.g. mt50: also evaluate on that suite (embedding methods; appendix Table 4)
 flush_denormal: false            # true: flush subnormal floats to zero (CPU FTZ/DAZ, as XLA does), set before the first
-                                 # parallel op so every OpenMP thread has it; see README Benchmarks (saturated CQL policies)
+                                 # parallel op so every OpenMP thread has it; see README Benchmarks (saturated CQL policies).
+                                 # Threads keep the setting they started with: a warning says when a sweep mixes the two
 matmul_precision: highest        # float32 products: highest (IEEE), high (TF32 on GPUs), medium (also bfloat16 products
                                  # with float32 accumulation, AMX on this CPU); weights and other ops stay float32
 

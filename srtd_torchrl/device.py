@@ -13,6 +13,11 @@ bfloat16 products with float32 accumulation: oneDNN on CPUs with AMX or AVX512-B
 Weights, activations, optimizer state and every other op stay float32, unlike
 ``method.precision=bf16``, which autocasts the networks.
 
+``flush_denormal`` flushes subnormal floats to zero (FTZ/DAZ) on the CPU. Each CPU thread keeps
+the setting it started with, so a process's intra-op (OpenMP) threads follow it only when it is
+set before the process's first parallel op; :func:`set_flush_denormal` probes every thread and
+warns where they disagree (threads started by an earlier job of a sweep with the other setting).
+
 Example:
     >>> from torch import nn
     >>> resolve_device("cpu")
@@ -22,11 +27,14 @@ Example:
     >>> set_matmul_precision("highest")
     >>> torch.get_float32_matmul_precision()
     'highest'
+    >>> len(flushing_threads()) == torch.get_num_threads()
+    True
 """
 
 from __future__ import annotations
 
 import itertools
+import warnings
 
 import torch
 from torch import nn
@@ -35,6 +43,8 @@ from srtd_torchrl.errors import SrtdError
 
 CHOICES = "'cpu', 'cuda', 'cuda:<index>' or 'auto'"
 MATMUL_PRECISIONS = ("highest", "high", "medium")
+PROBE_SLICE = 1 << 16  # elements per thread: above ATen's parallel grain (32,768), so every thread gets a slice
+SUBNORMAL_BITS = 1 << 20  # float32 bits of 2**-129, a subnormal
 
 
 def resolve_device(name: str, *, where: str = "conf/train.yaml", key: str = "device") -> torch.device:
@@ -76,3 +86,38 @@ def set_matmul_precision(name: str, *, where: str = "conf/train.yaml", key: str 
     if name not in MATMUL_PRECISIONS:
         raise SrtdError(where, key, f"got {name!r}, expected one of {', '.join(map(repr, MATMUL_PRECISIONS))}")
     torch.set_float32_matmul_precision(name)
+
+
+class FlushDenormalWarning(UserWarning):
+    """Some of this process's compute threads do not have the ``flush_denormal`` setting a run asked for."""
+
+
+def flushing_threads() -> list[bool]:
+    """Whether each intra-op thread of this process flushes subnormal floats to zero, in thread order.
+
+    A probe: one parallel op doubles a subnormal on an equal slice per thread. The subnormal is
+    made from its bits, so no flushing arithmetic touches it on the way in.
+    """
+    threads = torch.get_num_threads()
+    subnormal = torch.full((threads, PROBE_SLICE), SUBNORMAL_BITS, dtype=torch.int32).view(torch.float32)
+    return ((subnormal * 2) == 0).all(1).tolist()
+
+
+def set_flush_denormal(enabled: bool, *, where: str = "conf/train.yaml", key: str = "flush_denormal") -> None:
+    """Flush subnormal floats to zero on this thread (``enabled``) or stop, then check every intra-op thread.
+
+    Warns, naming ``where`` and ``key``, when some threads keep the other setting (they started before
+    it changed, as in the process of an earlier job of a sweep) or the CPU cannot flush.
+    """
+    supported = torch.set_flush_denormal(enabled)
+    states = flushing_threads()
+    if all(state == enabled for state in states):
+        return
+    if enabled and not supported:
+        reason = "this CPU cannot flush subnormal floats (no FTZ/DAZ); the run goes on without"
+    else:
+        reason = (f"{sum(states)} of this process's {len(states)} compute threads flush subnormal floats. A thread "
+                  "keeps the setting it started with, and these started before this one was set (by an earlier job "
+                  "of a sweep, whose launcher runs jobs in one process or reuses its workers), so subnormal values "
+                  "differ from a fresh process's run; keep one flush_denormal per sweep")
+    warnings.warn(f"{where}: {key}={str(enabled).lower()}: {reason}", FlushDenormalWarning, stacklevel=2)

@@ -31,7 +31,7 @@ from srtd_torchrl.data import DatasetStore, MixData, MixSpec, load_mix
 from srtd_torchrl.data.buffer import memmap_buffer
 from srtd_torchrl.data.metadata import write_json_atomic
 from srtd_torchrl.data.task_rewards import TASK_REWARDS_KEY, task_rewards
-from srtd_torchrl.device import resolve_device, set_matmul_precision
+from srtd_torchrl.device import resolve_device, set_flush_denormal, set_matmul_precision
 from srtd_torchrl.embedding.imaginary import imaginary_demonstrations, with_imagined
 from srtd_torchrl.embedding.imagination_quality import (
     ImaginationQuality,
@@ -89,8 +89,7 @@ def build_method(cfg: DictConfig, *, observation_dim: int, context_dim: int, act
 
 def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> TrainingSetup:
     """Load and check everything (and run an embedding method's embedding stage) before the agent."""
-    if cfg.flush_denormal:  # threads inherit it only if set before they start: first thing in a run's process
-        torch.set_flush_denormal(True)
+    set_flush_denormal(bool(cfg.flush_denormal))  # threads inherit it only if set before they start: first thing
     set_matmul_precision(str(cfg.matmul_precision))
     torch.manual_seed(int(cfg.seed))
     device = resolve_device(str(cfg.device))

@@ -1,11 +1,23 @@
 """``device`` names: the CPU, CUDA devices that exist, ``auto``; anything else is refused with the key.
-``matmul_precision``: the three PyTorch settings, and ``medium`` reaching the products."""
+``matmul_precision``: the three PyTorch settings, and ``medium`` reaching the products.
+``flush_denormal``: every compute thread probed, and a warning where they disagree."""
+
+import subprocess
+import sys
+import warnings
 
 import pytest
 import torch
 from torch import nn
 
-from srtd_torchrl.device import module_device, resolve_device, set_matmul_precision
+from srtd_torchrl.device import (
+    FlushDenormalWarning,
+    flushing_threads,
+    module_device,
+    resolve_device,
+    set_flush_denormal,
+    set_matmul_precision,
+)
 from srtd_torchrl.errors import SrtdError
 
 
@@ -77,3 +89,46 @@ def test_a_matmul_precision_pytorch_lacks_is_refused_with_the_choices(name, rest
                                         "'highest', 'high', 'medium'"):
         set_matmul_precision(name)
     assert torch.get_float32_matmul_precision() == "highest"
+
+
+@pytest.fixture
+def restore_flush_denormal():
+    yield
+    torch.set_flush_denormal(False)
+
+
+needs_two_threads = pytest.mark.skipif(torch.get_num_threads() < 2, reason="needs two intra-op threads")
+
+
+@needs_two_threads
+def test_the_probe_sees_that_threads_keep_the_setting_they_started_with(restore_flush_denormal):
+    threads = torch.get_num_threads()
+    assert flushing_threads() == [False] * threads  # this process's threads are running now, none flushing
+    torch.set_flush_denormal(True)  # this thread only
+    assert flushing_threads() == [True] + [False] * (threads - 1)
+    torch.set_flush_denormal(False)
+    assert flushing_threads() == [False] * threads
+
+
+@needs_two_threads
+def test_threads_that_started_with_the_other_setting_are_warned_of(restore_flush_denormal):
+    threads = torch.get_num_threads()
+    flushing_threads()  # the threads have started, not flushing
+    with pytest.warns(FlushDenormalWarning, match=f"conf/train.yaml: flush_denormal=true: 1 of this process's "
+                                                  f"{threads} compute threads flush subnormal floats"):
+        set_flush_denormal(True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        set_flush_denormal(False)  # every thread agrees again
+
+
+@needs_two_threads
+def test_set_before_the_first_parallel_op_every_thread_flushes_without_a_warning():
+    code = ("import warnings, torch\n"
+            "from srtd_torchrl.device import flushing_threads, set_flush_denormal\n"
+            "with warnings.catch_warnings(record=True) as caught:\n"
+            "    warnings.simplefilter('always')\n"
+            "    set_flush_denormal(True)\n"
+            "print(flushing_threads(), [str(w.message) for w in caught])\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == f"{[True] * torch.get_num_threads()} []"

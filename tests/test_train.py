@@ -1,5 +1,6 @@
 """srtd-train end to end on tiny synthetic data: results, bad configs, reproducibility."""
 
+import contextlib
 import json
 import warnings
 
@@ -7,6 +8,7 @@ import pytest
 import torch
 from hydra.errors import MissingConfigException
 
+from srtd_torchrl.device import FlushDenormalWarning
 from srtd_torchrl.embedding.imagination_quality import ImaginationQualityWarning
 from srtd_torchrl.errors import DatasetError, MixError, SrtdError
 from srtd_torchrl.modules import BodyEnsemble
@@ -54,9 +56,12 @@ def test_same_seed_same_first_losses(store, tmp_path):
     assert first_losses(3) == first_losses(3) != first_losses(4)
 
 
-def test_flush_denormal_flushes_subnormal_floats(store, tmp_path):
-    try:
-        prepare(train_cfg(store.root, "flush_denormal=true"), tmp_path)
+def test_flush_denormal_flushes_subnormal_floats_and_warns_of_threads_started_before(store, tmp_path):
+    threads_started_before = (pytest.warns(FlushDenormalWarning, match="conf/train.yaml: flush_denormal=true: 1 of")
+                              if torch.get_num_threads() > 1 else contextlib.nullcontext())
+    try:  # this process's other compute threads started before, without flushing
+        with threads_started_before:
+            prepare(train_cfg(store.root, "flush_denormal=true"), tmp_path)
         assert float(torch.tensor([1e-39]) * 2) == 0.0
     finally:
         torch.set_flush_denormal(False)
