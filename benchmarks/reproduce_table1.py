@@ -114,7 +114,8 @@ def table(sweep: Path, args: argparse.Namespace, wall_s: float) -> dict:
         rows.append(row)
     return {"rows": rows, "methods": args.methods, "scale": args.scale, "behavior": args.behavior,
             "updates": args.updates, "embedding_epochs": args.embedding_epochs, "seeds": args.seeds,
-            "wall_time_s": wall_s, "run_time_s": sum(r["wall_time_s"] for r in results), "runs": len(results),
+            "wall_time_s": wall_s, "run_time_s": sum(r["train_wall_time_s"] for r in results),
+            "runs": len(results),
             "date": datetime.date.today().isoformat(),
             "paper_source": PAPER["source"]}
 
@@ -125,7 +126,7 @@ def markdown(report: dict) -> str:
         budget += f", {report['embedding_epochs']} embedding epochs"
     lines = [f"MT10 success rate (%) at the last step, mean ± 95% CI over seeds {report['seeds']}; "
              f"{report['behavior']} data at scale={report['scale']}, {budget}; "
-             f"{report['runs']} runs ({report['run_time_s'] / 60:.0f} min of training summed over runs), "
+             f"{report['runs']} runs ({report['run_time_s'] / 60:.0f} min of agent training summed over runs), "
              f"{report['wall_time_s'] / 60:.0f} min wall time for this command, {report['date']}. "
              "Each cell: measured (paper).", "",
              "| MR RP ME | " + " | ".join(report["methods"]) + " |", "|---" * (len(report["methods"]) + 1) + "|"]

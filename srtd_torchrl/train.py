@@ -209,8 +209,8 @@ def run_training(cfg: DictConfig, run_dir: Path, *, progress: bool = True, label
         "imagination_quality": None if setup.imagination is None else setup.imagination.as_dict(),
         "updates": outcome.updates,
         "resumed_from": outcome.resumed_from,
-        "train_wall_time_s": outcome.wall_time_s,
-        "wall_time_s": time.perf_counter() - began,
+        "train_wall_time_s": outcome.wall_time_s,  # the whole run's, over every session that trained it
+        "wall_time_s": time.perf_counter() - began,  # this session's training and final evaluation
         "last_losses": outcome.last_losses,
         "evaluations": outcome.evaluations,
         "package_versions": package_versions(),

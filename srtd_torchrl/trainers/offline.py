@@ -29,7 +29,11 @@ CHECKPOINT = "checkpoint.pt"
 
 @dataclass
 class TrainingOutcome:
-    """What a run did: updates, time, the last logged losses and every evaluation."""
+    """What a run did: updates, time, the last logged losses and every evaluation.
+
+    ``wall_time_s`` is the training time of the whole run: a resumed run adds the time its earlier
+    sessions spent up to the checkpoint it resumed from (the updates after it are redone and timed again).
+    """
 
     updates: int
     wall_time_s: float
@@ -69,6 +73,8 @@ class OfflineTrainer:
         self.progress, self.description = progress, description
         self.device = torch.device(device)
         self.evaluations: list[dict[str, Any]] = []
+        self._earlier_time_s = 0.0  # training time of the sessions before the checkpoint resumed from
+        self._began = 0.0
 
     @property
     def checkpoint_path(self) -> Path:
@@ -78,7 +84,7 @@ class OfflineTrainer:
         start = self._resume()
         updates = start
         last: dict[str, float] = {}
-        began = time.perf_counter()
+        self._began = time.perf_counter()
         bar = tqdm(total=self.total_updates, initial=start, unit="upd", desc=self.description,
                    disable=not self.progress, dynamic_ncols=True)
         while updates < self.total_updates:
@@ -94,7 +100,10 @@ class OfflineTrainer:
             if updates % self.checkpoint_every == 0 or updates == self.total_updates:
                 self._checkpoint(updates)
         bar.close()
-        return TrainingOutcome(updates, time.perf_counter() - began, start, last, self.evaluations)
+        return TrainingOutcome(updates, self._train_time_s(), start, last, self.evaluations)
+
+    def _train_time_s(self) -> float:
+        return self._earlier_time_s + time.perf_counter() - self._began
 
     def _sample(self) -> TensorDictBase:
         batch = self.buffer.sample()
@@ -122,6 +131,7 @@ class OfflineTrainer:
             "cuda_rng": cuda_rng,
             "sampler_rng": self.buffer._rng.get_state(),
             "evaluations": self.evaluations,
+            "train_time_s": self._train_time_s(),
         })
 
     def _resume(self) -> int:
@@ -138,6 +148,7 @@ class OfflineTrainer:
             torch.cuda.set_rng_state(payload["cuda_rng"], self.device)
         self.buffer._rng.set_state(payload["sampler_rng"])
         self.evaluations = list(payload.get("evaluations", []))
+        self._earlier_time_s = float(payload.get("train_time_s", 0.0))  # absent from checkpoints before it was kept
         updates = int(payload["updates"])
         log_dir = getattr(getattr(self.logger, "experiment", None), "log_dir", None)
         if log_dir is not None:

@@ -27,7 +27,7 @@ def fake_sweep(folder: Path, cells: dict[tuple[str, str, int], tuple[int, float]
         (run / "results.json").write_text(json.dumps({
             "method": method, "mix": {"name": mix, "label": reproduce_table1.named_mix(mix).label}, "seed": seed,
             "updates": updates, "mean_success_last": success, "per_task": {"reach-v3": {"success_last": success}},
-            "wall_time_s": 60.0}))
+            "train_wall_time_s": 60.0}))
     return folder
 
 
@@ -52,7 +52,7 @@ def test_cells_sit_beside_the_papers_in_its_order_and_other_budgets_are_left_out
     assert mr10["cells"]["td3bc"]["measured"] is None
     text = reproduce_table1.markdown(report)
     assert "| MR RP ME | td3bc | srtd |" in text and "| MR 10 | not run (19.73 ± 2.71) |" in text
-    assert "| ME 10 | 20.00 ± " in text and "4 runs (4 min of training summed over runs)" in text
+    assert "| ME 10 | 20.00 ± " in text and "4 runs (4 min of agent training summed over runs)" in text
     reproduce_table1.bar_chart(report, tmp_path / "table1.png")
     assert (tmp_path / "table1.png").stat().st_size > 1000
 

@@ -1,6 +1,8 @@
 """A training run interrupted mid-way resumes to the same final update count, without duplicated log rows;
 batches go to the trainer's device."""
 
+import time
+
 import pytest
 import torch
 from tensordict import TensorDict
@@ -88,3 +90,34 @@ def test_each_batch_goes_to_the_trainers_device(tmp_path):
                    device="meta").train()
     assert learner.devices == [torch.device("meta")] * 3
     assert buffer.sample()["observation"].device == torch.device("cpu")  # the storage stays on the CPU
+
+
+class SlowLearner(Learner):
+    """A learner whose every update takes at least 10 ms; raises at update ``fail_at``."""
+
+    def __init__(self, fail_at: int | None = None):
+        super().__init__()
+        self.loss_module = nn.Identity()
+        self.fail_at = fail_at
+
+    def _update(self, batch):
+        if self.updates_done == self.fail_at:
+            raise KeyboardInterrupt("killed")
+        time.sleep(0.01)
+        return {"loss": torch.zeros(())}
+
+
+def test_a_resumed_run_counts_the_training_time_of_its_earlier_sessions(tmp_path):
+    buffer = memmap_buffer(TensorDict({"observation": torch.randn(8, 3)}, [8]), batch_size=4, seed=0)
+
+    def trainer(learner):
+        return OfflineTrainer(method=learner, buffer=buffer, total_updates=30, run_dir=tmp_path, progress=False,
+                              checkpoint_every=10)
+
+    with pytest.raises(KeyboardInterrupt):
+        trainer(SlowLearner(fail_at=25)).train()  # 25 updates done, checkpoint at 20
+    resumed = trainer(SlowLearner()).train()  # updates 21-30
+    assert resumed.resumed_from == 20
+    assert resumed.wall_time_s >= 0.30  # 20 updates before the checkpoint, 10 after it, 10 ms each
+    finished = trainer(SlowLearner()).train()  # nothing left to do: the whole run's time, not this call's
+    assert finished.resumed_from == 30 and finished.wall_time_s >= resumed.wall_time_s - 0.05
