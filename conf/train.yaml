@@ -15,7 +15,8 @@ flush_denormal: false            # true: flush subnormal floats to zero (CPU FTZ
                                  # parallel op so every OpenMP thread has it; see README Benchmarks (saturated CQL policies).
                                  # Threads keep the setting they started with: a warning says when a sweep mixes the two
 matmul_precision: highest        # float32 products: highest (IEEE), high (TF32 on GPUs), medium (also bfloat16 products
-                                 # with float32 accumulation, AMX on this CPU); weights and other ops stay float32
+                                 # with float32 accumulation on CPUs with AMX or AVX512-BF16, and GPUs; a warning where
+                                 # the device lacks them); weights and other ops stay float32
 
 hydra:
   run:

@@ -11,7 +11,10 @@ back on the CPU, where the data is annotated and the rolling evaluation context 
 default), ``high`` (TensorFloat-32 on GPUs that have it; float32 on this CPU) or ``medium`` (also
 bfloat16 products with float32 accumulation: oneDNN on CPUs with AMX or AVX512-BF16, and GPUs).
 Weights, activations, optimizer state and every other op stay float32, unlike
-``method.precision=bf16``, which autocasts the networks.
+``method.precision=bf16``, which autocasts the networks. Both need a device that multiplies
+bfloat16 in hardware (:func:`has_bf16_products`): elsewhere ``medium`` changes nothing and bf16
+networks run on slow reference kernels (on a 2-core AVX2 EPYC, TD3+BC's bf16 step ran 43x slower
+than its fp32 one), and :func:`set_matmul_precision` and :func:`check_network_precision` warn.
 
 ``flush_denormal`` flushes subnormal floats to zero (FTZ/DAZ) on the CPU. Each CPU thread keeps
 the setting it started with, so a process's intra-op (OpenMP) threads follow it only when it is
@@ -27,6 +30,7 @@ Example:
     >>> set_matmul_precision("highest")
     >>> torch.get_float32_matmul_precision()
     'highest'
+    >>> check_network_precision("fp32", device=torch.device("cpu"), where="conf/method/td3bc.yaml")
     >>> len(flushing_threads()) == torch.get_num_threads()
     True
 """
@@ -41,6 +45,7 @@ from torch import nn
 
 from srtd_torchrl.errors import SrtdError
 
+CPU = torch.device("cpu")
 CHOICES = "'cpu', 'cuda', 'cuda:<index>' or 'auto'"
 MATMUL_PRECISIONS = ("highest", "high", "medium")
 PROBE_SLICE = 1 << 16  # elements per thread: above ATen's parallel grain (32,768), so every thread gets a slice
@@ -78,14 +83,47 @@ def module_device(module: nn.Module) -> torch.device:
     return torch.device("cpu") if tensor is None else tensor.device
 
 
-def set_matmul_precision(name: str, *, where: str = "conf/train.yaml", key: str = "matmul_precision") -> None:
+def has_bf16_products(device: torch.device) -> bool:
+    """Whether ``device`` multiplies bfloat16 matrices in hardware: a CPU with AVX512-BF16 or AMX (as
+    oneDNN reports it), or a GPU with native bfloat16."""
+    if device.type == "cpu":
+        return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+    return device.type == "cuda" and torch.cuda.is_bf16_supported(including_emulation=False)
+
+
+class ReducedPrecisionWarning(UserWarning):
+    """A run asked for bfloat16 arithmetic that its device does not have."""
+
+
+def set_matmul_precision(name: str, *, device: torch.device = CPU, where: str = "conf/train.yaml",
+                         key: str = "matmul_precision") -> None:
     """Set this process's float32 matrix-product precision (``highest``, ``high`` or ``medium``).
 
-    Raises :class:`~srtd_torchrl.errors.SrtdError` naming ``where`` and ``key`` for any other name.
+    Raises :class:`~srtd_torchrl.errors.SrtdError` naming ``where`` and ``key`` for any other name;
+    warns (:class:`ReducedPrecisionWarning`) when ``medium`` is asked of a ``device`` without
+    bfloat16 products, where its float32 products stay IEEE float32.
     """
     if name not in MATMUL_PRECISIONS:
         raise SrtdError(where, key, f"got {name!r}, expected one of {', '.join(map(repr, MATMUL_PRECISIONS))}")
     torch.set_float32_matmul_precision(name)
+    if name == "medium" and not has_bf16_products(device):
+        warnings.warn(f"{where}: {key}=medium: {_lacks_bf16(device)}, so its float32 products stay IEEE float32 "
+                      "and this is an fp32 run", ReducedPrecisionWarning, stacklevel=2)
+
+
+def check_network_precision(precision: str, *, device: torch.device, where: str, key: str = "precision") -> None:
+    """Warn (:class:`ReducedPrecisionWarning`) when ``precision="bf16"`` networks are to run on a ``device``
+    without bfloat16 products, where bfloat16 matrix products run on slow reference kernels."""
+    if precision == "bf16" and not has_bf16_products(device):
+        warnings.warn(f"{where}: {key}=bf16: {_lacks_bf16(device)}, so bfloat16 matrix products run on slow "
+                      "reference kernels (TD3+BC's bf16 step ran 43x slower than its fp32 one on a 2-core AVX2 "
+                      "EPYC); use fp32", ReducedPrecisionWarning, stacklevel=2)
+
+
+def _lacks_bf16(device: torch.device) -> str:
+    if device.type == "cpu":
+        return f"this CPU ({torch.backends.cpu.get_cpu_capability()}) has no bfloat16 products (AVX512-BF16 or AMX)"
+    return f"{device} has no native bfloat16 products"
 
 
 class FlushDenormalWarning(UserWarning):

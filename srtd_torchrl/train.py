@@ -31,7 +31,7 @@ from srtd_torchrl.data import DatasetStore, MixData, MixSpec, load_mix
 from srtd_torchrl.data.buffer import memmap_buffer
 from srtd_torchrl.data.metadata import write_json_atomic
 from srtd_torchrl.data.task_rewards import TASK_REWARDS_KEY, task_rewards
-from srtd_torchrl.device import resolve_device, set_flush_denormal, set_matmul_precision
+from srtd_torchrl.device import check_network_precision, resolve_device, set_flush_denormal, set_matmul_precision
 from srtd_torchrl.embedding.imaginary import imaginary_demonstrations, with_imagined
 from srtd_torchrl.embedding.imagination_quality import (
     ImaginationQuality,
@@ -90,9 +90,11 @@ def build_method(cfg: DictConfig, *, observation_dim: int, context_dim: int, act
 def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> TrainingSetup:
     """Load and check everything (and run an embedding method's embedding stage) before the agent."""
     set_flush_denormal(bool(cfg.flush_denormal))  # threads inherit it only if set before they start: first thing
-    set_matmul_precision(str(cfg.matmul_precision))
-    torch.manual_seed(int(cfg.seed))
     device = resolve_device(str(cfg.device))
+    set_matmul_precision(str(cfg.matmul_precision), device=device)
+    check_network_precision(str(cfg.method.get("precision", "fp32")), device=device,
+                            where=f"conf/method/{cfg.method.name}.yaml")
+    torch.manual_seed(int(cfg.seed))
     spec = MixSpec.from_config(cfg.dataset, source=f"conf/dataset/{cfg.dataset.name}.yaml")
     gamma = cfg.method.quality.gamma if "quality" in cfg.method else 0.99
     mix = load_mix(DatasetStore(cfg.data_root), spec, suite=cfg.env.name, gamma=gamma)

@@ -1,5 +1,6 @@
 """``device`` names: the CPU, CUDA devices that exist, ``auto``; anything else is refused with the key.
 ``matmul_precision``: the three PyTorch settings, and ``medium`` reaching the products.
+bfloat16 asked of a device without bfloat16 products: a warning, and ``medium`` changing nothing.
 ``flush_denormal``: every compute thread probed, and a warning where they disagree."""
 
 import subprocess
@@ -10,9 +11,13 @@ import pytest
 import torch
 from torch import nn
 
+import srtd_torchrl.device as device_module
 from srtd_torchrl.device import (
     FlushDenormalWarning,
+    ReducedPrecisionWarning,
+    check_network_precision,
     flushing_threads,
+    has_bf16_products,
     module_device,
     resolve_device,
     set_flush_denormal,
@@ -68,7 +73,11 @@ def restore_matmul_precision():
     torch.set_float32_matmul_precision("highest")
 
 
-@pytest.mark.skipif(not torch.ops.mkldnn._is_mkldnn_bf16_supported(), reason="needs a CPU with bfloat16 products")
+CPU = torch.device("cpu")
+CPU_HAS_BF16 = has_bf16_products(CPU)
+
+
+@pytest.mark.skipif(not CPU_HAS_BF16, reason="needs a CPU with bfloat16 products")
 def test_medium_multiplies_float32_operands_rounded_to_bfloat16(restore_matmul_precision):
     torch.manual_seed(0)
     a, b = torch.randn(64, 32), torch.randn(32, 16)
@@ -81,6 +90,32 @@ def test_medium_multiplies_float32_operands_rounded_to_bfloat16(restore_matmul_p
     set_matmul_precision("highest")
     torch.testing.assert_close(a @ b, exact, rtol=0, atol=1e-4)
     assert (a @ b - rounded).abs().max() > 1e-2
+
+
+@pytest.mark.skipif(CPU_HAS_BF16, reason="needs a CPU without bfloat16 products")
+def test_medium_on_a_cpu_without_bfloat16_products_warns_and_changes_no_product(restore_matmul_precision):
+    torch.manual_seed(0)
+    a, b = torch.randn(64, 32), torch.randn(32, 16)
+    exact = a @ b
+    with pytest.warns(ReducedPrecisionWarning, match=r"^conf/train.yaml: matmul_precision=medium: this CPU \("
+                                                     r"\w+\) has no bfloat16 products .* this is an fp32 run"):
+        set_matmul_precision("medium")
+    assert torch.get_float32_matmul_precision() == "medium"
+    assert torch.equal(a @ b, exact)
+
+
+def test_reduced_precision_warns_only_where_the_device_lacks_bfloat16_products(monkeypatch, restore_matmul_precision):
+    monkeypatch.setattr(device_module, "has_bf16_products", lambda device: device.type == "cuda")
+    with pytest.warns(ReducedPrecisionWarning, match="^conf/method/cql.yaml: precision=bf16: this CPU .* use fp32"):
+        check_network_precision("bf16", device=CPU, where="conf/method/cql.yaml")
+    with pytest.warns(ReducedPrecisionWarning, match="^bench: --precision=medium: this CPU"):
+        set_matmul_precision("medium", where="bench", key="--precision")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_network_precision("fp32", device=CPU, where="conf/method/cql.yaml")
+        set_matmul_precision("high")
+        check_network_precision("bf16", device=torch.device("cuda"), where="conf/method/cql.yaml")
+        set_matmul_precision("medium", device=torch.device("cuda"))
 
 
 @pytest.mark.parametrize("name", ["low", "bf16", ""])

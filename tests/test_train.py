@@ -8,7 +8,8 @@ import pytest
 import torch
 from hydra.errors import MissingConfigException
 
-from srtd_torchrl.device import FlushDenormalWarning
+import srtd_torchrl.device as device_module
+from srtd_torchrl.device import FlushDenormalWarning, ReducedPrecisionWarning
 from srtd_torchrl.embedding.imagination_quality import ImaginationQualityWarning
 from srtd_torchrl.errors import DatasetError, MixError, SrtdError
 from srtd_torchrl.modules import BodyEnsemble
@@ -78,6 +79,17 @@ def test_matmul_precision_is_set_for_the_run_and_a_bad_one_refused(store, tmp_pa
             prepare(train_cfg(store.root, "matmul_precision=bf16"), tmp_path / "bad")
     finally:
         torch.set_float32_matmul_precision("highest")
+
+
+def test_bfloat16_asked_of_a_cpu_without_bfloat16_products_is_warned_of(store, tmp_path, monkeypatch):
+    monkeypatch.setattr(device_module, "has_bf16_products", lambda device: False)
+    try:
+        with pytest.warns(ReducedPrecisionWarning) as caught:
+            prepare(train_cfg(store.root, "matmul_precision=medium", "method.precision=bf16"), tmp_path)
+    finally:
+        torch.set_float32_matmul_precision("highest")
+    messages = sorted(": ".join(str(w.message).split(": ")[:2]) for w in caught if w.category is ReducedPrecisionWarning)
+    assert messages == ["conf/method/td3bc.yaml: precision=bf16", "conf/train.yaml: matmul_precision=medium"]
 
 
 def test_bad_configs_fail_before_training(store, tmp_path):

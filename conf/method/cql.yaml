@@ -10,7 +10,7 @@ actor_lr: 1.0e-4                 # Table 1's learning rate
 critic_lr: 1.0e-4
 gamma: 0.99
 tau: 0.005
-precision: fp32                  # bf16: autocast critics on bfloat16 (AMX on this CPU), float32 losses
+precision: fp32                  # bf16: autocast critics on bfloat16 (CPUs with AMX or AVX512-BF16, GPUs), float32 losses
 loss:                            # swap with method.loss._target_=your_module.YourLoss (a FusedCQLLoss subclass)
   _target_: srtd_torchrl.objectives.FusedCQLLoss
   _partial_: true

@@ -9,7 +9,7 @@ lr: 1.0e-4                       # Table 1
 gamma: 0.99                      # Table 1
 policy_delay: 2                  # Table 1
 tau: 0.005                       # Table 1 (Polyak)
-precision: fp32                  # bf16: autocast networks on bfloat16 (AMX on this CPU), float32 losses
+precision: fp32                  # bf16: autocast networks on bfloat16 (CPUs with AMX or AVX512-BF16, GPUs), float32 losses
 compile: false                   # true: torch.compile the losses (tens of seconds to compile)
 loss:                            # swap with method.loss._target_=your_module.YourLoss (a FusedTD3BCLoss subclass)
   _target_: srtd_torchrl.objectives.FusedTD3BCLoss

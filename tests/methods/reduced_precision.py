@@ -1,10 +1,14 @@
 """Train a method under fp32 or one of the reduced precisions, for the tolerance tests."""
 
+import pytest
 import torch
 
-from srtd_torchrl.device import set_matmul_precision
+from srtd_torchrl.device import has_bf16_products, set_matmul_precision
 
-MODES = ["bf16", "matmul_medium"]  # method.precision=bf16 (autocast); matmul_precision=medium (bfloat16 products)
+# method.precision=bf16 (autocast); matmul_precision=medium (bfloat16 products, a no-op on CPUs without them:
+# tests/test_device.py checks that it then changes nothing)
+MODES = ["bf16", pytest.param("matmul_medium", marks=pytest.mark.skipif(
+    not has_bf16_products(torch.device("cpu")), reason="this CPU has no bfloat16 products"))]
 
 
 def train_in(mode: str, make, data, *, updates: int):
