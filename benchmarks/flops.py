@@ -12,7 +12,9 @@ tens of MB is far past it.
 
 from __future__ import annotations
 
+import platform
 import time
+from pathlib import Path
 
 import torch
 
@@ -94,3 +96,13 @@ def copy_gbps(megabytes: float, *, seconds: float = 0.5, device: torch.device | 
         spent += elapsed
         best = max(best, 5 * 2 * source.nbytes / elapsed / 1e9)
     return best
+
+
+def cpu_model(cpuinfo: Path = Path("/proc/cpuinfo")) -> str:
+    """The CPU's model name (Linux's ``/proc/cpuinfo``), else what :mod:`platform` knows of it."""
+    if cpuinfo.exists():
+        for line in cpuinfo.read_text().splitlines():
+            key, _, value = line.partition(":")
+            if key.strip() == "model name":
+                return value.strip()
+    return platform.processor() or platform.machine()

@@ -11,7 +11,9 @@ each row's ratio is against the TorchRL loop of its family. Rows are timed in
 interleaved rounds (every row once per round; the median round is reported), so a machine whose
 speed drifts slows every row alike; each row lives in its own process, as a training run does (in
 one process, a step after CQL's gigabyte-sized ones ran up to 2x slower here). A ``:matmul-medium``
-row runs with ``matmul_precision=medium`` (float32 networks, bfloat16 products). The same run
+row runs with ``matmul_precision=medium`` (float32 networks, bfloat16 products); by default the
+``:bf16`` and ``:matmul-medium`` rows are left out on a device without bfloat16 products, where
+they would time reference kernels or a second fp32 row (name them to time them anyway). The same run
 measures the fp32, bf16 and medium matrix-multiply peaks, the memory-copy bandwidth, the analytic
 FLOPs of a TD3+BC and a CQL update (``flops.py``) and the sampler's transitions/s and windows/s.
 Prints tables and writes ``benchmarks/results/throughput-<date>.json``.
@@ -38,7 +40,7 @@ from multiprocessing.connection import Connection
 from pathlib import Path
 
 import torch
-from flops import copy_gbps, cql_update_flops, matmul_gflops, synchronize, td3bc_update_flops
+from flops import copy_gbps, cpu_model, cql_update_flops, matmul_gflops, synchronize, td3bc_update_flops
 from hydra import compose, initialize_config_module
 from plain_cql import PlainCQL
 from plain_td3bc import PlainTD3BC
@@ -48,7 +50,7 @@ from srtd_torchrl.conditioning import OneHotConditioning
 from srtd_torchrl.config import CONFIG_MODULE
 from srtd_torchrl.data.buffer import memmap_buffer
 from srtd_torchrl.data.samplers import WindowSampler, episode_bounds
-from srtd_torchrl.device import resolve_device, set_flush_denormal, set_matmul_precision
+from srtd_torchrl.device import has_bf16_products, resolve_device, set_flush_denormal, set_matmul_precision
 from srtd_torchrl.embedding import EmbeddingLearner
 from srtd_torchrl.errors import SrtdError
 from srtd_torchrl.train import build_method
@@ -257,10 +259,20 @@ def sampler_rates(data: TensorDict, *, batch: int, window_batch: int, n: int, se
             "windows_per_s": per_second(window_buffer(data, batch=window_batch, n=n).sample, window_batch)}
 
 
+def default_rows(device: torch.device) -> tuple[list[str], list[str]]:
+    """``(rows to time, rows left out)`` when ``--methods`` is not given: every row, less the reduced-precision
+    ones where ``device`` has no bfloat16 products."""
+    if has_bf16_products(device):
+        return list(ROWS), []
+    reduced = [name for name in ROWS if ":bf16" in name or ":matmul-medium" in name]
+    return [name for name in ROWS if name not in reduced], reduced
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--methods", nargs="+", default=ROWS, choices=ROWS, metavar="ROW",
-                        help=f"rows to time (default: all of {', '.join(ROWS)})")
+    parser.add_argument("--methods", nargs="+", choices=ROWS, metavar="ROW",
+                        help=f"rows to time (default: all of {', '.join(ROWS)}; on a device without bfloat16 "
+                             "products, all but the :bf16 and :matmul-medium ones)")
     parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds (median reported)")
     parser.add_argument("--seconds", type=float, default=4.0, help="timed seconds per row per round")
     parser.add_argument("--warmup", type=int, default=3, help="untimed updates per row before round 1")
@@ -273,6 +285,15 @@ def main() -> None:
         device = resolve_device(args.device, where="benchmarks/throughput.py", key="--device")
     except SrtdError as err:
         parser.error(str(err))
+    cpu = {"model": cpu_model(), "capability": torch.backends.cpu.get_cpu_capability(),
+           "bf16_products": has_bf16_products(torch.device("cpu"))}
+    print(f"CPU: {cpu['model']} ({cpu['capability']}, {'with' if cpu['bf16_products'] else 'no'} bfloat16 "
+          f"products), {args.threads} threads; networks on {device}", flush=True)
+    if args.methods is None:
+        args.methods, left_out = default_rows(device)
+        if left_out:
+            print(f"left out, as {device} has no bfloat16 products (name them with --methods to time them): "
+                  + ", ".join(left_out), flush=True)
     workers = {name: RowProcess(name, batch_override=args.batch, threads=args.threads, warmup=args.warmup,
                                 device=device)
                for name in args.methods}  # built and warmed up side by side, then timed one at a time
@@ -344,7 +365,7 @@ def main() -> None:
     tmp.write_text(json.dumps({
         "rows": rows, "matmul_gflops": peaks, "copy_gbps": bandwidth, "sampler": sampler, "consumption": consumption,
         "threads": args.threads, "rounds": args.rounds, "seconds": args.seconds, "cpu_count": os.cpu_count(),
-        "machine": platform.processor() or platform.machine(), "torch_device": str(device),
+        "machine": platform.machine(), "cpu": cpu, "torch_device": str(device),
         "gpu": torch.cuda.get_device_name(device) if device.type == "cuda" else None,
         "package_versions": package_versions(), "date": stamp,
     }, indent=2))

@@ -11,7 +11,8 @@ import torch
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from flops import cql_update_flops, linear_flops, td3bc_update_flops  # noqa: E402
+import throughput  # noqa: E402
+from flops import cpu_model, cql_update_flops, linear_flops, td3bc_update_flops  # noqa: E402
 
 
 def test_benchmark_prints_tables_and_writes_json(tmp_path):
@@ -42,6 +43,27 @@ def test_benchmark_prints_tables_and_writes_json(tmp_path):
     assert report["matmul_gflops"]["fp32_layer"] > 0 and report["sampler"]["windows_per_s"] > 0
     assert "memory copy GB/s: copy_2.5MB" in done.stdout and report["copy_gbps"]["copy_64MB"] > 0
     assert report["torch_device"] == "cpu" and report["gpu"] is None
+    assert report["cpu"] == {"model": cpu_model(), "capability": torch.backends.cpu.get_cpu_capability(),
+                             "bf16_products": torch.ops.mkldnn._is_mkldnn_bf16_supported()}
+    assert done.stdout.startswith(f"CPU: {cpu_model()} ({report['cpu']['capability']}, ")
+
+
+def test_by_default_reduced_precision_rows_are_left_out_where_there_are_no_bfloat16_products(monkeypatch):
+    monkeypatch.setattr(throughput, "has_bf16_products", lambda device: True)
+    assert throughput.default_rows(torch.device("cpu")) == (throughput.ROWS, [])
+    monkeypatch.setattr(throughput, "has_bf16_products", lambda device: False)
+    kept, left_out = throughput.default_rows(torch.device("cpu"))
+    assert {"td3bc", "cql", "cql:saturated+ftz", "td3bc_torchrl", "srtd_pretrain"} <= set(kept)
+    assert {"td3bc:bf16", "td3bc:bf16+compile", "cql:matmul-medium", "srtd_pretrain:matmul-medium"} <= set(left_out)
+    assert sorted(kept + left_out) == sorted(throughput.ROWS)
+    assert not [name for name in kept if "bf16" in name or "medium" in name]
+
+
+def test_the_cpu_model_is_read_from_cpuinfo(tmp_path):
+    cpuinfo = tmp_path / "cpuinfo"
+    cpuinfo.write_text("processor\t: 0\nvendor_id\t: AuthenticAMD\nmodel name\t: AMD EPYC 7B13\n")
+    assert cpu_model(cpuinfo) == "AMD EPYC 7B13"
+    assert cpu_model(tmp_path / "absent") != ""
 
 
 def test_a_device_this_machine_lacks_is_refused_before_any_row_starts(tmp_path):
