@@ -3,7 +3,10 @@
 TD3's two critics see the same input; as K separate ``nn.Linear`` stacks they cost 2K small
 matrix multiplies per layer, each paying its own dispatch. Here the members' weights are
 stacked (``[K, in, out]``), so every layer is one ``torch.baddbmm`` over all members and one
-elementwise ReLU. Each member is He-initialized on its own, exactly like K separate MLPs.
+elementwise ReLU. A one-unit output layer (a critic's Q-value) is an elementwise product and
+sum instead: as a one-column ``baddbmm`` it took 2.5x longer, forward and backward, at a paper
+critic's ``[2, 1280, 256]`` on a 2-core AVX2 EPYC. Each member is He-initialized on its own,
+exactly like K separate MLPs.
 
 Example:
     >>> import torch
@@ -22,6 +25,14 @@ import torch
 from torch import nn
 
 from srtd_torchrl.modules.mlp import ObservationNormalizer
+
+
+def ensemble_linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
+    """``x @ weight + bias`` for each member (``[K, N, in] x [K, in, out] + [K, 1, out]``), a one-column
+    ``weight`` as an elementwise product and sum (in ``x``'s dtype, as autocast would multiply)."""
+    if weight.shape[-1] == 1:
+        return (x * weight.transpose(1, 2).to(x.dtype)).sum(-1, keepdim=True) + bias
+    return torch.baddbmm(bias, x, weight)
 
 
 def first_members(stacked: torch.Tensor, k: int) -> torch.Tensor:
@@ -78,7 +89,7 @@ class EnsembleMLP(nn.Module):
             weight, bias = first_members(weight, k), first_members(bias, k)
             if detach:
                 weight, bias = weight.detach(), bias.detach()
-            x = torch.baddbmm(bias, x, weight)
+            x = ensemble_linear(x, weight, bias)
             if i < last:
                 x = torch.relu_(x)
         return x.reshape(k, *batch_shape, x.shape[-1])

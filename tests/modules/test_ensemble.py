@@ -3,7 +3,7 @@ import torch
 from torch import nn
 
 from srtd_torchrl.modules import EnsembleMLP
-from srtd_torchrl.modules.ensemble import first_members
+from srtd_torchrl.modules.ensemble import ensemble_linear, first_members
 
 
 def separate_mlps(ensemble: EnsembleMLP) -> list[nn.Sequential]:
@@ -21,13 +21,14 @@ def separate_mlps(ensemble: EnsembleMLP) -> list[nn.Sequential]:
     return nets
 
 
-def test_each_member_is_an_independent_mlp_forward_and_backward():
+@pytest.mark.parametrize("out_features", [2, 1])  # 1: the output layer as an elementwise product and sum
+def test_each_member_is_an_independent_mlp_forward_and_backward(out_features):
     torch.manual_seed(0)
-    ensemble = EnsembleMLP(members=3, in_features=5, out_features=2, hidden=(16, 8))
+    ensemble = EnsembleMLP(members=3, in_features=5, out_features=out_features, hidden=(16, 8))
     nets = separate_mlps(ensemble)
     a, b = torch.randn(7, 3), torch.randn(7, 2)
     out = ensemble(a, b)
-    assert out.shape == (3, 7, 2)
+    assert out.shape == (3, 7, out_features)
     expected = torch.stack([net(torch.cat([a, b], -1)) for net in nets])
     torch.testing.assert_close(out, expected)
     out.square().sum().backward()
@@ -84,3 +85,17 @@ def test_a_call_on_all_members_backpropagates_into_the_parameters_without_slicin
     critics = EnsembleMLP(members=2, in_features=3, out_features=1, hidden=(8,))
     assert "SliceBackward0" not in graph_node_names(critics(torch.randn(5, 3)))
     assert "SliceBackward0" in graph_node_names(critics(torch.randn(5, 3), members=1))
+
+
+def test_a_one_column_layer_under_bf16_autocast_multiplies_in_bfloat16_like_baddbmm():
+    torch.manual_seed(0)
+    x, weight, bias = torch.randn(2, 64, 32), torch.randn(2, 32, 1, requires_grad=True), torch.randn(2, 1, 1)
+    exact = torch.baddbmm(bias, x, weight)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        low = ensemble_linear(x.bfloat16(), weight, bias)
+        reference = torch.baddbmm(bias, x.bfloat16(), weight)
+    assert low.shape == exact.shape == (2, 64, 1)
+    torch.testing.assert_close(low.float(), reference.float(), rtol=0.02, atol=0.1)
+    assert (low.float() - exact).abs().max() > 1e-4  # the product was taken in bfloat16
+    low.float().sum().backward()
+    assert weight.grad.dtype == torch.float32 and weight.grad.shape == weight.shape
