@@ -151,7 +151,7 @@ def build_row(name: str, data: TensorDict, batch_override: int | None, device: t
         entry, extra = VARIANTS[name]
         overrides = [f"method={entry}", "seed=0", *extra]
     cfg = compose("train", overrides=["scale=paper", *overrides])
-    set_matmul_precision(cfg.matmul_precision, where="benchmarks/throughput.py", key=name)
+    set_matmul_precision(cfg.matmul_precision, device=device, where="benchmarks/throughput.py", key=name)
     if name in PRETRAIN_ROWS:
         batch = batch_override or int(cfg.scale.embedding.batch_size)
         learner = EmbeddingLearner(observation_dim=OBS, action_dim=ACT, n=int(cfg.method.n),

@@ -8,8 +8,9 @@ back on the CPU, where the data is annotated and the rolling evaluation context 
 
 ``matmul_precision`` is PyTorch's own float32 matrix-product setting
 (:func:`torch.set_float32_matmul_precision`), for the whole process: ``highest`` (IEEE float32, the
-default), ``high`` (TensorFloat-32 on GPUs that have it; float32 on this CPU) or ``medium`` (also
-bfloat16 products with float32 accumulation: oneDNN on CPUs with AMX or AVX512-BF16, and GPUs).
+default), ``high`` (TensorFloat-32 on GPUs that have it; float32 on the CPUs measured here) or
+``medium`` (also bfloat16 products with float32 accumulation: oneDNN on CPUs with AMX or
+AVX512-BF16, and GPUs).
 Weights, activations, optimizer state and every other op stay float32, unlike
 ``method.precision=bf16``, which autocasts the networks. Both need a device that multiplies
 bfloat16 in hardware (:func:`has_bf16_products`): elsewhere ``medium`` changes nothing and bf16
