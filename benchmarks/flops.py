@@ -59,21 +59,32 @@ def synchronize(device: torch.device) -> None:
 
 def matmul_gflops(dtype: torch.dtype, m: int, k: int, n: int, *, seconds: float = 1.0,
                   device: torch.device | str = "cpu") -> float:
-    """Measured ``[m, k] @ [k, n]`` GFLOP/s on ``device`` (best of the timed repetitions)."""
+    """Measured ``[m, k] @ [k, n]`` GFLOP/s on ``device`` (best of the timed blocks of ``seconds``).
+
+    Blocks hold up to 10 products, fewer where one takes over a tenth of ``seconds``: a bfloat16
+    product on a CPU without bfloat16 units (reference kernels, about 2 s for 1024³ on a 2-core
+    AVX2 EPYC) is then timed once, not 13 times.
+    """
     device = torch.device(device)
     a, b = torch.randn(m, k, device=device).to(dtype), torch.randn(k, n, device=device).to(dtype)
-    for _ in range(3):
+    for _ in range(3):  # warm-up (oneDNN builds its primitive on the first call)
+        start = time.perf_counter()
         a @ b
+        synchronize(device)
+        one = time.perf_counter() - start
+        if one > seconds / 10:
+            break
+    repetitions = max(1, min(10, int(seconds / 10 / one)))
     best, spent = 0.0, 0.0
     while spent < seconds:
         synchronize(device)
         start = time.perf_counter()
-        for _ in range(10):
+        for _ in range(repetitions):
             a @ b
         synchronize(device)
         elapsed = time.perf_counter() - start
         spent += elapsed
-        best = max(best, 10 * 2 * m * k * n / elapsed / 1e9)
+        best = max(best, repetitions * 2 * m * k * n / elapsed / 1e9)
     return best
 
 
