@@ -333,7 +333,8 @@ def main() -> None:
             peak = peaks["bf16_layer" if "bf16" in name else "fp32_medium_layer" if "matmul-medium" in name
                          else "fp32_layer"]
             row |= {"gflop_per_update": flops / 1e9, "gflops": flops * row["updates_per_s"] / 1e9}
-            row["fraction_of_peak"] = row["gflops"] / peak
+            if "bf16" not in name or has_bf16_products(device):  # else the bf16 "peak" is a reference kernel's
+                row["fraction_of_peak"] = row["gflops"] / peak
         rows.append(row)
     by_name = {r["method"]: r["updates_per_s"] for r in rows}
     for row in rows:

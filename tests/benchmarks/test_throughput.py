@@ -17,7 +17,7 @@ from flops import cpu_model, cql_update_flops, linear_flops, td3bc_update_flops 
 
 def test_benchmark_prints_tables_and_writes_json(tmp_path):
     done = subprocess.run(
-        [sys.executable, str(ROOT / "benchmarks" / "throughput.py"), "--methods", "td3bc", "td3bc:matmul-medium", "td3bc_torchrl",
+        [sys.executable, str(ROOT / "benchmarks" / "throughput.py"), "--methods", "td3bc", "td3bc:bf16", "td3bc:matmul-medium", "td3bc_torchrl",
          "plain_td3bc", "cql", "plain_cql", "cql_torchrl", "srtd_pretrain", "softmod_td3bc", "softmod_td3bc_torchrl", "--rounds", "2", "--seconds", "0.05", "--warmup", "0", "--batch", "32",
          "--output-dir", str(tmp_path)],
         capture_output=True, text=True, timeout=300,
@@ -28,18 +28,23 @@ def test_benchmark_prints_tables_and_writes_json(tmp_path):
     (result,) = tmp_path.glob("throughput-*.json")
     report = json.loads(result.read_text())
     rows = {r["method"]: r for r in report["rows"]}
-    assert list(rows) == ["td3bc", "td3bc:matmul-medium", "td3bc_torchrl", "plain_td3bc", "cql", "plain_cql", "cql_torchrl", "srtd_pretrain",
+    assert list(rows) == ["td3bc", "td3bc:bf16", "td3bc:matmul-medium", "td3bc_torchrl", "plain_td3bc", "cql", "plain_cql", "cql_torchrl", "srtd_pretrain",
                           "softmod_td3bc", "softmod_td3bc_torchrl"]
     assert all(len(r["rounds"]) == 2 and r["updates_per_s"] > 0 for r in rows.values())
     assert rows["td3bc"]["gflop_per_update"] > 0 and "gflops" not in rows["srtd_pretrain"]
     assert rows["cql"]["gflop_per_update"] > rows["td3bc"]["gflop_per_update"]
     assert {r["method"]: r.get("baseline") for r in rows.values()} == {
-        "td3bc": "td3bc_torchrl", "td3bc:matmul-medium": "td3bc_torchrl", "td3bc_torchrl": "td3bc_torchrl", "plain_td3bc": "td3bc_torchrl",
+        "td3bc": "td3bc_torchrl", "td3bc:bf16": "td3bc_torchrl", "td3bc:matmul-medium": "td3bc_torchrl", "td3bc_torchrl": "td3bc_torchrl", "plain_td3bc": "td3bc_torchrl",
         "cql": "cql_torchrl", "plain_cql": "cql_torchrl", "cql_torchrl": "cql_torchrl", "srtd_pretrain": None,
         "softmod_td3bc": "softmod_td3bc_torchrl", "softmod_td3bc_torchrl": "softmod_td3bc_torchrl"}
     assert rows["cql"]["vs_baseline"] == rows["cql"]["updates_per_s"] / rows["cql_torchrl"]["updates_per_s"]
     medium = rows["td3bc:matmul-medium"]
     assert medium["fraction_of_peak"] == medium["gflops"] / report["matmul_gflops"]["fp32_medium_layer"]
+    bf16 = rows["td3bc:bf16"]  # a fraction of a bf16 peak only where bf16 products are the hardware's
+    if report["cpu"]["bf16_products"]:
+        assert bf16["fraction_of_peak"] == bf16["gflops"] / report["matmul_gflops"]["bf16_layer"]
+    else:
+        assert "fraction_of_peak" not in bf16 and bf16["gflops"] > 0
     assert report["matmul_gflops"]["fp32_layer"] > 0 and report["sampler"]["windows_per_s"] > 0
     assert "memory copy GB/s: copy_2.5MB" in done.stdout and report["copy_gbps"]["copy_64MB"] > 0
     assert report["torch_device"] == "cpu" and report["gpu"] is None
