@@ -25,6 +25,7 @@ import torch
 from omegaconf import DictConfig
 from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.vec_env import DummyVecEnv
 from tensordict import TensorDict
 from tqdm import tqdm
@@ -207,6 +208,9 @@ def run_sac(
     else:
         model = SAC("MlpPolicy", vec_env, seed=state.seed, device="cpu", verbose=0, tensorboard_log=None,
                     **dict(cfg.hyperparameters))
+    # Without a logger of its own, every learn() call makes an empty $TMPDIR/SB3-<time> folder;
+    # the collection's progress bar and state.json already say what SB3's logger would.
+    model.set_logger(Logger(folder=None, output_formats=[]))
     vec_env.seed(state.seed)
     vec_env.set_options({"episode_index": state.episodes})
     if state.checkpoint.get("rng"):

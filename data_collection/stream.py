@@ -7,11 +7,13 @@ checkpoint it restarts from, and nothing is recorded twice.
 Example:
     >>> import tempfile, torch
     >>> from tensordict import TensorDict
-    >>> stream = EpisodeStream(tempfile.mkdtemp())
+    >>> root = tempfile.TemporaryDirectory()
+    >>> stream = EpisodeStream(root.name)
     >>> stream.append([TensorDict({"x": torch.zeros(3)}, batch_size=[3])])
     1
     >>> len(stream.episodes())
     1
+    >>> root.cleanup()
 """
 
 from __future__ import annotations

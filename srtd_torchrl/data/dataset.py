@@ -19,10 +19,11 @@ Example:
     >>> meta = DatasetMetadata(suite="mt10", task="reach-v3", task_id=0, quality="MR",
     ...     observation_dim=2, action_dim=1, max_episode_steps=3, reward_transform="relative",
     ...     behavior_source="scripted", seed=0, behavior_policies=(BehaviorPolicy(id=0, name="p"),))
-    >>> root = tempfile.mkdtemp()
-    >>> written = write_dataset(f"{root}/reach-v3/MR", [episode, episode], meta)
-    >>> load_dataset(f"{root}/reach-v3/MR").metadata.num_transitions
+    >>> root = tempfile.TemporaryDirectory()
+    >>> written = write_dataset(f"{root.name}/reach-v3/MR", [episode, episode], meta)
+    >>> load_dataset(f"{root.name}/reach-v3/MR").metadata.num_transitions
     6
+    >>> root.cleanup()
 """
 
 from __future__ import annotations

@@ -2,11 +2,13 @@
 
 Example:
     >>> import tempfile
-    >>> store = DatasetStore(tempfile.mkdtemp())
+    >>> root = tempfile.TemporaryDirectory()
+    >>> store = DatasetStore(root.name)
     >>> store.path("mt10", "reach-v3", "MR").parts[-3:]
     ('mt10', 'reach-v3', 'MR')
     >>> store.entries()
     []
+    >>> root.cleanup()
 """
 
 from __future__ import annotations

@@ -1,6 +1,7 @@
 """Smoke collection end to end, with both behaviour sources."""
 
 import json
+import tempfile
 
 import numpy as np
 import pytest
@@ -54,8 +55,12 @@ def test_scripted_collection_writes_every_quality(collect_cfg):
     assert reach_me.extra["expert"]["policy"].startswith("scripted-noise")
 
 
-def test_sac_collection_writes_every_quality_with_stand_ins_said(collect_cfg):
+def test_sac_collection_writes_every_quality_with_stand_ins_said(collect_cfg, tmp_path, monkeypatch):
+    scratch = tmp_path / "tmpdir"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
     store = run_collection(collect_cfg("behavior=sac", TASKS))
+    assert not list(scratch.iterdir()), "SAC training left files in the system's temporary folder"
     _check_store(store, "sac")
     meta = store.load("mt10", "reach-v3", "MR").metadata
     assert meta.extra["expert"]["met"] is False and meta.extra["expert"]["stand_in_rule"]
