@@ -14,7 +14,6 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from scipy import stats
 
 
 def mean_ci95(values: Sequence[float]) -> tuple[float, float]:
@@ -24,12 +23,16 @@ def mean_ci95(values: Sequence[float]) -> tuple[float, float]:
         raise ValueError("no values")
     if data.size == 1:
         return float(data[0]), math.nan
+    from scipy import stats  # imported on use: it adds about a second to every command's start
+
     half = stats.t.ppf(0.975, data.size - 1) * data.std(ddof=1) / math.sqrt(data.size)
     return float(data.mean()), float(half)
 
 
 def iqm(values: Sequence[float] | np.ndarray) -> float:
     """Interquartile mean: the mean of the middle 50% of the values (scipy's 25% trimmed mean)."""
+    from scipy import stats
+
     return float(stats.trim_mean(np.asarray(values, dtype=np.float64).ravel(), 0.25))
 
 

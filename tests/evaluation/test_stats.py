@@ -1,4 +1,6 @@
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -29,3 +31,10 @@ def test_bootstrap_interval_contains_the_iqm_and_is_seeded():
     value, low, high = bootstrap_iqm_ci(scores, reps=500, seed=1)
     assert low <= value <= high
     assert bootstrap_iqm_ci(scores, reps=500, seed=1) == (value, low, high)
+
+
+def test_starting_a_command_does_not_load_scipy():
+    # scipy.stats adds over a second to each start of srtd-train / srtd-collect; it loads on first use.
+    probe = "import sys, srtd_torchrl.train, data_collection.collect; print('scipy.stats' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"
