@@ -110,10 +110,20 @@ def copy_gbps(megabytes: float, *, seconds: float = 0.5, device: torch.device | 
 
 
 def cpu_model(cpuinfo: Path = Path("/proc/cpuinfo")) -> str:
-    """The CPU's model name (Linux's ``/proc/cpuinfo``), else what :mod:`platform` knows of it."""
-    if cpuinfo.exists():
-        for line in cpuinfo.read_text().splitlines():
-            key, _, value = line.partition(":")
-            if key.strip() == "model name":
-                return value.strip()
-    return platform.processor() or platform.machine()
+    """The CPU's model name with its family, model and stepping (Linux's ``/proc/cpuinfo``), else
+    what :mod:`platform` knows of it.
+
+    Virtual machines often show a bare name ("AMD EPYC") for CPUs of different generations (Zen 2
+    is family 23, Zen 3 family 25), whose speeds differ by 2x; the numbers tell them apart.
+    """
+    if not cpuinfo.exists():
+        return platform.processor() or platform.machine()
+    fields: dict[str, str] = {}
+    for line in cpuinfo.read_text().splitlines():
+        if not line.strip():
+            break  # the first processor's block is enough
+        key, _, value = line.partition(":")
+        fields.setdefault(key.strip(), value.strip())
+    name = fields.get("model name") or platform.processor() or platform.machine()
+    numbers = [f"{key} {fields[key]}" for key in ("cpu family", "model", "stepping") if key in fields]
+    return f"{name} ({', '.join(numbers)})" if numbers else name

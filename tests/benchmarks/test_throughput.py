@@ -68,6 +68,9 @@ def test_the_cpu_model_is_read_from_cpuinfo(tmp_path):
     cpuinfo = tmp_path / "cpuinfo"
     cpuinfo.write_text("processor\t: 0\nvendor_id\t: AuthenticAMD\nmodel name\t: AMD EPYC 7B13\n")
     assert cpu_model(cpuinfo) == "AMD EPYC 7B13"
+    first = "processor\t: 0\ncpu family\t: 23\nmodel\t\t: 49\nmodel name\t: AMD EPYC\nstepping\t: 0\n"
+    cpuinfo.write_text(first + "\nprocessor\t: 1\ncpu family\t: 25\nmodel\t\t: 1\nmodel name\t: AMD EPYC\n")
+    assert cpu_model(cpuinfo) == "AMD EPYC (cpu family 23, model 49, stepping 0)"
     assert cpu_model(tmp_path / "absent") != ""
 
 
