@@ -18,17 +18,46 @@ def command(module: str, *args: str) -> list[str]:
     return [sys.executable, "-m", module, *args]
 
 
-def kill_after(cmd: list[str], seconds: float, *, cwd: Path | None = None) -> bool:
-    """Start ``cmd``, SIGKILL it after ``seconds``; True when it was still running (really killed)."""
+def kill_after(cmd: list[str], seconds: float, *, cwd: Path | None = None,
+               after_writing: tuple[Path, str] | None = None, patience: float = 300.0) -> bool:
+    """Start ``cmd`` and SIGKILL it ``seconds`` later; True when it was still running (really killed).
+
+    With ``after_writing=(folder, pattern)`` the ``seconds`` count from the first moment a file
+    matching the glob ``pattern`` in ``folder`` has been written since the start (a checkpoint, say), so
+    that the kill lands in the command's work rather than in its imports, which take anywhere from
+    3 to 10 s on the 2-core machines this suite runs on.
+    """
+    start = time.time()
     process = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=cwd)
-    deadline = time.time() + seconds
-    while time.time() < deadline:
-        if process.poll() is not None:
-            return False
-        time.sleep(0.02)
-    os.kill(process.pid, signal.SIGKILL)
-    process.wait()
-    return True
+    try:
+        if after_writing is not None:
+            folder, pattern = after_writing
+            while not _written_since(folder, pattern, start):
+                if process.poll() is not None:
+                    return False
+                assert time.time() - start < patience, f"{cmd}: nothing matching {pattern} in {folder} after {patience} s"
+                time.sleep(0.02)
+        deadline = time.time() + seconds
+        while time.time() < deadline:
+            if process.poll() is not None:
+                return False
+            time.sleep(0.02)
+        os.kill(process.pid, signal.SIGKILL)
+        return True
+    finally:
+        if process.poll() is None:
+            process.kill()
+        process.wait()
+
+
+def _written_since(folder: Path, pattern: str, start: float) -> bool:
+    for path in folder.glob(pattern):
+        try:
+            if path.stat().st_mtime >= start:
+                return True
+        except FileNotFoundError:  # renamed or removed between the listing and the stat
+            continue
+    return False
 
 
 def run_ok(cmd: list[str], *, cwd: Path | None = None, timeout: int = 600) -> subprocess.CompletedProcess:

@@ -1,8 +1,10 @@
 """SIGKILL each long command at seeded random moments, rerun it, compare with an uninterrupted run.
 
-The default part kills each command once (the export twice); ``pytest -m slow`` runs the
-kill loops (at least five seeded random moments per command) and the kills during SRTD+ID's
-embedding and agent stages.
+The moments count from the command's first checkpoint of that start (``state.json`` of a
+collection, ``checkpoint.pt`` of a training run, the export's temporary file), so every kill
+lands in the work and each rerun resumes from what the killed one saved. The default part
+kills each command once (the export twice); ``pytest -m slow`` runs the kill loops (at least
+five seeded random moments per command) and the kills during SRTD+ID's embedding and agent stages.
 """
 
 import json
@@ -14,36 +16,48 @@ from tests.reliability.conftest import checksums, command, kill_after, leftovers
 
 SCRIPTED = ["behavior=scripted", "tasks=[reach-v3,drawer-close-v3]"]
 SAC = ["behavior=sac", "tasks=[reach-v3]", "scale.sac.total_steps=700", "scale.sac.checkpoint_every=100"]
+# every noise level of scale=small, none skipped: six checkpoints per task, enough work for five kills
+SCRIPTED_ALL_LEVELS = [*SCRIPTED, "scale.scripted.noise_levels=[null,2.0,1.0,0.6,0.3,0.1]",
+                       "scale.scripted.expert_success=1.1"]
 
 
 def _collect(root, *extra):
     return command("data_collection.collect", f"data_root={root / 'data'}", f"hydra.run.dir={root / 'run'}", *extra)
 
 
-def _kill_loop(cmd, moments, root):
+def _kill_loop(cmd, moments, progress):
     killed = 0
     for moment in moments:
-        killed += kill_after(cmd, moment)
+        killed += kill_after(cmd, moment, after_writing=progress)
     run_ok(cmd)
     return killed
+
+
+def _collection_progress(root):
+    return root / "data" / ".collect", "**/state.json"
+
+
+def _training_progress(run_dir):
+    return run_dir, "checkpoint.pt"
 
 
 @pytest.mark.parametrize("behavior", [SCRIPTED, SAC], ids=["scripted", "sac"])
 def test_collect_killed_once_gives_the_uninterrupted_datasets(tmp_path, behavior):
     run_ok(_collect(tmp_path / "ref", *behavior))
-    killed = _kill_loop(_collect(tmp_path / "run", *behavior), [4.0 if behavior is SAC else 2.5], tmp_path / "run")
+    killed = _kill_loop(_collect(tmp_path / "run", *behavior), [2.0 if behavior is SAC else 1.0],
+                        _collection_progress(tmp_path / "run"))
     assert killed == 1
     assert checksums(tmp_path / "run" / "data") == checksums(tmp_path / "ref" / "data")
     assert not leftovers(tmp_path / "run" / "data")
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("behavior", [SCRIPTED, SAC], ids=["scripted", "sac"])
+@pytest.mark.parametrize("behavior", [SCRIPTED_ALL_LEVELS, SAC], ids=["scripted", "sac"])
 def test_collect_kill_loop(tmp_path, behavior):
     rng = random.Random(0)
     run_ok(_collect(tmp_path / "ref", *behavior))
-    moments = [rng.uniform(1.5, 8.0) for _ in range(5)]
-    assert _kill_loop(_collect(tmp_path / "run", *behavior), moments, tmp_path / "run") >= 3
+    moments = [rng.uniform(0.1, 3.0 if behavior is SAC else 1.0) for _ in range(5)]
+    assert _kill_loop(_collect(tmp_path / "run", *behavior), moments, _collection_progress(tmp_path / "run")) >= 3
     assert checksums(tmp_path / "run" / "data") == checksums(tmp_path / "ref" / "data")
     assert not leftovers(tmp_path / "run" / "data")
 
@@ -87,14 +101,14 @@ def references(store, tmp_path_factory):
     return reference
 
 
-@pytest.mark.parametrize("method, moment", [
-    ("td3bc", 6.0),
-    pytest.param("srtd_id", 5.0, marks=pytest.mark.slow),  # during the embedding stage
-    pytest.param("srtd_id", 9.0, marks=pytest.mark.slow),  # during the agent stage
+@pytest.mark.parametrize("method, moment, progress", [
+    ("td3bc", 0.3, "checkpoint.pt"),
+    pytest.param("srtd_id", 0.3, "embedding/checkpoint.pt", marks=pytest.mark.slow),  # during the embedding stage
+    pytest.param("srtd_id", 0.3, "checkpoint.pt", marks=pytest.mark.slow),  # during the agent stage
 ], ids=["td3bc", "srtd_id-embedding-stage", "srtd_id-agent-stage"])
-def test_train_killed_once_resumes_to_the_same_end(store, references, tmp_path, method, moment):
+def test_train_killed_once_resumes_to_the_same_end(store, references, tmp_path, method, moment, progress):
     cmd = _train(store, tmp_path / "run", method)
-    assert kill_after(cmd, moment)
+    assert kill_after(cmd, moment, after_writing=(tmp_path / "run", progress))
     run_ok(cmd)
     _check_train(references(method), tmp_path / "run")
 
@@ -105,7 +119,7 @@ def test_train_kill_loop(store, tmp_path, method):
     rng = random.Random(1)
     run_ok(_train(store, tmp_path / "ref", method, updates=1500))
     cmd = _train(store, tmp_path / "run", method, updates=1500)
-    assert _kill_loop(cmd, [rng.uniform(4.0, 12.0) for _ in range(5)], tmp_path / "run") >= 3
+    assert _kill_loop(cmd, [rng.uniform(0.2, 3.0) for _ in range(5)], _training_progress(tmp_path / "run")) >= 3
     _check_train(tmp_path / "ref", tmp_path / "run")
 
 
@@ -124,17 +138,19 @@ def _check_export(reference, path):
 
 
 @pytest.mark.parametrize("moments", [
-    (1.0, 2.5),
-    pytest.param((0.5, 1.0, 1.5, 2.0, 3.0), marks=pytest.mark.slow),
+    (0.0, 0.02),
+    pytest.param((0.0, 0.01, 0.02, 0.05, 0.1), marks=pytest.mark.slow),
 ], ids=["twice", "loop"])
 def test_export_killed_leaves_no_partial_file(store, tmp_path, moments):
     import h5py
 
     run_ok(_export(store, tmp_path / "ref.hdf5"))
     cmd = _export(store, tmp_path / "mix.hdf5")
-    for moment in moments:
-        kill_after(cmd, moment)
+    killed = 0
+    for moment in moments:  # counted from the temporary file's first write, in the middle of the export
+        killed += kill_after(cmd, moment, after_writing=(tmp_path, ".mix.hdf5.tmp-*"))
         assert not (tmp_path / "mix.hdf5").exists() or h5py.is_hdf5(tmp_path / "mix.hdf5")
+    assert killed
     run_ok(cmd)
     _check_export(tmp_path / "ref.hdf5", tmp_path / "mix.hdf5")
     assert not leftovers(tmp_path)  # the rerun removed what the killed writers left
