@@ -116,10 +116,8 @@ def cpu_model(cpuinfo: Path = Path("/proc/cpuinfo")) -> str:
     Virtual machines often show a bare name ("AMD EPYC") for CPUs of different generations (Zen 2
     is family 23, Zen 3 family 25), whose speeds differ by 2x; the numbers tell them apart.
     """
-    if not cpuinfo.exists():
-        return platform.processor() or platform.machine()
     fields: dict[str, str] = {}
-    for line in cpuinfo.read_text().splitlines():
+    for line in cpuinfo.read_text().splitlines() if cpuinfo.exists() else []:
         if not line.strip():
             break  # the first processor's block is enough
         key, _, value = line.partition(":")

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import signal
 import subprocess
 import sys
 import time
@@ -28,22 +26,20 @@ def kill_after(cmd: list[str], seconds: float, *, cwd: Path | None = None,
     3 to 10 s on the 2-core machines this suite runs on.
     """
     start = time.time()
+    armed_at = start if after_writing is None else None  # when the ``seconds`` began to count
     process = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=cwd)
     try:
-        if after_writing is not None:
-            folder, pattern = after_writing
-            while not _written_since(folder, pattern, start):
-                if process.poll() is not None:
-                    return False
-                assert time.time() - start < patience, f"{cmd}: nothing matching {pattern} in {folder} after {patience} s"
-                time.sleep(0.02)
-        deadline = time.time() + seconds
-        while time.time() < deadline:
-            if process.poll() is not None:
-                return False
+        while process.poll() is None:
+            now = time.time()
+            if armed_at is None and _written_since(*after_writing, start):
+                armed_at = now
+            if armed_at is None:
+                assert now - start < patience, f"{cmd}: nothing matching {after_writing} after {patience} s"
+            elif now - armed_at >= seconds:
+                process.kill()  # SIGKILL
+                return True
             time.sleep(0.02)
-        os.kill(process.pid, signal.SIGKILL)
-        return True
+        return False
     finally:
         if process.poll() is None:
             process.kill()

@@ -37,9 +37,6 @@ def _collection_progress(root):
     return root / "data" / ".collect", "**/state.json"
 
 
-def _training_progress(run_dir):
-    return run_dir, "checkpoint.pt"
-
 
 @pytest.mark.parametrize("behavior", [SCRIPTED, SAC], ids=["scripted", "sac"])
 def test_collect_killed_once_gives_the_uninterrupted_datasets(tmp_path, behavior):
@@ -119,7 +116,7 @@ def test_train_kill_loop(store, tmp_path, method):
     rng = random.Random(1)
     run_ok(_train(store, tmp_path / "ref", method, updates=1500))
     cmd = _train(store, tmp_path / "run", method, updates=1500)
-    assert _kill_loop(cmd, [rng.uniform(0.2, 3.0) for _ in range(5)], _training_progress(tmp_path / "run")) >= 3
+    assert _kill_loop(cmd, [rng.uniform(0.2, 3.0) for _ in range(5)], (tmp_path / "run", "checkpoint.pt")) >= 3
     _check_train(tmp_path / "ref", tmp_path / "run")
 
 
