@@ -10,8 +10,17 @@ from tensordict import TensorDict
 
 from srtd_torchrl.data import BehaviorPolicy, DatasetMetadata, DatasetStore
 from srtd_torchrl.envs import get_suite
+from srtd_torchrl.envs.metaworld_configurations import CACHE_VARIABLE
 
 OBS_DIM, ACT_DIM = 39, 4
+
+
+@pytest.fixture(scope="session", autouse=True)
+def configurations_kept_in_the_session_folder(tmp_path_factory):
+    """Meta-World configurations are kept in this session's folder (commands started by tests inherit it), not ~/.cache."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv(CACHE_VARIABLE, str(tmp_path_factory.mktemp("cache")))
+        yield
 
 
 def synthetic_episode(length: int, *, seed: int, obs_dim: int = OBS_DIM, act_dim: int = ACT_DIM,

@@ -4,7 +4,8 @@ Conventions (appendix A.1 and the authors' code, see ``shared/paper/README.md``)
 
 * Each task has 50 fixed object/goal configurations: ``metaworld.MT1(task, seed=benchmark_seed)``.
   They depend only on the task and ``benchmark_seed`` (default 0), so a task has the same
-  configurations in the MT10 and the MT50 suite.
+  configurations in the MT10 and the MT50 suite; drawn once, they are kept on disk
+  (:mod:`.metaworld_configurations`).
 * Episode ``e`` after ``reset(seed=s)`` uses configuration ``order_s[e % 50]``, where ``order_s``
   is a permutation of the 50 drawn from ``numpy.random.default_rng(s)``: every configuration is
   visited once per 50 episodes, in an order fixed by the seed. ``reset(options={"config_index": k})``
@@ -25,28 +26,17 @@ Example:
 
 from __future__ import annotations
 
-from functools import cache
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
+from srtd_torchrl.envs.metaworld_configurations import NUM_CONFIGURATIONS, task_configurations
 from srtd_torchrl.envs.rewards import make_reward_transform
 from srtd_torchrl.errors import EnvError
 
-NUM_CONFIGURATIONS = 50  # Meta-World's fixed goal/object positions per task
 DEFAULT_MAX_EPISODE_STEPS = 200  # authors' code; Meta-World's own limit is 500
 METAWORLD_PATH_LIMIT = 500
-
-
-@cache
-def task_configurations(task: str, benchmark_seed: int = 0) -> tuple:
-    """The 50 ``metaworld.Task`` configurations of ``task`` (cached per process)."""
-    import metaworld
-
-    if task not in metaworld.env_dict.ALL_V3_ENVIRONMENTS:
-        raise EnvError("metaworld", "task", f"unknown Meta-World task {task!r} (expected a -v3 name)")
-    return tuple(metaworld.MT1(task, seed=benchmark_seed).train_tasks)
 
 
 def configuration_order(seed: int) -> np.ndarray:

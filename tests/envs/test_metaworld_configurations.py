@@ -1,0 +1,120 @@
+import json
+import re
+from types import SimpleNamespace
+
+import metaworld
+import pytest
+
+from srtd_torchrl.envs import metaworld_configurations as module
+from srtd_torchrl.envs.metaworld_configurations import (
+    CACHE_VARIABLE,
+    ConfigurationCacheWarning,
+    cache_folder,
+    task_configurations,
+)
+
+
+@pytest.fixture(scope="module")
+def drawn():
+    return tuple(metaworld.MT1("reach-v3", seed=0).train_tasks)
+
+
+@pytest.fixture
+def draws(monkeypatch, tmp_path, drawn):
+    """Keep configurations under ``tmp_path``; count Meta-World's draws (answered with the real draw of reach-v3)."""
+    counted = []
+
+    def mt1(task, *, seed):
+        counted.append((task, seed))
+        return SimpleNamespace(train_tasks=list(drawn))
+
+    monkeypatch.setenv(CACHE_VARIABLE, str(tmp_path))
+    monkeypatch.setattr(metaworld, "MT1", mt1)
+    task_configurations.cache_clear()
+    yield counted
+    task_configurations.cache_clear()
+
+
+def kept_file(tmp_path):
+    (path,) = tmp_path.glob("metaworld-*/reach-v3-seed0.json")
+    return path
+
+
+def test_the_first_process_draws_and_keeps_the_next_reads_them(draws, tmp_path, drawn):
+    assert task_configurations("reach-v3") == drawn and draws == [("reach-v3", 0)]
+    task_configurations.cache_clear()  # as a new process
+    assert task_configurations("reach-v3") == drawn and len(draws) == 1
+    assert not [p for p in kept_file(tmp_path).parent.iterdir() if ".tmp-" in p.name]
+
+
+def test_a_real_draw_kept_and_read_builds_the_same_env(tmp_path, monkeypatch):
+    from srtd_torchrl.envs import get_suite
+
+    monkeypatch.setenv(CACHE_VARIABLE, str(tmp_path))
+    task_configurations.cache_clear()
+    try:
+        first = get_suite("mt10").make_env("reach-v3", max_episode_steps=5).reset(seed=0)[0]
+        task_configurations.cache_clear()
+        second = get_suite("mt10").make_env("reach-v3", max_episode_steps=5).reset(seed=0)[0]
+    finally:
+        task_configurations.cache_clear()
+    assert kept_file(tmp_path).exists() and (first == second).all()
+
+
+@pytest.mark.parametrize("damage, problem", [
+    (lambda kept: kept["configurations"].__setitem__(7, kept["configurations"][6]), "sha256: got"),
+    (lambda kept: kept.__setitem__("task", "push-v3"), "task: got 'push-v3', expected 'reach-v3'"),
+    (lambda kept: kept.__setitem__("configurations", kept["configurations"][:3]), "sha256: got"),
+    (lambda kept: kept.pop("sha256"), "unreadable (KeyError"),
+    (None, "unreadable (JSONDecodeError"),
+], ids=["swapped-configuration", "another-task", "too-few", "no-checksum", "truncated"])
+def test_a_damaged_file_is_drawn_again_and_rewritten(draws, tmp_path, drawn, damage, problem):
+    task_configurations("reach-v3")
+    path = kept_file(tmp_path)
+    if damage is None:
+        path.write_text(path.read_text()[:100])
+    else:
+        kept = json.loads(path.read_text())
+        damage(kept)
+        path.write_text(json.dumps(kept))
+    task_configurations.cache_clear()
+    with pytest.warns(ConfigurationCacheWarning, match=re.escape(problem)) as caught:
+        assert task_configurations("reach-v3") == drawn
+    assert str(path) in str(caught[0].message) and len(draws) == 2
+    task_configurations.cache_clear()
+    assert task_configurations("reach-v3") == drawn and len(draws) == 2  # the rewritten file is read
+
+
+def test_a_folder_that_cannot_be_written_is_warned_of_and_the_draw_used(draws, tmp_path, monkeypatch, drawn):
+    (tmp_path / "file").write_text("")
+    monkeypatch.setenv(CACHE_VARIABLE, str(tmp_path / "file"))
+    with pytest.warns(ConfigurationCacheWarning, match=f"{tmp_path / 'file'}/metaworld-.*: cannot keep") as caught:
+        assert task_configurations("reach-v3") == drawn
+    assert len(caught) == 1
+
+
+def test_an_empty_setting_keeps_nothing_and_the_default_is_the_user_cache(monkeypatch, tmp_path):
+    monkeypatch.setenv(CACHE_VARIABLE, "")
+    assert cache_folder() is None
+    monkeypatch.delenv(CACHE_VARIABLE)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    assert cache_folder() == tmp_path / "srtd-torchrl"
+    monkeypatch.delenv("XDG_CACHE_HOME")
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    assert cache_folder() == tmp_path / "home" / ".cache" / "srtd-torchrl"
+
+
+def test_an_empty_setting_draws_every_time(draws, monkeypatch, tmp_path):
+    monkeypatch.setenv(CACHE_VARIABLE, "")
+    task_configurations("reach-v3")
+    task_configurations.cache_clear()
+    task_configurations("reach-v3")
+    assert len(draws) == 2 and not list(tmp_path.iterdir())
+
+
+def test_the_folder_is_named_by_the_metaworld_version(draws, tmp_path, monkeypatch):
+    task_configurations("reach-v3")
+    monkeypatch.setattr(module.metadata, "version", lambda name: "9.9.9")
+    task_configurations.cache_clear()
+    task_configurations("reach-v3")
+    assert len(draws) == 2 and (tmp_path / "metaworld-9.9.9" / "reach-v3-seed0.json").exists()
