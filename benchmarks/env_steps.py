@@ -1,4 +1,8 @@
-"""Env steps/s of every MT10 and drone task, and the wall time of one MT10 evaluation.
+"""Env steps/s of every MT10 and drone task, the wall time of one MT10 evaluation, and of getting MT10's configurations.
+
+The last is the start-up cost that ``srtd_torchrl.envs.metaworld_configurations`` removes: the
+seconds to get the 50 configurations of each MT10 task drawn by Meta-World (what every process
+paid before they were kept on disk), then read back from the kept files as the next process does.
 
 Random actions, one env at a time, after a warm-up episode. Prints a table and writes
 ``benchmarks/results/env_steps-<date>.json``.
@@ -14,8 +18,10 @@ import datetime
 import json
 import os
 import platform
+import tempfile
 import time
 from pathlib import Path
+from unittest import mock
 
 import numpy as np
 import torch
@@ -23,6 +29,7 @@ from tensordict.nn import TensorDictModule
 
 from srtd_torchrl.conditioning import OneHotConditioning
 from srtd_torchrl.envs import get_suite
+from srtd_torchrl.envs.metaworld_configurations import CACHE_VARIABLE, task_configurations
 from srtd_torchrl.evaluation import SuiteEvaluator
 from srtd_torchrl.versions import package_versions
 
@@ -40,6 +47,21 @@ def steps_per_second(env, steps: int, seed: int = 0) -> float:
         if terminated or truncated:
             env.reset()
     return steps / (time.perf_counter() - start)
+
+
+def configuration_seconds(suite_name: str) -> dict[str, float]:
+    """Seconds to get every task's configurations drawn (and kept, in a fresh folder), then read back."""
+    tasks = get_suite(suite_name).tasks
+    seconds = {}
+    with tempfile.TemporaryDirectory() as folder, mock.patch.dict(os.environ, {CACHE_VARIABLE: folder}):
+        for how in ("drawn_s", "read_s"):
+            task_configurations.cache_clear()  # as a new process
+            start = time.perf_counter()
+            for task in tasks:
+                task_configurations(task)
+            seconds[how] = time.perf_counter() - start
+    task_configurations.cache_clear()
+    return seconds
 
 
 def main() -> None:
@@ -62,15 +84,19 @@ def main() -> None:
     start = time.perf_counter()
     evaluator.evaluate(zero, OneHotConditioning(num_tasks=10).online())
     eval_seconds = time.perf_counter() - start
+    configurations = configuration_seconds("mt10")
     print("\n| suite | task | env steps/s |\n|---|---|---|")
     for row in rows:
         print(f"| {row['suite']} | {row['task']} | {row['steps_per_s']:.0f} |")
     print(f"\nMT10 evaluation, {args.eval_episodes} episodes x 10 tasks x 200 steps: {eval_seconds:.1f} s")
+    print(f"MT10's configurations: drawn {configurations['drawn_s']:.2f} s, read from the kept files "
+          f"{configurations['read_s']:.3f} s ({configurations['drawn_s'] / configurations['read_s']:.0f}x)")
     stamp = datetime.datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
     args.output_dir.mkdir(parents=True, exist_ok=True)
     out = args.output_dir / f"env_steps-{stamp}.json"
     tmp = out.with_name(f".{out.name}.tmp")
-    tmp.write_text(json.dumps({"rows": rows, "mt10_eval_seconds": eval_seconds, "eval_episodes": args.eval_episodes,
+    tmp.write_text(json.dumps({"rows": rows, "mt10_eval_seconds": eval_seconds,
+                               "mt10_configuration_seconds": configurations, "eval_episodes": args.eval_episodes,
                                "steps": args.steps, "cpu_count": os.cpu_count(), "machine": platform.machine(),
                                "package_versions": package_versions(), "date": stamp}, indent=2))
     tmp.replace(out)
