@@ -268,6 +268,23 @@ def default_rows(device: torch.device) -> tuple[list[str], list[str]]:
     return [name for name in ROWS if name not in reduced], reduced
 
 
+def matmul_peaks(device: torch.device, *, seconds: float) -> dict[str, float]:
+    """fp32, bf16 and medium-precision matmul GFLOP/s at 1024² and at the layer shape (1280x256 @ 256x256).
+
+    Without bfloat16 products, bf16 is measured at the layer shape only: its reference kernels take
+    about 3 s per 1024³ product on a 2-core Zen 2, to say what the layer shape already says.
+    """
+    peaks = {"fp32_square_1024": matmul_gflops(torch.float32, 1024, 1024, 1024, seconds=seconds, device=device),
+             "fp32_layer": matmul_gflops(torch.float32, 1280, 256, 256, seconds=seconds, device=device)}
+    if has_bf16_products(device):
+        peaks["bf16_square_1024"] = matmul_gflops(torch.bfloat16, 1024, 1024, 1024, seconds=seconds, device=device)
+    peaks["bf16_layer"] = matmul_gflops(torch.bfloat16, 1280, 256, 256, seconds=seconds, device=device)
+    torch.set_float32_matmul_precision("medium")  # float32 operands, bfloat16 products
+    peaks["fp32_medium_layer"] = matmul_gflops(torch.float32, 1280, 256, 256, seconds=seconds, device=device)
+    torch.set_float32_matmul_precision("highest")
+    return peaks
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--methods", nargs="+", choices=ROWS, metavar="ROW",
@@ -276,6 +293,8 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds (median reported)")
     parser.add_argument("--seconds", type=float, default=4.0, help="timed seconds per row per round")
     parser.add_argument("--warmup", type=int, default=3, help="untimed updates per row before round 1")
+    parser.add_argument("--peak-seconds", type=float, default=1.0,
+                        help="timed seconds per matrix-multiply peak (half that per copy bandwidth)")
     parser.add_argument("--threads", type=int, default=torch.get_num_threads())
     parser.add_argument("--batch", type=int, default=None, help="override the paper batch sizes (1280; SRTD 2048)")
     parser.add_argument("--output-dir", type=Path, default=RESULTS, help="where the JSON goes")
@@ -300,16 +319,10 @@ def main() -> None:
     batches = {name: worker.batch() for name, worker in workers.items()}
     torch.set_num_threads(args.threads)
     data = synthetic_transitions(50 * EPISODE * TASKS)
-    peaks = {"fp32_square_1024": matmul_gflops(torch.float32, 1024, 1024, 1024, device=device),
-             "fp32_layer": matmul_gflops(torch.float32, 1280, 256, 256, device=device),
-             "bf16_square_1024": matmul_gflops(torch.bfloat16, 1024, 1024, 1024, device=device),
-             "bf16_layer": matmul_gflops(torch.bfloat16, 1280, 256, 256, device=device)}
-    torch.set_float32_matmul_precision("medium")  # float32 operands, bfloat16 products
-    peaks["fp32_medium_layer"] = matmul_gflops(torch.float32, 1280, 256, 256, device=device)
-    torch.set_float32_matmul_precision("highest")
+    peaks = matmul_peaks(device, seconds=args.peak_seconds)
     print("matmul GFLOP/s: " + ", ".join(f"{k} {v:.0f}" for k, v in peaks.items()), flush=True)
-    bandwidth = {"copy_2.5MB": copy_gbps(2.5, device=device),  # one activation
-                 "copy_64MB": copy_gbps(64, device=device)}  # past this CPU's L2 cache
+    bandwidth = {"copy_2.5MB": copy_gbps(2.5, seconds=args.peak_seconds / 2, device=device),  # one activation
+                 "copy_64MB": copy_gbps(64, seconds=args.peak_seconds / 2, device=device)}  # past this CPU's L2
     print("memory copy GB/s: " + ", ".join(f"{k} {v:.1f}" for k, v in bandwidth.items()), flush=True)
     rates: dict[str, list[float]] = {name: [] for name in workers}
     for round_ in range(args.rounds):

@@ -18,7 +18,7 @@ from flops import cpu_model, cql_update_flops, linear_flops, td3bc_update_flops 
 def test_benchmark_prints_tables_and_writes_json(tmp_path):
     done = subprocess.run(
         [sys.executable, str(ROOT / "benchmarks" / "throughput.py"), "--methods", "td3bc", "td3bc:bf16", "td3bc:matmul-medium", "td3bc_torchrl",
-         "plain_td3bc", "cql", "plain_cql", "cql_torchrl", "srtd_pretrain", "softmod_td3bc", "softmod_td3bc_torchrl", "--rounds", "2", "--seconds", "0.05", "--warmup", "0", "--batch", "32",
+         "plain_td3bc", "cql", "plain_cql", "cql_torchrl", "srtd_pretrain", "softmod_td3bc", "softmod_td3bc_torchrl", "--rounds", "2", "--seconds", "0.05", "--warmup", "0", "--batch", "32", "--peak-seconds", "0.1",
          "--output-dir", str(tmp_path)],
         capture_output=True, text=True, timeout=300,
     )
@@ -46,6 +46,7 @@ def test_benchmark_prints_tables_and_writes_json(tmp_path):
     else:
         assert "fraction_of_peak" not in bf16 and bf16["gflops"] > 0
     assert report["matmul_gflops"]["fp32_layer"] > 0 and report["sampler"]["windows_per_s"] > 0
+    assert ("bf16_square_1024" in report["matmul_gflops"]) == report["cpu"]["bf16_products"]
     assert "memory copy GB/s: copy_2.5MB" in done.stdout and report["copy_gbps"]["copy_64MB"] > 0
     assert report["torch_device"] == "cpu" and report["gpu"] is None
     assert report["cpu"] == {"model": cpu_model(), "capability": torch.backends.cpu.get_cpu_capability(),
