@@ -73,6 +73,7 @@ class OfflineTrainer:
         self.progress, self.description = progress, description
         self.device = torch.device(device)
         self.evaluations: list[dict[str, Any]] = []
+        self._last_losses: dict[str, float] = {}  # the last logged losses, kept by the checkpoint
         self._earlier_time_s = 0.0  # training time of the sessions before the checkpoint resumed from
         self._began = 0.0
 
@@ -83,7 +84,6 @@ class OfflineTrainer:
     def train(self) -> TrainingOutcome:
         start = self._resume()
         updates = start
-        last: dict[str, float] = {}
         self._began = time.perf_counter()
         bar = tqdm(total=self.total_updates, initial=start, unit="upd", desc=self.description,
                    disable=not self.progress, dynamic_ncols=True)
@@ -92,15 +92,15 @@ class OfflineTrainer:
             updates += 1
             bar.update(1)
             if updates % self.log_every == 0 or updates == self.total_updates:
-                last = {k: float(v) for k, v in losses.items()}
-                self._log(last, updates)
-                bar.set_postfix({k.removeprefix("loss_"): f"{v:.3g}" for k, v in last.items()})
+                self._last_losses = {k: float(v) for k, v in losses.items()}
+                self._log(self._last_losses, updates)
+                bar.set_postfix({k.removeprefix("loss_"): f"{v:.3g}" for k, v in self._last_losses.items()})
             if self.eval_every and self.evaluate and updates % self.eval_every == 0 and updates < self.total_updates:
                 self._evaluate(updates)
             if updates % self.checkpoint_every == 0 or updates == self.total_updates:
                 self._checkpoint(updates)
         bar.close()
-        return TrainingOutcome(updates, self._train_time_s(), start, last, self.evaluations)
+        return TrainingOutcome(updates, self._train_time_s(), start, dict(self._last_losses), self.evaluations)
 
     def _train_time_s(self) -> float:
         return self._earlier_time_s + time.perf_counter() - self._began
@@ -131,6 +131,7 @@ class OfflineTrainer:
             "cuda_rng": cuda_rng,
             "sampler_rng": self.buffer._rng.get_state(),
             "evaluations": self.evaluations,
+            "last_losses": self._last_losses,
             "train_time_s": self._train_time_s(),
         })
 
@@ -148,6 +149,7 @@ class OfflineTrainer:
             torch.cuda.set_rng_state(payload["cuda_rng"], self.device)
         self.buffer._rng.set_state(payload["sampler_rng"])
         self.evaluations = list(payload.get("evaluations", []))
+        self._last_losses = dict(payload.get("last_losses", {}))  # a run killed after its last update reports them
         self._earlier_time_s = float(payload.get("train_time_s", 0.0))  # absent from checkpoints before it was kept
         updates = int(payload["updates"])
         log_dir = getattr(getattr(self.logger, "experiment", None), "log_dir", None)

@@ -48,6 +48,15 @@ def test_interrupted_run_resumes_to_the_same_end(store, tmp_path, monkeypatch, m
     assert resumed["last_losses"] == pytest.approx(reference["last_losses"], rel=1e-4)
 
 
+def test_a_run_killed_after_its_last_update_reports_the_losses_it_ended_with(store, tmp_path):
+    cfg = train_cfg(store.root, "scale.train.updates.default=12", "scale.train.checkpoint_every=5",
+                    "scale.train.log_every=5", "scale.train.eval_every=0")
+    finished = run_training(cfg, tmp_path, progress=False)
+    (tmp_path / "results.json").unlink()  # killed between the last checkpoint and the results
+    rerun = run_training(cfg, tmp_path, progress=False)
+    assert rerun["resumed_from"] == 12 and rerun["last_losses"] == finished["last_losses"] != {}
+
+
 def test_a_damaged_checkpoint_is_refused_with_its_path(store, tmp_path):
     cfg = train_cfg(store.root, "scale.train.updates.default=10", "scale.train.eval_every=0")
     run_training(cfg, tmp_path, progress=False)
