@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import math
 import subprocess
 import sys
+import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
@@ -25,25 +28,54 @@ def kill_after(cmd: list[str], seconds: float, *, cwd: Path | None = None,
     that the kill lands in the command's work rather than in its imports, which take anywhere from
     3 to 10 s on the 2-core machines this suite runs on.
     """
+    return _watch(cmd, seconds, cwd=cwd, after_writing=after_writing, patience=patience).killed
+
+
+def seconds_of_work(cmd: list[str], *, after_writing: tuple[Path, str], cwd: Path | None = None,
+                    patience: float = 300.0) -> float:
+    """Run ``cmd`` to its end (it must succeed): the seconds from its first write matching ``after_writing`` to
+    its end, the work that kill moments can land in (it differs from machine to machine by 3x and more)."""
+    watched = _watch(cmd, math.inf, cwd=cwd, after_writing=after_writing, patience=patience)
+    assert watched.returncode == 0, watched.stderr_tail
+    assert not math.isnan(watched.armed_for), f"{cmd}: wrote nothing matching {after_writing}"
+    return watched.armed_for
+
+
+@dataclass
+class Watched:
+    killed: bool
+    returncode: int
+    armed_for: float  # seconds from the first matching write (or the start) to the end; nan: no such write
+    stderr_tail: str
+
+
+def _watch(cmd: list[str], seconds: float, *, cwd: Path | None, after_writing: tuple[Path, str] | None,
+           patience: float) -> Watched:
     start = time.time()
     armed_at = start if after_writing is None else None  # when the ``seconds`` began to count
-    process = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=cwd)
-    try:
-        while process.poll() is None:
-            now = time.time()
-            if armed_at is None and _written_since(*after_writing, start):
-                armed_at = now
-            if armed_at is None:
-                assert now - start < patience, f"{cmd}: nothing matching {after_writing} after {patience} s"
-            elif now - armed_at >= seconds:
-                process.kill()  # SIGKILL
-                return True
-            time.sleep(0.02)
-        return False
-    finally:
-        if process.poll() is None:
-            process.kill()
-        process.wait()
+    killed = False
+    with tempfile.TemporaryFile() as stderr:
+        process = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=stderr, cwd=cwd)
+        try:
+            while process.poll() is None:
+                now = time.time()
+                if armed_at is None and _written_since(*after_writing, start):
+                    armed_at = now
+                if armed_at is None:
+                    assert now - start < patience, f"{cmd}: nothing matching {after_writing} after {patience} s"
+                elif now - armed_at >= seconds:
+                    process.kill()  # SIGKILL
+                    killed = True
+                    break
+                time.sleep(0.02)
+        finally:
+            if process.poll() is None:
+                process.kill()
+            process.wait()
+        end = time.time()
+        stderr.seek(0)
+        tail = stderr.read()[-3000:].decode(errors="replace")
+    return Watched(killed, process.returncode, math.nan if armed_at is None else end - armed_at, tail)
 
 
 def _written_since(folder: Path, pattern: str, start: float) -> bool:

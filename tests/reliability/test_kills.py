@@ -3,8 +3,10 @@
 The moments count from the command's first checkpoint of that start (``state.json`` of a
 collection, ``checkpoint.pt`` of a training run, the export's temporary file), so every kill
 lands in the work and each rerun resumes from what the killed one saved. The default part
-kills each command once (the export twice); ``pytest -m slow`` runs the kill loops (at least
-five seeded random moments per command) and the kills during SRTD+ID's embedding and agent stages.
+kills each command once (the export twice); ``pytest -m slow`` runs the kill loops (five seeded
+random moments per command, each 2-15% of the work that the uninterrupted run did after its first
+checkpoint, so that they fit any machine's speed) and the kills during SRTD+ID's embedding and
+agent stages.
 """
 
 import json
@@ -12,7 +14,7 @@ import random
 
 import pytest
 
-from tests.reliability.conftest import checksums, command, kill_after, leftovers, run_ok
+from tests.reliability.conftest import checksums, command, kill_after, leftovers, run_ok, seconds_of_work
 
 SCRIPTED = ["behavior=scripted", "tasks=[reach-v3,drawer-close-v3]"]
 SAC = ["behavior=sac", "tasks=[reach-v3]", "scale.sac.total_steps=700", "scale.sac.checkpoint_every=100"]
@@ -48,12 +50,17 @@ def test_collect_killed_once_gives_the_uninterrupted_datasets(tmp_path, behavior
     assert not leftovers(tmp_path / "run" / "data")
 
 
+def _moments(rng, work):
+    """Five kill moments, each 2-15% of ``work`` seconds into a start's work: together they leave its end to the rerun."""
+    return [rng.uniform(0.02, 0.15) * work for _ in range(5)]
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("behavior", [SCRIPTED_ALL_LEVELS, SAC], ids=["scripted", "sac"])
 def test_collect_kill_loop(tmp_path, behavior):
     rng = random.Random(0)
-    run_ok(_collect(tmp_path / "ref", *behavior))
-    moments = [rng.uniform(0.1, 3.0 if behavior is SAC else 1.0) for _ in range(5)]
+    moments = _moments(rng, seconds_of_work(_collect(tmp_path / "ref", *behavior),
+                                            after_writing=_collection_progress(tmp_path / "ref")))
     assert _kill_loop(_collect(tmp_path / "run", *behavior), moments, _collection_progress(tmp_path / "run")) >= 3
     assert checksums(tmp_path / "run" / "data") == checksums(tmp_path / "ref" / "data")
     assert not leftovers(tmp_path / "run" / "data")
@@ -114,9 +121,10 @@ def test_train_killed_once_resumes_to_the_same_end(store, references, tmp_path, 
 @pytest.mark.parametrize("method", ["td3bc", "srtd_id"])
 def test_train_kill_loop(store, tmp_path, method):
     rng = random.Random(1)
-    run_ok(_train(store, tmp_path / "ref", method, updates=1500))
+    work = seconds_of_work(_train(store, tmp_path / "ref", method, updates=1500),
+                           after_writing=(tmp_path / "ref", "checkpoint.pt"))
     cmd = _train(store, tmp_path / "run", method, updates=1500)
-    assert _kill_loop(cmd, [rng.uniform(0.2, 3.0) for _ in range(5)], (tmp_path / "run", "checkpoint.pt")) >= 3
+    assert _kill_loop(cmd, _moments(rng, work), (tmp_path / "run", "checkpoint.pt")) >= 3
     _check_train(tmp_path / "ref", tmp_path / "run")
 
 
