@@ -43,6 +43,8 @@ def seconds_of_work(cmd: list[str], *, after_writing: tuple[Path, str], cwd: Pat
 
 @dataclass
 class Watched:
+    """What one start of a command did: killed or not, its exit status, how long it worked, its stderr's end."""
+
     killed: bool
     returncode: int
     armed_for: float  # seconds from the first matching write (or the start) to the end; nan: no such write
