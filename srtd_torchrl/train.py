@@ -136,11 +136,11 @@ def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> Trainin
                           action_dim=mix.action_dim, normalizer=normalizer).to(device)
     env_kwargs = {k: cfg.env[k] for k in ("max_episode_steps", "reward_transform", "benchmark_seed")}
     evaluator = SuiteEvaluator(mix.suite, tasks=list(mix.assignment), env_kwargs=env_kwargs, seed=int(cfg.seed),
-                               episodes_per_task=int(cfg.scale.train.eval_episodes))
+                               episodes_per_task=int(cfg.scale.train.eval_episodes), progress=progress)
     zero_shot = None
     if cfg.zero_shot:
         zero_shot = SuiteEvaluator(cfg.zero_shot, env_kwargs=env_kwargs, seed=int(cfg.seed),
-                                   episodes_per_task=int(cfg.scale.train.eval_episodes))
+                                   episodes_per_task=int(cfg.scale.train.eval_episodes), progress=progress)
     return TrainingSetup(mix, conditioning, buffer, method, evaluator, updates_for(cfg), device, zero_shot,
                          0 if imagined is None else imagined.batch_size[0], imagination)
 

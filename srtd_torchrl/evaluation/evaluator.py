@@ -29,12 +29,15 @@ import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModuleBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
+from tqdm import tqdm
 
 from srtd_torchrl.conditioning import TaskContext
 from srtd_torchrl.device import module_device
 from srtd_torchrl.envs.metaworld_env import NUM_CONFIGURATIONS
 from srtd_torchrl.envs.suites import Suite, get_suite
 from srtd_torchrl.modules import TASK_CONTEXT
+
+PROGRESS_DELAY_S = 5.0  # a bar shows only once building the envs or evaluating has taken this long
 
 
 @dataclass(frozen=True)
@@ -95,14 +98,18 @@ class SuiteEvaluator:
         episodes_per_task: episodes per task, on configurations 0, 1, ... (paper: 50).
         env_kwargs: forwarded to the suite's envs (``max_episode_steps``, ``reward_transform``...).
         seed: seed of the envs' own randomness.
+        progress: show a bar (episodes, rate, ETA) when building the envs or evaluating takes longer
+            than a few seconds, as an MT50 evaluator or a paper-scale evaluation does.
     """
 
     def __init__(self, suite: str | Suite, *, tasks: Sequence[str] | None = None, episodes_per_task: int = 50,
-                 env_kwargs: dict[str, Any] | None = None, seed: int = 0) -> None:
+                 env_kwargs: dict[str, Any] | None = None, seed: int = 0, progress: bool = False) -> None:
         self.suite = get_suite(suite) if isinstance(suite, str) else suite
         self.tasks = list(self.suite.tasks if tasks is None else tasks)
         self.episodes_per_task = episodes_per_task
-        self.envs = [self.suite.make_env(task, **(env_kwargs or {})) for task in self.tasks]
+        self.progress = progress
+        self.envs = [self.suite.make_env(task, **(env_kwargs or {}))
+                     for task in self._bar(self.tasks, f"{self.suite.name} envs", "env")]
         self.task_ids = torch.tensor([self.suite.task_id(t) for t in self.tasks])
         self.seed = seed
 
@@ -119,7 +126,7 @@ class SuiteEvaluator:
         anywhere = np.zeros(n)
         returns = np.zeros(n)
         with set_exploration_type(ExplorationType.DETERMINISTIC):
-            for episode in range(self.episodes_per_task):
+            for episode in self._bar(range(self.episodes_per_task), f"eval {self.suite.name}", "episode"):
                 options = {"config_index": episode % NUM_CONFIGURATIONS}
                 obs = torch.as_tensor(np.stack([env.reset(seed=self.seed + episode, options=options)[0]
                                                 for env in self.envs]))
@@ -149,6 +156,10 @@ class SuiteEvaluator:
         return EvaluationResult(tuple(
             TaskScore(task, k, last[i] / k, anywhere[i] / k, returns[i] / k) for i, task in enumerate(self.tasks)
         ))
+
+    def _bar(self, items: Sequence, description: str, unit: str) -> tqdm:
+        return tqdm(items, desc=description, unit=unit, leave=False, delay=PROGRESS_DELAY_S,
+                    disable=not self.progress, dynamic_ncols=True)
 
     def close(self) -> None:
         for env in self.envs:

@@ -56,3 +56,21 @@ def test_every_task_sees_its_own_one_hot_and_configurations():
     assert [env.config_index for env in evaluator.envs] == [1, 1]
     assert np.isfinite(evaluator.evaluate(TensorDictModule(record, ["observation", "task_context"], ["action"]),
                                           OneHotConditioning(num_tasks=10).online()).mean_return)
+
+
+def test_progress_shows_a_bar_once_building_or_evaluating_takes_long(monkeypatch, capsys):
+    import srtd_torchrl.evaluation.evaluator as module
+
+    zero = TensorDictModule(lambda obs, ctx: torch.zeros(obs.shape[0], 4), ["observation", "task_context"], ["action"])
+
+    def build_and_evaluate(progress):
+        evaluator = SuiteEvaluator("mt10", tasks=TASKS, episodes_per_task=2, env_kwargs={"max_episode_steps": 3},
+                                   progress=progress)
+        evaluator.evaluate(zero, OneHotConditioning(num_tasks=10).online())
+        return capsys.readouterr().err
+
+    assert build_and_evaluate(True) == ""  # quicker than the delay
+    monkeypatch.setattr(module, "PROGRESS_DELAY_S", 0.0)  # as if each step took longer than it
+    shown = build_and_evaluate(True)
+    assert "mt10 envs" in shown and "2/2" in shown and "eval mt10" in shown and "episode" in shown
+    assert build_and_evaluate(False) == ""
