@@ -79,8 +79,8 @@ def _read(path: Path, task: str, benchmark_seed: int) -> tuple | None:
     try:
         kept = json.loads(path.read_text())
         datas = [base64.b64decode(text, validate=True) for text in kept["configurations"]]
-        problem = next((f"{key}: got {kept[key]!r}, expected {want!r}" for key, want in
-                        (("task", task), ("benchmark_seed", benchmark_seed), ("sha256", _checksum(datas)))
+        expected = {"task": task, "benchmark_seed": benchmark_seed, "sha256": _checksum(datas)}
+        problem = next((f"{key}: got {kept[key]!r}, expected {want!r}" for key, want in expected.items()
                         if kept[key] != want), None)
         if problem is None and len(datas) != NUM_CONFIGURATIONS:
             problem = f"configurations: got {len(datas)}, expected {NUM_CONFIGURATIONS}"
@@ -98,6 +98,8 @@ def _write(path: Path, task: str, benchmark_seed: int, configurations: tuple) ->
     datas = [configuration.data for configuration in configurations]
     payload = {"task": task, "benchmark_seed": benchmark_seed, "sha256": _checksum(datas),
                "configurations": [base64.b64encode(data).decode() for data in datas]}
+    # a unique temporary name, not data.metadata's temporary_sibling, which removes the temporary
+    # files of other writers: several processes may draw one task at once
     tmp = None
     try:
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -39,7 +39,6 @@ def _collection_progress(root):
     return root / "data" / ".collect", "**/state.json"
 
 
-
 @pytest.mark.parametrize("behavior", [SCRIPTED, SAC], ids=["scripted", "sac"])
 def test_collect_killed_once_gives_the_uninterrupted_datasets(tmp_path, behavior):
     run_ok(_collect(tmp_path / "ref", *behavior))
