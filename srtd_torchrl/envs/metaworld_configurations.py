@@ -18,10 +18,12 @@ Example:
 from __future__ import annotations
 
 import base64
+import contextlib
 import hashlib
 import json
 import os
-import tempfile
+import secrets
+import time
 import warnings
 from functools import cache
 from importlib import metadata
@@ -31,6 +33,7 @@ from srtd_torchrl.errors import EnvError
 
 NUM_CONFIGURATIONS = 50  # Meta-World's fixed goal/object positions per task
 CACHE_VARIABLE = "SRTD_TORCHRL_CACHE"
+STALE_TEMPORARY_S = 600.0  # a temporary file this old belongs to a writer that was killed
 
 
 class ConfigurationCacheWarning(UserWarning):
@@ -98,18 +101,28 @@ def _write(path: Path, task: str, benchmark_seed: int, configurations: tuple) ->
     datas = [configuration.data for configuration in configurations]
     payload = {"task": task, "benchmark_seed": benchmark_seed, "sha256": _checksum(datas),
                "configurations": [base64.b64encode(data).decode() for data in datas]}
-    # a unique temporary name, not data.metadata's temporary_sibling, which removes the temporary
-    # files of other writers: several processes may draw one task at once
-    tmp = None
+    # a name of its own, not data.metadata's temporary_sibling, which removes the temporary files
+    # of other writers: several processes may draw one task at once
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{secrets.token_hex(4)}")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        handle, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.tmp-")
-        with os.fdopen(handle, "w") as out:
+        _remove_stale_temporaries(path)
+        with open(tmp, "x") as out:  # the user's umask decides who may read it, as for any cache
             json.dump(payload, out)
         os.replace(tmp, path)  # concurrent writers of one draw write the same content
     except OSError as err:  # the run goes on without keeping them
         warnings.warn(f"{path.parent}: cannot keep Meta-World configurations there ({err}); set {CACHE_VARIABLE} "
                       "to a writable folder, or to '' to keep none", ConfigurationCacheWarning, stacklevel=3)
     finally:
-        if tmp is not None:
-            Path(tmp).unlink(missing_ok=True)
+        with contextlib.suppress(OSError):  # gone after the rename, or never made
+            tmp.unlink()
+
+
+def _remove_stale_temporaries(path: Path) -> None:
+    """Delete the temporary files of writers killed mid-write (a write takes milliseconds)."""
+    for stale in path.parent.glob(f".{path.name}.tmp-*"):
+        try:
+            if time.time() - stale.stat().st_mtime > STALE_TEMPORARY_S:
+                stale.unlink()
+        except FileNotFoundError:  # its writer, or another cleaner, got there first
+            pass

@@ -1,5 +1,8 @@
 import json
+import os
 import re
+import stat
+import time
 from types import SimpleNamespace
 
 import metaworld
@@ -118,3 +121,24 @@ def test_the_folder_is_named_by_the_metaworld_version(draws, tmp_path, monkeypat
     task_configurations.cache_clear()
     task_configurations("reach-v3")
     assert len(draws) == 2 and (tmp_path / "metaworld-9.9.9" / "reach-v3-seed0.json").exists()
+
+
+def test_the_kept_file_is_readable_as_the_umask_allows(draws, tmp_path):
+    previous = os.umask(0o022)
+    try:
+        task_configurations("reach-v3")
+    finally:
+        os.umask(previous)
+    assert stat.S_IMODE(kept_file(tmp_path).stat().st_mode) == 0o644
+
+
+def test_a_killed_writers_temporary_file_is_removed_and_a_live_ones_kept(draws, tmp_path):
+    folder = tmp_path / f"metaworld-{module.metadata.version('metaworld')}"
+    folder.mkdir()
+    killed, live = folder / ".reach-v3-seed0.json.tmp-1-aa", folder / ".reach-v3-seed0.json.tmp-2-bb"
+    killed.write_text("{")
+    live.write_text("{")
+    old = time.time() - module.STALE_TEMPORARY_S - 1
+    os.utime(killed, (old, old))
+    task_configurations("reach-v3")
+    assert not killed.exists() and live.exists() and kept_file(tmp_path).exists()
