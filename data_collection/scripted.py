@@ -59,37 +59,36 @@ def run_scripted(
     stream.truncate(state.chunks)
     levels = list(cfg.noise_levels)
     steps = env.max_episode_steps
-    bar = tqdm(total=len(levels) * cfg.episodes_per_level * steps, initial=state.num_timesteps,
-               unit="step", desc=f"{task} scripted", dynamic_ncols=True)
-    action_dim = env.action_space.shape[0]
-    for level_index in range(state.chunks, len(levels)):
-        noise = levels[level_index]
-        entry = state.add(
-            name="random" if noise is None else f"scripted-noise-{noise}", kind="snapshot",
-            training_step=state.num_timesteps, noise=noise, episodes_before=state.episodes,
-        )
-        score = evaluate_policy(eval_env, scripted_policy(task, entry, action_dim=action_dim, seed=state.seed),
-                                episodes=cfg.eval_episodes)
-        entry.record_score(score)
-        episodes = []
-        for _ in range(cfg.episodes_per_level):
-            policy = scripted_policy(task, entry, action_dim=action_dim, seed=state.seed * 100_003 + state.episodes)
-            episode = record_episode(env, policy, behavior_id=entry.id, seed=state.seed,
-                                     options={"episode_index": state.episodes})
-            episodes.append(episode)
-            state.episodes += 1
-            state.num_timesteps += episode.batch_size[0]
-            if state.medium_id is None and bool(episode["next", "success"].any()):
-                state.medium_id, state.medium_met, state.medium_episode = entry.id, True, state.episodes
-            bar.update(episode.batch_size[0])
-        bar.set_postfix(level=entry.name, success=f"{score.success_rate:.2f}")
-        state.chunks = stream.append(episodes)
-        if state.expert_id is None and score.success_rate >= cfg.expert_success:
-            state.expert_id, state.expert_met = entry.id, True
-        save()
-        if state.expert_met:
-            break
-    bar.close()
+    with tqdm(total=len(levels) * cfg.episodes_per_level * steps, initial=state.num_timesteps,
+              unit="step", desc=f"{task} scripted", dynamic_ncols=True) as bar:
+        action_dim = env.action_space.shape[0]
+        for level_index in range(state.chunks, len(levels)):
+            noise = levels[level_index]
+            entry = state.add(
+                name="random" if noise is None else f"scripted-noise-{noise}", kind="snapshot",
+                training_step=state.num_timesteps, noise=noise, episodes_before=state.episodes,
+            )
+            score = evaluate_policy(eval_env, scripted_policy(task, entry, action_dim=action_dim, seed=state.seed),
+                                    episodes=cfg.eval_episodes)
+            entry.record_score(score)
+            episodes = []
+            for _ in range(cfg.episodes_per_level):
+                policy = scripted_policy(task, entry, action_dim=action_dim, seed=state.seed * 100_003 + state.episodes)
+                episode = record_episode(env, policy, behavior_id=entry.id, seed=state.seed,
+                                         options={"episode_index": state.episodes})
+                episodes.append(episode)
+                state.episodes += 1
+                state.num_timesteps += episode.batch_size[0]
+                if state.medium_id is None and bool(episode["next", "success"].any()):
+                    state.medium_id, state.medium_met, state.medium_episode = entry.id, True, state.episodes
+                bar.update(episode.batch_size[0])
+            bar.set_postfix(level=entry.name, success=f"{score.success_rate:.2f}")
+            state.chunks = stream.append(episodes)
+            if state.expert_id is None and score.success_rate >= cfg.expert_success:
+                state.expert_id, state.expert_met = entry.id, True
+            save()
+            if state.expert_met:
+                break
     state.settle_criteria()
     state.finished = True
     save()

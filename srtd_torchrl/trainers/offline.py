@@ -85,22 +85,26 @@ class OfflineTrainer:
         start = self._resume()
         updates = start
         self._began = time.perf_counter()
-        bar = tqdm(total=self.total_updates, initial=start, unit="upd", desc=self.description,
-                   disable=not self.progress, dynamic_ncols=True)
-        while updates < self.total_updates:
-            losses = self.method.update(self._sample())
-            updates += 1
-            bar.update(1)
-            if updates % self.log_every == 0 or updates == self.total_updates:
-                self._last_losses = {k: float(v) for k, v in losses.items()}
-                self._log(self._last_losses, updates)
-                bar.set_postfix({k.removeprefix("loss_"): f"{v:.3g}" for k, v in self._last_losses.items()})
-            if self.eval_every and self.evaluate and updates % self.eval_every == 0 and updates < self.total_updates:
-                self._evaluate(updates)
-            if updates % self.checkpoint_every == 0 or updates == self.total_updates:
-                self._checkpoint(updates)
-        bar.close()
+        with tqdm(total=self.total_updates, initial=start, unit="upd", desc=self.description,
+                  disable=not self.progress, dynamic_ncols=True) as bar:
+            while updates < self.total_updates:
+                losses = self.method.update(self._sample())
+                updates += 1
+                bar.update(1)
+                if updates % self.log_every == 0 or updates == self.total_updates:
+                    self._last_losses = {k: float(v) for k, v in losses.items()}
+                    self._log(self._last_losses, updates)
+                    bar.set_postfix({k.removeprefix("loss_"): f"{v:.3g}" for k, v in self._last_losses.items()})
+                if self._evaluation_due(updates):
+                    self._evaluate(updates)
+                if updates % self.checkpoint_every == 0 or updates == self.total_updates:
+                    self._checkpoint(updates)
         return TrainingOutcome(updates, self._train_time_s(), start, dict(self._last_losses), self.evaluations)
+
+    def _evaluation_due(self, updates: int) -> bool:
+        """An evaluation every ``eval_every`` updates; the run's final one is left to the caller."""
+        return bool(self.eval_every and self.evaluate and updates % self.eval_every == 0
+                    and updates < self.total_updates)
 
     def _train_time_s(self) -> float:
         return self._earlier_time_s + time.perf_counter() - self._began

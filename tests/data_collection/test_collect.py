@@ -6,6 +6,7 @@ import tempfile
 import numpy as np
 import pytest
 import torch
+from tqdm import tqdm
 
 from data_collection.collect import run_collection
 from data_collection.state import CollectionState
@@ -103,8 +104,9 @@ def test_an_interrupted_scripted_run_resumes_to_the_same_datasets(collect_cfg, t
 
     monkeypatch.setattr(scripted.EpisodeStream, "append", killed_after_first_level)
     cfg = collect_cfg("behavior=scripted", "tasks=[reach-v3]")
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(KeyboardInterrupt) as killed:  # its traceback keeps an unclosed bar alive
         run_collection(cfg)
+    assert killed.traceback and not [bar for bar in tqdm._instances if bar.desc == "reach-v3 scripted"]
     monkeypatch.setattr(scripted.EpisodeStream, "append", original)
     state = json.loads((tmp_path / "data/.collect/mt10/reach-v3/scripted-seed0/state.json").read_text())
     assert state["chunks"] == 1 and not state["finished"]

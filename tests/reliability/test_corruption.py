@@ -3,6 +3,7 @@
 import os
 
 import pytest
+from tqdm import tqdm
 
 from srtd_torchrl.data import load_dataset
 from srtd_torchrl.errors import DatasetError
@@ -89,6 +90,7 @@ def test_a_damaged_sac_checkpoint_is_named_on_resume(tmp_path, damage, part):
             run_collection(cfg)
     finally:
         sac._SacRun.checkpoint = original
+    assert not [bar for bar in tqdm._instances if bar.desc == "reach-v3 sac"]  # the interrupted bar was closed
     work = tmp_path / ".collect/mt10/reach-v3/sac-seed0"
     target = work / json.loads((work / "state.json").read_text())["checkpoint"][part]
     DAMAGES[damage](target)

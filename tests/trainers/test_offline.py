@@ -7,6 +7,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 from torch import nn
+from tqdm import tqdm
 
 from srtd_torchrl.data.buffer import memmap_buffer
 from srtd_torchrl.methods.base import Learner, OfflineMethod
@@ -34,8 +35,9 @@ def test_interrupted_run_resumes_to_the_same_end(store, tmp_path, monkeypatch, m
         return original(self, batch)
 
     monkeypatch.setattr(OfflineMethod, "update", killed_at_25)
-    with pytest.raises(KeyboardInterrupt):
-        run_training(cfg, tmp_path / "run", progress=False)
+    with pytest.raises(KeyboardInterrupt) as killed:  # its traceback keeps an unclosed bar alive
+        run_training(cfg, tmp_path / "run", progress=True)
+    assert killed.traceback and not [bar for bar in tqdm._instances if bar.unit == "upd"]
     monkeypatch.setattr(OfflineMethod, "update", original)
     rows = (tmp_path / "run/logs/scalars/loss_qvalue.csv").read_text().splitlines()
     assert len(rows) == 25  # logged past the checkpoint at 20
