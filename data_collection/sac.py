@@ -203,24 +203,7 @@ def run_sac(
     """Train (or resume) the task's SAC agent, advancing ``state`` until expert or budget."""
     run = _SacRun(task=task, make_env=make_env, work_dir=work_dir, state=state, cfg=cfg, save=save)
     try:
-        vec_env = DummyVecEnv([make_env])
-        if state.checkpoint:
-            model = _load_checkpoint(work_dir, state.checkpoint, vec_env)
-        else:
-            model = SAC("MlpPolicy", vec_env, seed=state.seed, device="cpu", verbose=0, tensorboard_log=None,
-                        **dict(cfg.hyperparameters))
-        # Without a logger of its own, every learn() call makes an empty $TMPDIR/SB3-<time> folder;
-        # the collection's progress bar and state.json already say what SB3's logger would.
-        model.set_logger(Logger(folder=None, output_formats=[]))
-        vec_env.seed(state.seed)
-        vec_env.set_options({"episode_index": state.episodes})
-        if state.checkpoint.get("rng"):
-            # SAC.load reseeds the global RNGs; put back where the killed run was, so the resumed
-            # run continues exactly as an uninterrupted one would have.
-            try:
-                _restore_global_rng_state(torch.load(work_dir / state.checkpoint["rng"], weights_only=False))
-            except Exception as err:  # torch raises several types for a damaged file
-                raise DatasetError(work_dir / state.checkpoint["rng"], None, f"unreadable RNG state ({err})") from None
+        model = _sac_model(make_env=make_env, work_dir=work_dir, state=state, cfg=cfg)
         remaining = cfg.total_steps - state.num_timesteps
         if remaining > 0 and not run.stop:
             model.learn(total_timesteps=remaining, reset_num_timesteps=False, callback=_Recorder(run),
@@ -233,3 +216,26 @@ def run_sac(
     state.settle_criteria()
     state.finished = True
     save()
+
+
+def _sac_model(*, make_env: Callable[[], gym.Env], work_dir: Path, state: CollectionState, cfg: DictConfig) -> SAC:
+    """A new SAC agent, or the one of ``state``'s checkpoint with the global RNGs where it left them."""
+    vec_env = DummyVecEnv([make_env])
+    if state.checkpoint:
+        model = _load_checkpoint(work_dir, state.checkpoint, vec_env)
+    else:
+        model = SAC("MlpPolicy", vec_env, seed=state.seed, device="cpu", verbose=0, tensorboard_log=None,
+                    **dict(cfg.hyperparameters))
+    # Without a logger of its own, every learn() call makes an empty $TMPDIR/SB3-<time> folder;
+    # the collection's progress bar and state.json already say what SB3's logger would.
+    model.set_logger(Logger(folder=None, output_formats=[]))
+    vec_env.seed(state.seed)
+    vec_env.set_options({"episode_index": state.episodes})
+    if state.checkpoint.get("rng"):
+        # SAC.load reseeds the global RNGs; put back where the killed run was, so the resumed
+        # run continues exactly as an uninterrupted one would have.
+        try:
+            _restore_global_rng_state(torch.load(work_dir / state.checkpoint["rng"], weights_only=False))
+        except Exception as err:  # torch raises several types for a damaged file
+            raise DatasetError(work_dir / state.checkpoint["rng"], None, f"unreadable RNG state ({err})") from None
+    return model

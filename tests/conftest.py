@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 import torch
 from tensordict import TensorDict
+from tqdm import tqdm
 
 from srtd_torchrl.data import BehaviorPolicy, DatasetMetadata, DatasetStore
 from srtd_torchrl.envs import get_suite
@@ -21,6 +22,11 @@ def configurations_kept_in_the_session_folder(tmp_path_factory):
     with pytest.MonkeyPatch.context() as patch:
         patch.setenv(CACHE_VARIABLE, str(tmp_path_factory.mktemp("cache")))
         yield
+
+
+def open_bars() -> list[tqdm]:
+    """The progress bars that are still open (a closed bar leaves tqdm's register of instances)."""
+    return list(tqdm._instances)
 
 
 def synthetic_episode(length: int, *, seed: int, obs_dim: int = OBS_DIM, act_dim: int = ACT_DIM,

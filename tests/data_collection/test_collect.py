@@ -6,7 +6,6 @@ import tempfile
 import numpy as np
 import pytest
 import torch
-from tqdm import tqdm
 
 from data_collection.collect import run_collection
 from data_collection.state import CollectionState
@@ -14,6 +13,7 @@ from srtd_torchrl.data import QUALITIES
 from srtd_torchrl.envs import get_suite
 from srtd_torchrl.envs.relabel import MetaWorldRelabeller
 from srtd_torchrl.errors import SrtdError
+from tests.conftest import open_bars
 
 TASKS = "tasks=[reach-v3,drawer-close-v3]"
 
@@ -106,7 +106,7 @@ def test_an_interrupted_scripted_run_resumes_to_the_same_datasets(collect_cfg, t
     cfg = collect_cfg("behavior=scripted", "tasks=[reach-v3]")
     with pytest.raises(KeyboardInterrupt) as killed:  # its traceback keeps an unclosed bar alive
         run_collection(cfg)
-    assert killed.traceback and not [bar for bar in tqdm._instances if bar.desc == "reach-v3 scripted"]
+    assert killed.traceback and not [bar for bar in open_bars() if bar.desc == "reach-v3 scripted"]
     monkeypatch.setattr(scripted.EpisodeStream, "append", original)
     state = json.loads((tmp_path / "data/.collect/mt10/reach-v3/scripted-seed0/state.json").read_text())
     assert state["chunks"] == 1 and not state["finished"]

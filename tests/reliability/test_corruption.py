@@ -3,13 +3,12 @@
 import os
 
 import pytest
-from tqdm import tqdm
 
 from srtd_torchrl.data import load_dataset
 from srtd_torchrl.errors import DatasetError
 from srtd_torchrl.train import run_training
 from srtd_torchrl.trainers.checkpoint import CheckpointError
-from tests.conftest import write_synthetic
+from tests.conftest import open_bars, write_synthetic
 from tests.train_fixtures import synthetic_mt10_store, train_cfg
 
 
@@ -90,7 +89,7 @@ def test_a_damaged_sac_checkpoint_is_named_on_resume(tmp_path, damage, part):
             run_collection(cfg)
     finally:
         sac._SacRun.checkpoint = original
-    assert not [bar for bar in tqdm._instances if bar.desc == "reach-v3 sac"]  # the interrupted bar was closed
+    assert not [bar for bar in open_bars() if bar.desc == "reach-v3 sac"]  # the interrupted bar was closed
     work = tmp_path / ".collect/mt10/reach-v3/sac-seed0"
     target = work / json.loads((work / "state.json").read_text())["checkpoint"][part]
     DAMAGES[damage](target)

@@ -7,13 +7,13 @@ import pytest
 import torch
 from tensordict import TensorDict
 from torch import nn
-from tqdm import tqdm
 
 from srtd_torchrl.data.buffer import memmap_buffer
 from srtd_torchrl.methods.base import Learner, OfflineMethod
 from srtd_torchrl.train import run_training
 from srtd_torchrl.trainers import OfflineTrainer
 from srtd_torchrl.trainers.checkpoint import CheckpointError
+from tests.conftest import open_bars
 from tests.train_fixtures import synthetic_mt10_store, train_cfg
 
 
@@ -37,7 +37,7 @@ def test_interrupted_run_resumes_to_the_same_end(store, tmp_path, monkeypatch, m
     monkeypatch.setattr(OfflineMethod, "update", killed_at_25)
     with pytest.raises(KeyboardInterrupt) as killed:  # its traceback keeps an unclosed bar alive
         run_training(cfg, tmp_path / "run", progress=True)
-    assert killed.traceback and not [bar for bar in tqdm._instances if bar.unit == "upd"]
+    assert killed.traceback and not [bar for bar in open_bars() if bar.unit == "upd"]
     monkeypatch.setattr(OfflineMethod, "update", original)
     rows = (tmp_path / "run/logs/scalars/loss_qvalue.csv").read_text().splitlines()
     assert len(rows) == 25  # logged past the checkpoint at 20
