@@ -1,8 +1,13 @@
-"""Env steps/s of every MT10 and drone task, the wall time of one MT10 evaluation, and of getting MT10's configurations.
+"""Env steps/s of every MT10 and drone task, the wall time of one MT10 evaluation, and two start-up costs.
 
-The last is the start-up cost that ``srtd_torchrl.envs.metaworld_configurations`` removes: the
-seconds to get the 50 configurations of each MT10 task drawn by Meta-World (what every process
-paid before they were kept on disk), then read back from the kept files as the next process does.
+The start-up costs are the ones the package removes:
+
+* getting MT10's configurations (``srtd_torchrl.envs.metaworld_configurations``): the seconds to
+  get the 50 configurations of each MT10 task drawn by Meta-World (what every process paid
+  before they were kept on disk), then read back from the kept files as the next process does;
+* making MT10's envs (``srtd_torchrl.envs.metaworld_models``): the seconds to make one env of
+  each task as Meta-World does (``ALL_V3_ENVIRONMENTS[task]()``, a compile of its XML each time),
+  then on a copy of the compiled model, the first time in a process (which compiles) and after.
 
 Random actions, one env at a time, after a warm-up episode. Prints a table and writes
 ``benchmarks/results/env_steps-<date>.json``.
@@ -23,6 +28,7 @@ import time
 from pathlib import Path
 from unittest import mock
 
+import metaworld
 import numpy as np
 import torch
 from tensordict.nn import TensorDictModule
@@ -30,6 +36,7 @@ from tensordict.nn import TensorDictModule
 from srtd_torchrl.conditioning import OneHotConditioning
 from srtd_torchrl.envs import get_suite
 from srtd_torchrl.envs.metaworld_configurations import CACHE_VARIABLE, task_configurations
+from srtd_torchrl.envs.metaworld_models import compiled_model, new_metaworld_env
 from srtd_torchrl.evaluation import SuiteEvaluator
 from srtd_torchrl.versions import package_versions
 
@@ -64,6 +71,21 @@ def configuration_seconds(suite_name: str) -> dict[str, float]:
     return seconds
 
 
+def construction_seconds(suite_name: str) -> dict[str, float]:
+    """Seconds to make one Meta-World env of each task: Meta-World's way, then on copies (first time, and after)."""
+    tasks = get_suite(suite_name).tasks
+    seconds = {}
+    for how, make in (("metaworld_s", lambda task: metaworld.env_dict.ALL_V3_ENVIRONMENTS[task]()),
+                      ("first_copy_s", new_metaworld_env), ("copy_s", new_metaworld_env)):
+        if how == "first_copy_s":
+            compiled_model.cache_clear()  # as a new process
+        start = time.perf_counter()
+        for task in tasks:
+            make(task).close()
+        seconds[how] = time.perf_counter() - start
+    return seconds
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=1000)
@@ -85,18 +107,23 @@ def main() -> None:
     evaluator.evaluate(zero, OneHotConditioning(num_tasks=10).online())
     eval_seconds = time.perf_counter() - start
     configurations = configuration_seconds("mt10")
+    construction = construction_seconds("mt10")
     print("\n| suite | task | env steps/s |\n|---|---|---|")
     for row in rows:
         print(f"| {row['suite']} | {row['task']} | {row['steps_per_s']:.0f} |")
     print(f"\nMT10 evaluation, {args.eval_episodes} episodes x 10 tasks x 200 steps: {eval_seconds:.1f} s")
     print(f"MT10's configurations: drawn {configurations['drawn_s']:.2f} s, read from the kept files "
           f"{configurations['read_s']:.3f} s ({configurations['drawn_s'] / configurations['read_s']:.0f}x)")
+    print(f"MT10's envs, one per task: Meta-World's way {construction['metaworld_s']:.2f} s, on copies of compiled "
+          f"models {construction['first_copy_s']:.2f} s the first time in a process, {construction['copy_s']:.2f} s "
+          f"after ({construction['metaworld_s'] / construction['copy_s']:.0f}x)")
     stamp = datetime.datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
     args.output_dir.mkdir(parents=True, exist_ok=True)
     out = args.output_dir / f"env_steps-{stamp}.json"
     tmp = out.with_name(f".{out.name}.tmp")
     tmp.write_text(json.dumps({"rows": rows, "mt10_eval_seconds": eval_seconds,
-                               "mt10_configuration_seconds": configurations, "eval_episodes": args.eval_episodes,
+                               "mt10_configuration_seconds": configurations, "mt10_construction_seconds": construction,
+                               "eval_episodes": args.eval_episodes,
                                "steps": args.steps, "cpu_count": os.cpu_count(), "machine": platform.machine(),
                                "package_versions": package_versions(), "date": stamp}, indent=2))
     tmp.replace(out)

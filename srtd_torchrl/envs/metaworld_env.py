@@ -32,6 +32,7 @@ import gymnasium as gym
 import numpy as np
 
 from srtd_torchrl.envs.metaworld_configurations import NUM_CONFIGURATIONS, task_configurations
+from srtd_torchrl.envs.metaworld_models import new_metaworld_env
 from srtd_torchrl.envs.rewards import make_reward_transform
 from srtd_torchrl.errors import EnvError
 
@@ -81,9 +82,7 @@ class MetaWorldTaskEnv(gym.Env):
         self.reward_transform = make_reward_transform(reward_transform)
         self.configurations = task_configurations(task, benchmark_seed)
 
-        import metaworld
-
-        self._inner = metaworld.env_dict.ALL_V3_ENVIRONMENTS[task]()
+        self._inner = new_metaworld_env(task)
         self._inner.max_path_length = max(METAWORLD_PATH_LIMIT, max_episode_steps)
         self._inner.set_task(self.configurations[0])
         self._config_index = 0

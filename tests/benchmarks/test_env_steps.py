@@ -22,3 +22,5 @@ def test_benchmark_prints_every_task_and_writes_json(tmp_path):
     assert all(r["steps_per_s"] > 0 and f"| {r['task']} |" in done.stdout for r in report["rows"])
     assert report["mt10_eval_seconds"] > 0 and set(report["mt10_configuration_seconds"]) == {"drawn_s", "read_s"}
     assert "MT10's configurations: drawn" in done.stdout
+    assert set(report["mt10_construction_seconds"]) == {"metaworld_s", "first_copy_s", "copy_s"}
+    assert "MT10's envs, one per task: Meta-World's way" in done.stdout

@@ -1,3 +1,5 @@
+from functools import partial
+
 import numpy as np
 import torch
 from tensordict.nn import TensorDictModule
@@ -70,7 +72,9 @@ def test_progress_shows_a_bar_once_building_or_evaluating_takes_long(monkeypatch
         return capsys.readouterr().err
 
     assert build_and_evaluate(True) == ""  # quicker than the delay
-    monkeypatch.setattr(module, "PROGRESS_DELAY_S", 0.0)  # as if each step took longer than it
+    # as if each step took longer than the delay and than tqdm's refresh interval
+    monkeypatch.setattr(module, "PROGRESS_DELAY_S", 0.0)
+    monkeypatch.setattr(module, "tqdm", partial(module.tqdm, mininterval=0.0))
     shown = build_and_evaluate(True)
     assert "mt10 envs" in shown and "2/2" in shown and "eval mt10" in shown and "episode" in shown
     assert build_and_evaluate(False) == ""
