@@ -4,9 +4,13 @@ import errno
 
 import pytest
 
-from tests.conftest import write_synthetic
+from srtd_torchrl.data import DatasetStore, load_dataset
+from srtd_torchrl.data.cli import main as data_cli
+from srtd_torchrl.errors import DatasetError, MixError, exit_on_bad_input
+from srtd_torchrl.train import prepare
+from tests.conftest import metadata_for, write_synthetic
 from tests.reliability.conftest import command
-from tests.train_fixtures import synthetic_mt10_store
+from tests.train_fixtures import synthetic_mt10_store, train_cfg
 
 
 @pytest.fixture(scope="module")
@@ -23,20 +27,26 @@ def test_mix_that_does_not_add_up(store, bad_input, tmp_path):
     bad_input(train(store, "dataset.counts.MR=6", f"hydra.run.dir={tmp_path}"), "counts: MR 6, RP 3, ME 2 adds up to 11")
 
 
-def test_unknown_quality_in_a_mix(store, bad_input, tmp_path):
-    bad_input(train(store, "+dataset.counts.GOOD=1", f"hydra.run.dir={tmp_path}"), "counts.GOOD: unknown quality")
+# srtd-train reports every SrtdError as the test above checks; these are checked in this process, without the
+# 8 s start of a command
+@pytest.mark.parametrize("override, problem", [
+    ("+dataset.counts.GOOD=1", "conf/dataset/mr5_rp3_me2.yaml: counts.GOOD: unknown quality, expected one of"),
+    ("env=drone", "conf/dataset/mr5_rp3_me2.yaml: suite: the mix is for 'mt10', the run uses env 'drone'"),
+], ids=["unknown-quality", "wrong-suite"])
+def test_a_bad_mix_is_refused_before_training(store, tmp_path, override, problem):
+    with pytest.raises(MixError) as refused:
+        prepare(train_cfg(store.root, override), tmp_path)
+    assert str(refused.value).startswith(problem)
+    assert not list(tmp_path.rglob("checkpoint.pt"))
 
 
-def test_wrong_suite_for_the_datasets(store, bad_input, tmp_path):
-    bad_input(train(store, "env=drone", f"hydra.run.dir={tmp_path}"), "the mix is for 'mt10', the run uses env 'drone'")
-
-
-def test_observation_dimension_mismatch(tmp_path, bad_input):
-    from srtd_torchrl.data import DatasetStore
-
+def test_observation_dimension_mismatch(tmp_path):
     store = synthetic_mt10_store(tmp_path / "store")
     write_synthetic(DatasetStore(store.root), "push-v3", "MR", overwrite=True, obs_dim=12, max_episode_steps=10)
-    bad_input(train(store, f"hydra.run.dir={tmp_path / 'run'}"), "observation_dim: got 12, expected 39")
+    with pytest.raises(MixError) as refused:
+        prepare(train_cfg(store.root), tmp_path / "run")
+    assert str(refused.value) == (f"{store.path('mt10', 'push-v3', 'MR') / 'dataset.json'}: observation_dim: "
+                                  "got 12, expected 39 like the rest of the mix")
 
 
 def test_nan_in_the_data(tmp_path, bad_input):
@@ -49,26 +59,22 @@ def test_nan_in_the_data(tmp_path, bad_input):
 
 
 def test_an_empty_dataset_cannot_be_written(tmp_path):
-    from srtd_torchrl.data import DatasetStore
-    from srtd_torchrl.errors import DatasetError
-    from tests.conftest import metadata_for
-
     with pytest.raises(DatasetError, match="no episodes to write"):
         DatasetStore(tmp_path).write([], metadata_for("reach-v3", "MR"))
     assert not any(tmp_path.iterdir())
 
 
-def test_a_data_root_that_is_a_file(tmp_path, bad_input):
+def test_a_data_root_that_is_a_file(tmp_path, bad_input, capsys):
     (tmp_path / "file").write_text("")
     bad_input(command("data_collection.collect", f"data_root={tmp_path / 'file'}", "behavior=scripted",
                       "tasks=[reach-v3]", f"hydra.run.dir={tmp_path / 'run'}"), "data_root: is a file")
-    bad_input(command("srtd_torchrl.data.cli", "list", str(tmp_path / "file")), "data_root: is a file")
+    assert data_cli(["list", str(tmp_path / "file")]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith("srtd-data: error: ") and "data_root: is a file" in err[0]
 
 
 def test_a_full_disk_during_a_dataset_write_loses_nothing(tmp_path, monkeypatch, capsys):
     import srtd_torchrl.data.dataset as module
-    from srtd_torchrl.data import DatasetStore, load_dataset
-    from srtd_torchrl.errors import exit_on_bad_input
 
     store = DatasetStore(tmp_path)
     old = write_synthetic(store, "reach-v3", "MR")

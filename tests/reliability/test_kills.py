@@ -3,10 +3,10 @@
 The moments count from the command's first checkpoint of that start (``state.json`` of a
 collection, ``checkpoint.pt`` of a training run, the export's temporary file), so every kill
 lands in the work and each rerun resumes from what the killed one saved. The default part
-kills each command once (the export twice); ``pytest -m slow`` runs the kill loops (five seeded
-random moments per command, each 2-15% of the work that the uninterrupted run did after its first
-checkpoint, so that they fit any machine's speed) and the kills during SRTD+ID's embedding and
-agent stages.
+kills each command once (a collection 30% into the work its uninterrupted run did after its
+first checkpoint); ``pytest -m slow`` runs the kill loops (five seeded random moments per
+command, each 2-15% of that work, so that they fit any machine's speed) and the kills during
+SRTD+ID's embedding and agent stages.
 """
 
 import json
@@ -17,10 +17,12 @@ import pytest
 from tests.reliability.conftest import checksums, command, kill_after, leftovers, run_ok, seconds_of_work
 
 SCRIPTED = ["behavior=scripted", "tasks=[reach-v3,drawer-close-v3]"]
-SAC = ["behavior=sac", "tasks=[reach-v3]", "scale.sac.total_steps=700", "scale.sac.checkpoint_every=100"]
-# every noise level of scale=small, none skipped: six checkpoints per task, enough work for five kills
+SAC = ["behavior=sac", "tasks=[reach-v3]", "scale.sac.total_steps=400", "scale.sac.checkpoint_every=100"]
+# the kill loops' runs, with work enough for five kills: every noise level of scale=small, none skipped
+# (six checkpoints per task), and 700 SAC steps
 SCRIPTED_ALL_LEVELS = [*SCRIPTED, "scale.scripted.noise_levels=[null,2.0,1.0,0.6,0.3,0.1]",
                        "scale.scripted.expert_success=1.1"]
+SAC_LONGER = ["behavior=sac", "tasks=[reach-v3]", "scale.sac.total_steps=700", "scale.sac.checkpoint_every=100"]
 
 
 def _collect(root, *extra):
@@ -41,9 +43,8 @@ def _collection_progress(root):
 
 @pytest.mark.parametrize("behavior", [SCRIPTED, SAC], ids=["scripted", "sac"])
 def test_collect_killed_once_gives_the_uninterrupted_datasets(tmp_path, behavior):
-    run_ok(_collect(tmp_path / "ref", *behavior))
-    killed = _kill_loop(_collect(tmp_path / "run", *behavior), [2.0 if behavior is SAC else 1.0],
-                        _collection_progress(tmp_path / "run"))
+    work = seconds_of_work(_collect(tmp_path / "ref", *behavior), after_writing=_collection_progress(tmp_path / "ref"))
+    killed = _kill_loop(_collect(tmp_path / "run", *behavior), [0.3 * work], _collection_progress(tmp_path / "run"))
     assert killed == 1
     assert checksums(tmp_path / "run" / "data") == checksums(tmp_path / "ref" / "data")
     assert not leftovers(tmp_path / "run" / "data")
@@ -55,7 +56,7 @@ def _moments(rng, work):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("behavior", [SCRIPTED_ALL_LEVELS, SAC], ids=["scripted", "sac"])
+@pytest.mark.parametrize("behavior", [SCRIPTED_ALL_LEVELS, SAC_LONGER], ids=["scripted", "sac"])
 def test_collect_kill_loop(tmp_path, behavior):
     rng = random.Random(0)
     moments = _moments(rng, seconds_of_work(_collect(tmp_path / "ref", *behavior),
@@ -142,9 +143,9 @@ def _check_export(reference, path):
 
 
 @pytest.mark.parametrize("moments", [
-    (0.0, 0.02),
+    (0.0,),
     pytest.param((0.0, 0.01, 0.02, 0.05, 0.1), marks=pytest.mark.slow),
-], ids=["twice", "loop"])
+], ids=["once", "loop"])
 def test_export_killed_leaves_no_partial_file(store, tmp_path, moments):
     import h5py
 
