@@ -38,8 +38,11 @@ def iqm(values: Sequence[float] | np.ndarray) -> float:
 
 def bootstrap_iqm_ci(scores: np.ndarray, *, reps: int = 2000, seed: int = 0) -> tuple[float, float, float]:
     """IQM of ``scores`` ``[runs, tasks]`` with a 95% percentile bootstrap over runs."""
+    from scipy import stats
+
     scores = np.asarray(scores, dtype=np.float64)
-    rng = np.random.default_rng(seed)
-    samples = [iqm(scores[rng.integers(0, len(scores), len(scores))]) for _ in range(reps)]
+    runs = len(scores)
+    picks = np.random.default_rng(seed).integers(0, runs, (reps, runs))  # resample r takes the runs picks[r]
+    samples = stats.trim_mean(scores[picks].reshape(reps, -1), 0.25, axis=1)  # every resample's IQM at once
     low, high = np.percentile(samples, [2.5, 97.5])
     return iqm(scores), float(low), float(high)

@@ -33,6 +33,14 @@ def test_bootstrap_interval_contains_the_iqm_and_is_seeded():
     assert bootstrap_iqm_ci(scores, reps=500, seed=1) == (value, low, high)
 
 
+def test_bootstrap_interval_is_the_percentiles_of_each_resamples_iqm():
+    scores = np.random.default_rng(2).uniform(0, 100, size=(3, 10))
+    rng = np.random.default_rng(7)
+    resampled = [iqm(scores[rng.integers(0, 3, 3)]) for _ in range(200)]
+    low, high = np.percentile(resampled, [2.5, 97.5])
+    assert bootstrap_iqm_ci(scores, reps=200, seed=7) == pytest.approx((iqm(scores), low, high), rel=1e-12)
+
+
 def test_starting_a_command_does_not_load_scipy():
     # scipy.stats adds over a second to each start of srtd-train / srtd-collect; it loads on first use.
     probe = "import sys, srtd_torchrl.train, data_collection.collect; print('scipy.stats' in sys.modules)"
