@@ -2,9 +2,15 @@
 
 Gymnasium's ``MujocoEnv`` compiles its XML file each time an env is made, 0.2 s for a Meta-World
 task on the 2-core machines here: an MT10 evaluator spends 2 s and an MT50 one 10 s compiling the
-same files again, in every training run. :func:`new_metaworld_env` gives each env its own copy of
-a model compiled once per file instead (a copy takes about 15 ms). The copy belongs to that env
-alone, so what an env changes in its model (Meta-World moves goals and objects there) stays in it.
+same files again, whenever a process builds the same task's env more than once (a sweep's runs, a
+collector's training, evaluation and dataset envs). :func:`new_metaworld_env` gives each env its
+own copy of a model compiled once per file instead (a copy takes about 15 ms). The copy belongs to
+that env alone, so what an env changes in its model (Meta-World moves goals and objects there)
+stays in it.
+
+A compiled model holds about 20 MB (Meta-World's meshes and textures), as much as each env's own
+copy. The last ``MAX_COMPILED_MODELS`` (10, one MT10's worth) are kept; building MT50's 36 files
+in turn compiles each as Meta-World's own way does, rather than keeping 0.7 GB.
 
 Example:
     >>> env = new_metaworld_env("reach-v3")
@@ -20,10 +26,12 @@ from typing import Any
 
 import mujoco
 
+MAX_COMPILED_MODELS = 10
 
-@functools.cache
+
+@functools.lru_cache(maxsize=MAX_COMPILED_MODELS)
 def compiled_model(path: str) -> mujoco.MjModel:
-    """The model of the XML file ``path``, compiled on the first call in a process; envs get copies, never it."""
+    """The model of the XML file ``path``, compiled unless it is one of the last kept; envs get copies, never it."""
     return mujoco.MjModel.from_xml_path(path)
 
 
