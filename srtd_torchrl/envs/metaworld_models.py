@@ -1,10 +1,10 @@
-"""Meta-World envs on MuJoCo models compiled once per process and copied for each env.
+"""Meta-World envs on copies of MuJoCo models compiled once and kept, rather than compiled for each env.
 
 Gymnasium's ``MujocoEnv`` compiles its XML file each time an env is made, 0.2 s for a Meta-World
 task on the 2-core machines here: an MT10 evaluator spends 2 s and an MT50 one 10 s compiling the
 same files again, whenever a process builds the same task's env more than once (a sweep's runs, a
 collector's training, evaluation and dataset envs). :func:`new_metaworld_env` gives each env its
-own copy of a model compiled once per file instead (a copy takes about 15 ms). The copy belongs to
+own copy of a model compiled once and kept instead (a copy takes about 15 ms). The copy belongs to
 that env alone, so what an env changes in its model (Meta-World moves goals and objects there)
 stays in it.
 
