@@ -74,16 +74,17 @@ def configuration_seconds(suite_name: str) -> dict[str, float]:
 def construction_seconds(suite_name: str) -> dict[str, float]:
     """Seconds to make one Meta-World env of each task: Meta-World's way, then on copies (first time, and after)."""
     tasks = get_suite(suite_name).tasks
-    seconds = {}
-    for how, make in (("metaworld_s", lambda task: metaworld.env_dict.ALL_V3_ENVIRONMENTS[task]()),
-                      ("first_copy_s", new_metaworld_env), ("copy_s", new_metaworld_env)):
-        if how == "first_copy_s":
-            compiled_model.cache_clear()  # as a new process
+
+    def seconds_to_make(make) -> float:
         start = time.perf_counter()
         for task in tasks:
             make(task).close()
-        seconds[how] = time.perf_counter() - start
-    return seconds
+        return time.perf_counter() - start
+
+    metaworld_s = seconds_to_make(lambda task: metaworld.env_dict.ALL_V3_ENVIRONMENTS[task]())
+    compiled_model.cache_clear()  # as a new process
+    first_copy_s = seconds_to_make(new_metaworld_env)
+    return {"metaworld_s": metaworld_s, "first_copy_s": first_copy_s, "copy_s": seconds_to_make(new_metaworld_env)}
 
 
 def main() -> None:

@@ -16,13 +16,18 @@ import pytest
 
 from tests.reliability.conftest import checksums, command, kill_after, leftovers, run_ok, seconds_of_work
 
+
+def _sac(total_steps):
+    return ["behavior=sac", "tasks=[reach-v3]", f"scale.sac.total_steps={total_steps}", "scale.sac.checkpoint_every=100"]
+
+
 SCRIPTED = ["behavior=scripted", "tasks=[reach-v3,drawer-close-v3]"]
-SAC = ["behavior=sac", "tasks=[reach-v3]", "scale.sac.total_steps=400", "scale.sac.checkpoint_every=100"]
+SAC = _sac(400)
 # the kill loops' runs, with work enough for five kills: every noise level of scale=small, none skipped
 # (six checkpoints per task), and 700 SAC steps
 SCRIPTED_ALL_LEVELS = [*SCRIPTED, "scale.scripted.noise_levels=[null,2.0,1.0,0.6,0.3,0.1]",
                        "scale.scripted.expert_success=1.1"]
-SAC_LONGER = ["behavior=sac", "tasks=[reach-v3]", "scale.sac.total_steps=700", "scale.sac.checkpoint_every=100"]
+SAC_LONGER = _sac(700)
 
 
 def _collect(root, *extra):
