@@ -20,7 +20,7 @@ from srtd_torchrl.data.dataset import remove_stale_temporaries
 from srtd_torchrl.data.mix import MixSpec
 from srtd_torchrl.data.store import DatasetStore, format_listing
 from srtd_torchrl.envs.suites import get_suite
-from srtd_torchrl.errors import SrtdError
+from srtd_torchrl.errors import exit_on_bad_input
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -61,17 +61,9 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+@exit_on_bad_input("srtd-data")
 def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
-    try:
-        return _run(args)
-    except SrtdError as err:
-        print(f"srtd-data: error: {err}", file=sys.stderr)
-        return 2
-    except OSError as err:
-        print(f"srtd-data: error: {err.filename or ''}: {err.strerror or err}", file=sys.stderr)
-        return 2
-
+    return _run(_parser().parse_args(argv))
 
 if __name__ == "__main__":
     sys.exit(main())

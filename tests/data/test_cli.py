@@ -1,6 +1,8 @@
 import subprocess
 import sys
 
+import pytest
+
 from srtd_torchrl.data.cli import main
 from tests.conftest import write_synthetic
 
@@ -27,7 +29,9 @@ def test_mix_shows_assignment_and_presence(store, written, capsys):
 
 
 def test_bad_mix_exits_2_with_one_line(store, capsys):
-    assert main(["mix", str(store.root), "MR 3, ME 3"]) == 2
+    with pytest.raises(SystemExit) as exited:
+        main(["mix", str(store.root), "MR 3, ME 3"])
+    assert exited.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "adds up to 6, expected 10" in err[0]
 

@@ -68,7 +68,9 @@ def test_a_data_root_that_is_a_file(tmp_path, bad_input, capsys):
     (tmp_path / "file").write_text("")
     bad_input(command("data_collection.collect", f"data_root={tmp_path / 'file'}", "behavior=scripted",
                       "tasks=[reach-v3]", f"hydra.run.dir={tmp_path / 'run'}"), "data_root: is a file")
-    assert data_cli(["list", str(tmp_path / "file")]) == 2
+    with pytest.raises(SystemExit) as exited:
+        data_cli(["list", str(tmp_path / "file")])
+    assert exited.value.code == 2
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 1 and err[0].startswith("srtd-data: error: ") and "data_root: is a file" in err[0]
 
