@@ -32,6 +32,7 @@ from data_collection.scripted import run_scripted, scripted_policy
 from data_collection.state import CollectionState, PoolEntry
 from data_collection.stream import EpisodeStream
 from srtd_torchrl.config import HYDRA_CONFIG_PATH
+from srtd_torchrl.config_checks import COLLECT_SETTINGS, check_settings
 from srtd_torchrl.data import DatasetMetadata, DatasetStore, format_listing
 from srtd_torchrl.data.format import QUALITIES
 from srtd_torchrl.envs import Suite, get_suite
@@ -94,6 +95,7 @@ def _policy_factory(behavior: str, task: str, work_dir: Path, action_dim: int) -
 
 def run_collection(cfg: DictConfig) -> DatasetStore:
     """Validate the config, then collect every requested task in turn."""
+    check_settings(cfg, COLLECT_SETTINGS, root="conf/collect.yaml")
     if cfg.behavior not in BEHAVIORS:
         raise SrtdError("collect.yaml", "behavior", f"got {cfg.behavior!r}, expected one of {BEHAVIORS}")
     unknown = [q for q in cfg.qualities if q not in QUALITIES]

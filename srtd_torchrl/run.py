@@ -20,6 +20,7 @@ from omegaconf import DictConfig
 
 from data_collection.collect import BEHAVIORS, collect_task
 from srtd_torchrl.config import HYDRA_CONFIG_PATH
+from srtd_torchrl.config_checks import COLLECT_SETTINGS, TRAIN_SETTINGS, check_settings
 from srtd_torchrl.data import DatasetStore, MixSpec
 from srtd_torchrl.envs import get_suite
 from srtd_torchrl.errors import SrtdError, exit_on_bad_input
@@ -28,6 +29,7 @@ from srtd_torchrl.train import method_label, run_training
 
 def collect_mix(cfg: DictConfig) -> DatasetStore:
     """Collect every dataset of ``cfg.dataset`` that the store lacks."""
+    check_settings(cfg, COLLECT_SETTINGS + TRAIN_SETTINGS, root="conf/run.yaml")
     if cfg.behavior not in BEHAVIORS:
         raise SrtdError("run.yaml", "behavior", f"got {cfg.behavior!r}, expected one of {BEHAVIORS}")
     suite = get_suite(cfg.env.name)

@@ -27,6 +27,7 @@ from torchrl.record.loggers import get_logger
 
 from srtd_torchrl.conditioning import Conditioning, make_conditioning
 from srtd_torchrl.config import HYDRA_CONFIG_PATH
+from srtd_torchrl.config_checks import TRAIN_SETTINGS, check_settings
 from srtd_torchrl.data import DatasetStore, MixData, MixSpec, load_mix
 from srtd_torchrl.data.buffer import memmap_buffer
 from srtd_torchrl.data.metadata import write_json_atomic
@@ -89,6 +90,7 @@ def build_method(cfg: DictConfig, *, observation_dim: int, context_dim: int, act
 
 def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> TrainingSetup:
     """Load and check everything (and run an embedding method's embedding stage) before the agent."""
+    check_settings(cfg, TRAIN_SETTINGS, root="conf/train.yaml")
     set_flush_denormal(bool(cfg.flush_denormal))  # threads inherit it only if set before they start: first thing
     device = resolve_device(str(cfg.device))
     set_matmul_precision(str(cfg.matmul_precision), device=device)

@@ -7,6 +7,7 @@ from hydra import compose, initialize_config_module
 
 from srtd_torchrl.config import CONFIG_MODULE
 from srtd_torchrl.data import DatasetStore
+from srtd_torchrl.errors import SrtdError
 from srtd_torchrl.run import run_pipeline
 
 
@@ -46,3 +47,12 @@ def test_drone_pipeline_reports_normalized_return(tmp_path):
         else:
             assert entry.task in headline["not_normalized"]
     assert headline["per_task"], "at least one task should be normalizable"
+
+
+def test_a_bad_training_value_fails_before_the_collection(tmp_path):
+    with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
+        cfg = compose("run", overrides=[f"data_root={tmp_path / 'data'}", "scale=smoke", "behavior=scripted",
+                                        "method.loss.alpha=abc"])
+    with pytest.raises(SrtdError, match=r"^conf/method/td3bc.yaml: loss.alpha: got 'abc', expected a number >= 0$"):
+        run_pipeline(cfg, tmp_path / "run")
+    assert not (tmp_path / "data").exists()

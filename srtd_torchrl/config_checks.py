@@ -1,0 +1,240 @@
+"""Type and range checks of a composed config, before any work starts.
+
+Hydra types an override by its look: ``method.loss.alpha=abc`` arrives as a string and
+``seed=-3`` as a negative integer. Unchecked, such a value fails as a traceback deep in
+training or collection, after the data is loaded or the embedding pre-trained, or does not fail
+at all (a negative ``alpha`` trains an actor that minimizes Q). Each :class:`Setting` names a
+key of the composed config, the kind of value it takes and its range; :func:`check_settings`
+raises an :class:`~srtd_torchrl.errors.SrtdError` for the first one that does not hold, naming
+the config file of the key's group (``conf/method/td3bc.yaml: loss.alpha: got 'abc', expected
+a number >= 0``). A key the config does not have (another method's) is not checked.
+
+Example:
+    >>> from omegaconf import OmegaConf
+    >>> check_settings(OmegaConf.create({"seed": -3}), [Setting("seed", int, low=0)], root="conf/train.yaml")
+    Traceback (most recent call last):
+    ...
+    srtd_torchrl.errors.SrtdError: conf/train.yaml: seed: got -3, expected an integer >= 0
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Iterable, Iterator
+from typing import Any
+
+from omegaconf import DictConfig, ListConfig, OmegaConf
+
+from srtd_torchrl.errors import SrtdError
+
+GROUPS = ("method", "scale", "env", "dataset")  # config groups: a key under one is reported in its file
+_ABSENT = object()
+
+
+@dataclasses.dataclass(frozen=True)
+class Setting:
+    """One key of a composed config: the kind of value it takes and its range.
+
+    Args:
+        key: dotted path in the composed config; a last part ``*`` means every entry of a mapping.
+        kind: ``int``, ``float`` (any finite number) or ``bool``.
+        low, high: inclusive bounds, where given.
+        above_low: the value must be greater than ``low``, not equal to it.
+        each: the value is a list, and every element must hold.
+        nullable: ``null`` is allowed (for a list, as an element).
+    """
+
+    key: str
+    kind: type
+    low: float | None = None
+    high: float | None = None
+    above_low: bool = False
+    each: bool = False
+    nullable: bool = False
+
+    def holds(self, value: Any) -> bool:
+        if self.each:
+            return isinstance(value, (list, tuple)) and all(self._holds_one(v) for v in value)
+        return self._holds_one(value)
+
+    def _holds_one(self, value: Any) -> bool:
+        if value is None:
+            return self.nullable
+        if self.kind is bool:
+            return isinstance(value, bool)
+        if isinstance(value, bool) or not isinstance(value, int if self.kind is int else (int, float)):
+            return False
+        if not math.isfinite(value):
+            return False
+        if self.low is not None and (value < self.low or (self.above_low and value == self.low)):
+            return False
+        return self.high is None or value <= self.high
+
+    def expected(self) -> str:
+        if self.kind is bool:
+            one = "true or false"
+        else:
+            one = "an integer" if self.kind is int else "a number"
+            if self.low is not None and self.high is not None:
+                one += f" in {'(' if self.above_low else '['}{self.low:g}, {self.high:g}]"
+            elif self.low is not None:
+                one += f" {'>' if self.above_low else '>='} {self.low:g}"
+            elif self.high is not None:
+                one += f" <= {self.high:g}"
+        if self.nullable:
+            one = f"null or {one}"
+        return f"a list, each element {one}" if self.each else one
+
+
+def _entries(cfg: DictConfig, key: str) -> Iterator[tuple[str, Any]]:
+    """``(full key, plain value)`` for a setting's key: none when absent, each entry for ``*``."""
+    parent, _, last = key.rpartition(".")
+    if last != "*":
+        node = OmegaConf.select(cfg, key, default=_ABSENT)
+        if node is not _ABSENT:
+            yield key, _plain(node)
+        return
+    mapping = OmegaConf.select(cfg, parent, default=_ABSENT)
+    if isinstance(mapping, DictConfig):
+        for name in mapping:
+            yield f"{parent}.{name}", _plain(mapping[name])
+
+
+def _plain(node: Any) -> Any:
+    return OmegaConf.to_container(node, resolve=True) if isinstance(node, (DictConfig, ListConfig)) else node
+
+
+def _where(cfg: DictConfig, key: str, root: str) -> tuple[str, str]:
+    """The config file a key is reported in, and the key relative to it."""
+    group, _, rest = key.partition(".")
+    if group in GROUPS and rest and isinstance(cfg.get(group), DictConfig) and "name" in cfg[group]:
+        return f"conf/{group}/{cfg[group].name}.yaml", rest
+    return root, key
+
+
+def check_settings(cfg: DictConfig, settings: Iterable[Setting], *, root: str) -> None:
+    """Raise :class:`SrtdError` for the first setting ``cfg`` breaks.
+
+    Args:
+        cfg: the composed config.
+        settings: the checks.
+        root: the file reported for a top-level key (``conf/train.yaml``).
+    """
+    for setting in settings:
+        for key, value in _entries(cfg, setting.key):
+            if not setting.holds(value):
+                where, relative = _where(cfg, key, root)
+                raise SrtdError(where, relative, f"got {value!r}, expected {setting.expected()}")
+
+
+def _positive(key: str, kind: type = float) -> Setting:
+    return Setting(key, kind, low=1 if kind is int else 0, above_low=kind is not int)
+
+
+def _fraction(key: str) -> Setting:
+    return Setting(key, float, low=0, high=1)
+
+
+def _widths(key: str) -> Setting:
+    return Setting(key, int, low=1, each=True)
+
+
+TRAIN_SETTINGS: tuple[Setting, ...] = (
+    Setting("seed", int, low=0),
+    Setting("flush_denormal", bool),
+    Setting("env.max_episode_steps", int, low=1),
+    Setting("env.benchmark_seed", int, low=0),
+    Setting("dataset.seed", int, low=0),
+    _positive("scale.max_episode_steps", int),
+    Setting("scale.train.updates.*", int, low=0),
+    _positive("scale.train.batch_size", int),
+    Setting("scale.train.eval_every", int, low=0),
+    _positive("scale.train.eval_episodes", int),
+    _positive("scale.train.checkpoint_every", int),
+    _positive("scale.train.log_every", int),
+    Setting("scale.train.normalize_observations", bool),
+    _positive("scale.embedding.epochs", int),
+    _positive("scale.embedding.batch_size", int),
+    _positive("scale.embedding.checkpoint_every", int),
+    _positive("scale.embedding.log_every", int),
+    _positive("scale.embedding.hca_steps", int),
+    _widths("method.hidden"),
+    _positive("method.lr"),
+    _positive("method.actor_lr"),
+    _positive("method.critic_lr"),
+    _fraction("method.gamma"),
+    Setting("method.tau", float, low=0, high=1, above_low=True),
+    _positive("method.policy_delay", int),
+    Setting("method.compile", bool),
+    Setting("method.percentile", float, low=0, high=100),
+    _positive("method.n", int),
+    Setting("method.seed", int, low=0),
+    Setting("method.relabel", bool),
+    _positive("method.body.layers", int),
+    _positive("method.body.modules", int),
+    _positive("method.body.hidden", int),
+    _positive("method.body.representation", int),
+    Setting("method.loss.bounds", float, each=True),
+    Setting("method.loss.alpha", float, low=0),
+    Setting("method.loss.policy_noise", float, low=0),
+    Setting("method.loss.noise_clip", float, low=0),
+    _positive("method.loss.num_random", int),
+    _positive("method.loss.temperature"),
+    Setting("method.loss.min_q_weight", float, low=0),
+    Setting("method.loss.fixed_alpha", bool),
+    _positive("method.loss.alpha_init"),
+    Setting("method.loss.with_lagrange", bool),
+    Setting("method.loss.lagrange_thresh", float),
+    Setting("method.loss.deterministic_backup", bool),
+    Setting("method.loss.max_q_backup", bool),
+    _positive("method.loss.chunk_rows", int),
+    _positive("method.embedding.latent_dim", int),
+    _widths("method.embedding.skill_hidden"),
+    _widths("method.embedding.task_hidden"),
+    _positive("method.embedding.lr"),
+    Setting("method.embedding.weight_decay", float, low=0),
+    Setting("method.embedding.mmd_weight", float, low=0),
+    Setting("method.embedding.sr_weight", float, low=0),
+    _positive("method.embedding.kernel_scale"),
+    Setting("method.embedding.residual_task_decoder", bool),
+    _fraction("method.quality.gamma"),
+    Setting("method.quality.normalize", bool),
+    Setting("method.imaginary.amount", float, low=0, high=1, above_low=True),
+    Setting("method.imaginary.noise_std", float, low=0),
+    _positive("method.imaginary.rollout_steps", int),
+    _widths("method.hca.hidden"),
+    _positive("method.hca.steps", int),
+    _positive("method.hca.batch_size", int),
+    _positive("method.hca.lr"),
+)
+"""What ``srtd-train`` checks first (:func:`srtd_torchrl.train.prepare`)."""
+
+COLLECT_SETTINGS: tuple[Setting, ...] = (
+    Setting("seed", int, low=0),
+    Setting("collect_seed", int, low=0),
+    Setting("env.max_episode_steps", int, low=1),
+    Setting("env.benchmark_seed", int, low=0),
+    _positive("scale.max_episode_steps", int),
+    _positive("scale.episodes.*", int),
+    _fraction("scale.datasets.me_expert_fraction"),
+    _fraction("scale.datasets.rp_mr_fraction"),
+    _positive("scale.datasets.mixepi_rotation_steps", int),
+    _positive("scale.sac.total_steps", int),
+    _positive("scale.sac.snapshot_every", int),
+    _positive("scale.sac.checkpoint_every", int),
+    _positive("scale.sac.eval_episodes", int),
+    _fraction("scale.sac.expert_success"),
+    _positive("scale.sac.hyperparameters.learning_rate"),
+    _positive("scale.sac.hyperparameters.buffer_size", int),
+    _positive("scale.sac.hyperparameters.batch_size", int),
+    Setting("scale.sac.hyperparameters.learning_starts", int, low=0),
+    _fraction("scale.sac.hyperparameters.gamma"),
+    Setting("scale.sac.hyperparameters.tau", float, low=0, high=1, above_low=True),
+    Setting("scale.sac.hyperparameters.gradient_steps", int, low=-1),  # SB3: -1, as many as env steps
+    Setting("scale.scripted.noise_levels", float, low=0, each=True, nullable=True),
+    _positive("scale.scripted.episodes_per_level", int),
+    _positive("scale.scripted.eval_episodes", int),
+    _fraction("scale.scripted.expert_success"),
+)
+"""What ``srtd-collect`` checks first (:func:`data_collection.collect.run_collection`)."""

@@ -1,0 +1,143 @@
+"""Config values are checked by type and range before any work, with the file, key and expectation."""
+
+import functools
+import math
+
+import pytest
+from hydra import compose, initialize_config_module
+from omegaconf import OmegaConf
+
+from data_collection.collect import run_collection
+from srtd_torchrl.config import CONFIG_MODULE, config_dir
+from srtd_torchrl.config_checks import COLLECT_SETTINGS, TRAIN_SETTINGS, Setting, check_settings
+from srtd_torchrl.errors import SrtdError
+from srtd_torchrl.train import prepare
+from tests.train_fixtures import train_cfg
+
+METHODS = sorted(p.stem for p in (config_dir() / "method").glob("*.yaml"))
+SCALES = sorted(p.stem for p in (config_dir() / "scale").glob("*.yaml"))
+DATASETS = sorted(p.stem for p in (config_dir() / "dataset").glob("*.yaml"))
+ENVS = sorted(p.stem for p in (config_dir() / "env").glob("*.yaml"))
+# Leaves no setting covers, on purpose: SB3 takes train_freq as an int or an (int, unit) pair and checks it
+# itself; a mix's counts are checked by MixSpec, against the mix's rules.
+UNCHECKED = {"scale.sac.hyperparameters.train_freq", "dataset.counts.MR", "dataset.counts.RP", "dataset.counts.ME",
+             "dataset.counts.MIX-EPI"}
+
+
+def composed(name, *overrides):
+    with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
+        return compose(name, overrides=list(overrides))
+
+
+@functools.cache
+def every_train_config():
+    """``srtd-run``'s config (train's and collect's keys) with each option of each group in turn."""
+    options = [("method", METHODS), ("scale", SCALES), ("env", ENVS), ("dataset", DATASETS)]
+    return [composed("run", f"{group}={name}") for group, names in options for name in names]
+
+
+def leaves(node, prefix=""):
+    """``{dotted key: value}`` of a plain config's scalar and list leaves."""
+    out = {}
+    for key, value in node.items():
+        if isinstance(value, dict):
+            out.update(leaves(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def covers(setting, key):
+    parent, _, last = setting.key.rpartition(".")
+    return setting.key == key or (last == "*" and key.rpartition(".")[0] == parent)
+
+
+def test_every_shipped_method_scale_and_env_passes_its_checks():
+    for cfg in every_train_config():
+        check_settings(cfg, COLLECT_SETTINGS + TRAIN_SETTINGS, root="conf/run.yaml")
+    for scale in SCALES:
+        check_settings(composed("collect", f"scale={scale}"), COLLECT_SETTINGS, root="conf/collect.yaml")
+
+
+def test_every_setting_names_a_key_that_some_shipped_config_has():
+    keys = set()
+    for cfg in every_train_config():
+        keys |= set(leaves(OmegaConf.to_container(cfg, resolve=True)))
+    for setting in COLLECT_SETTINGS + TRAIN_SETTINGS:
+        assert any(covers(setting, key) for key in keys), setting.key
+
+
+def test_every_numeric_or_boolean_setting_of_the_shipped_configs_is_checked():
+    unchecked = set()
+    for cfg in every_train_config():
+        for key, value in leaves(OmegaConf.to_container(cfg, resolve=True)).items():
+            numeric = isinstance(value, (int, float)) or (isinstance(value, list) and value
+                                                          and all(isinstance(v, (int, float)) for v in value))
+            hydra_key = key.rpartition(".")[2].startswith("_")  # _partial_: Hydra's own
+            if numeric and not hydra_key and not any(covers(s, key) for s in COLLECT_SETTINGS + TRAIN_SETTINGS):
+                unchecked.add(key)
+    assert unchecked == UNCHECKED
+
+
+@pytest.mark.parametrize(("overrides", "message"), [
+    (["method.loss.alpha=abc"], "conf/method/td3bc.yaml: loss.alpha: got 'abc', expected a number >= 0"),
+    (["method.loss.alpha=-1"], "conf/method/td3bc.yaml: loss.alpha: got -1, expected a number >= 0"),
+    (["method.loss.alpha=nan"], "conf/method/td3bc.yaml: loss.alpha: got nan, expected a number >= 0"),
+    (["seed=-3"], "conf/train.yaml: seed: got -3, expected an integer >= 0"),
+    (["flush_denormal=yes"], "conf/train.yaml: flush_denormal: got 'yes', expected true or false"),
+    (["scale.train.batch_size=-1"], "conf/scale/smoke.yaml: train.batch_size: got -1, expected an integer >= 1"),
+    (["scale.train.updates.default=1.5"],
+     "conf/scale/smoke.yaml: train.updates.default: got 1.5, expected an integer >= 0"),
+    (["method=srtd", "method.hidden=[16,0]"],
+     "conf/method/srtd.yaml: hidden: got [16, 0], expected a list, each element an integer >= 1"),
+    (["method=cql", "method.tau=0"], "conf/method/cql.yaml: tau: got 0, expected a number in (0, 1]"),
+    (["method=cql", "method.loss.num_random=true"],
+     "conf/method/cql.yaml: loss.num_random: got True, expected an integer >= 1"),
+    (["method=srtd_id", "method.imaginary.amount=2"],
+     "conf/method/srtd_id.yaml: imaginary.amount: got 2, expected a number in (0, 1]"),
+    (["method=srtd_hca", "scale.embedding.hca_steps=0"],  # reaches hca.steps by interpolation: both are reported
+     "conf/scale/smoke.yaml: embedding.hca_steps: got 0, expected an integer >= 1"),
+])
+def test_a_bad_training_value_fails_before_the_data_is_read(tmp_path, overrides, message):
+    missing = tmp_path / "no-data"
+    with pytest.raises(SrtdError) as raised:
+        prepare(train_cfg(missing, *overrides), tmp_path / "run")
+    assert str(raised.value) == message
+    assert not missing.exists() and not (tmp_path / "run").exists()
+
+
+def test_an_interpolated_value_is_checked_where_it_lands():
+    cfg = composed("train", "method=srtd_hca", "method.hca.steps=${seed}", "seed=0")
+    with pytest.raises(SrtdError, match=r"^conf/method/srtd_hca.yaml: hca.steps: got 0, expected an integer >= 1$"):
+        check_settings(cfg, TRAIN_SETTINGS, root="conf/train.yaml")
+
+
+@pytest.mark.parametrize(("override", "message"), [
+    ("scale.scripted.noise_levels=[null,-0.5]",
+     "noise_levels: got [None, -0.5], expected a list, each element null or a number >= 0"),
+    ("scale.episodes.MR=0", "conf/scale/smoke.yaml: episodes.MR: got 0, expected an integer >= 1"),
+    ("scale.sac.hyperparameters.gamma=1.5", "sac.hyperparameters.gamma: got 1.5, expected a number in [0, 1]"),
+    ("env.max_episode_steps=0", "conf/env/mt10.yaml: max_episode_steps: got 0, expected an integer >= 1"),
+])
+def test_a_bad_collection_value_fails_before_anything_is_written(tmp_path, override, message):
+    cfg = composed("collect", f"data_root={tmp_path / 'data'}", "behavior=scripted", "tasks=[reach-v3]", override)
+    with pytest.raises(SrtdError) as raised:
+        run_collection(cfg)
+    assert str(raised.value).endswith(message)
+    assert not (tmp_path / "data").exists()
+
+
+def test_settings_accept_what_they_describe():
+    assert Setting("k", float, low=0).holds(0) and Setting("k", float, low=0).holds(2.5)
+    assert not Setting("k", float, low=0, above_low=True).holds(0.0)
+    assert not Setting("k", int).holds(True) and not Setting("k", float).holds(False)
+    assert not Setting("k", int).holds(2.0) and Setting("k", float).holds(2)
+    assert not Setting("k", float).holds(math.inf) and not Setting("k", float).holds("1.0")
+    assert Setting("k", bool).holds(False) and not Setting("k", bool).holds(0)
+    assert Setting("k", float, each=True, nullable=True).holds([None, 1.0])
+    assert not Setting("k", float, each=True).holds([None]) and not Setting("k", int, each=True).holds(3)
+    assert not Setting("k", int, high=5).holds(6) and Setting("k", int, high=5).expected() == "an integer <= 5"
+
+
+def test_a_key_the_config_lacks_is_not_checked():
+    check_settings(OmegaConf.create({"method": {"name": "x"}}), TRAIN_SETTINGS, root="conf/train.yaml")
