@@ -24,6 +24,8 @@ from tensordict import TensorDictBase
 
 from srtd_torchrl.modules import TASK_CONTEXT
 
+CONDITIONINGS = ("one_hot", "embedding")  # a method config's ``conditioning``: one-hot ids, or SRTD/TE's z
+
 
 class TaskContext(Protocol):
     """Online ``task_context`` for a batch of envs, one per row."""

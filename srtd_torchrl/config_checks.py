@@ -1,4 +1,4 @@
-"""Type and range checks of a composed config, before any work starts.
+"""Type, range and choice checks of a composed config, before any work starts.
 
 Hydra types an override by its look: ``method.loss.alpha=abc`` arrives as a string and
 ``seed=-3`` as a negative integer. Unchecked, such a value fails as a traceback deep in
@@ -26,9 +26,17 @@ from typing import Any
 
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
+from srtd_torchrl.conditioning import CONDITIONINGS
+from srtd_torchrl.embedding.imaginary import MODES as IMAGINARY_MODES
+from srtd_torchrl.embedding.stage import QUALITY_ESTIMATES
+from srtd_torchrl.envs.rewards import REWARD_TRANSFORMS
 from srtd_torchrl.errors import SrtdError
+from srtd_torchrl.methods.pcgrad import TD3BC_GRADIENT_MODES
+from srtd_torchrl.objectives.ensemble_critic import PRECISIONS
+from srtd_torchrl.objectives.mmd import KERNELS
 
 GROUPS = ("method", "scale", "env", "dataset")  # config groups: a key under one is reported in its file
+DISTANCE_LOSSES = ("l2", "l1", "smooth_l1")  # what torchrl.objectives.utils.distance_loss takes
 _ABSENT = object()
 
 
@@ -38,10 +46,12 @@ class Setting:
 
     Args:
         key: dotted path in the composed config; a last part ``*`` means every entry of a mapping.
-        kind: ``int``, ``float`` (any finite number) or ``bool``.
+        kind: ``int``, ``float`` (any finite number), ``bool`` or ``str``.
         low, high: inclusive bounds, where given.
         above_low: the value must be greater than ``low``, not equal to it.
+        choices: the values a ``str`` setting takes.
         each: the value is a list, and every element must hold.
+        length: the list's length, where fixed.
         nullable: ``null`` is allowed (for a list, as an element).
     """
 
@@ -50,12 +60,15 @@ class Setting:
     low: float | None = None
     high: float | None = None
     above_low: bool = False
+    choices: tuple[str, ...] = ()
     each: bool = False
+    length: int | None = None
     nullable: bool = False
 
     def holds(self, value: Any) -> bool:
         if self.each:
-            return isinstance(value, (list, tuple)) and all(self._holds_one(v) for v in value)
+            return (isinstance(value, (list, tuple)) and self.length in (None, len(value))
+                    and all(self._holds_one(v) for v in value))
         return self._holds_one(value)
 
     def _holds_one(self, value: Any) -> bool:
@@ -63,6 +76,8 @@ class Setting:
             return self.nullable
         if self.kind is bool:
             return isinstance(value, bool)
+        if self.kind is str:
+            return isinstance(value, str) and value in self.choices
         if isinstance(value, bool) or not isinstance(value, int if self.kind is int else (int, float)):
             return False
         if not math.isfinite(value):
@@ -74,6 +89,8 @@ class Setting:
     def expected(self) -> str:
         if self.kind is bool:
             one = "true or false"
+        elif self.kind is str:
+            one = "one of " + ", ".join(repr(c) for c in self.choices)
         else:
             one = "an integer" if self.kind is int else "a number"
             if self.low is not None and self.high is not None:
@@ -84,7 +101,9 @@ class Setting:
                 one += f" <= {self.high:g}"
         if self.nullable:
             one = f"null or {one}"
-        return f"a list, each element {one}" if self.each else one
+        if not self.each:
+            return one
+        return f"a list of {self.length}, each element {one}" if self.length else f"a list, each element {one}"
 
 
 def _entries(cfg: DictConfig, key: str) -> Iterator[tuple[str, Any]]:
@@ -145,6 +164,7 @@ TRAIN_SETTINGS: tuple[Setting, ...] = (
     Setting("flush_denormal", bool),
     Setting("env.max_episode_steps", int, low=1),
     Setting("env.benchmark_seed", int, low=0),
+    Setting("env.reward_transform", str, choices=REWARD_TRANSFORMS),
     Setting("dataset.seed", int, low=0),
     _positive("scale.max_episode_steps", int),
     Setting("scale.train.updates.*", int, low=0),
@@ -169,13 +189,17 @@ TRAIN_SETTINGS: tuple[Setting, ...] = (
     Setting("method.compile", bool),
     Setting("method.percentile", float, low=0, high=100),
     _positive("method.n", int),
+    Setting("method.conditioning", str, choices=CONDITIONINGS),
+    Setting("method.precision", str, choices=tuple(PRECISIONS)),
+    Setting("method.gradient_mode", str, choices=TD3BC_GRADIENT_MODES),
     Setting("method.seed", int, low=0),
     Setting("method.relabel", bool),
     _positive("method.body.layers", int),
     _positive("method.body.modules", int),
     _positive("method.body.hidden", int),
     _positive("method.body.representation", int),
-    Setting("method.loss.bounds", float, each=True),
+    Setting("method.loss.bounds", float, each=True, length=2),
+    Setting("method.loss.loss_function", str, choices=DISTANCE_LOSSES),
     Setting("method.loss.alpha", float, low=0),
     Setting("method.loss.policy_noise", float, low=0),
     Setting("method.loss.noise_clip", float, low=0),
@@ -196,10 +220,13 @@ TRAIN_SETTINGS: tuple[Setting, ...] = (
     Setting("method.embedding.weight_decay", float, low=0),
     Setting("method.embedding.mmd_weight", float, low=0),
     Setting("method.embedding.sr_weight", float, low=0),
+    Setting("method.embedding.kernel", str, choices=KERNELS),
     _positive("method.embedding.kernel_scale"),
     Setting("method.embedding.residual_task_decoder", bool),
+    Setting("method.quality.estimate", str, choices=QUALITY_ESTIMATES),
     _fraction("method.quality.gamma"),
     Setting("method.quality.normalize", bool),
+    Setting("method.imaginary.mode", str, choices=IMAGINARY_MODES),
     Setting("method.imaginary.amount", float, low=0, high=1, above_low=True),
     Setting("method.imaginary.noise_std", float, low=0),
     _positive("method.imaginary.rollout_steps", int),
@@ -215,6 +242,7 @@ COLLECT_SETTINGS: tuple[Setting, ...] = (
     Setting("collect_seed", int, low=0),
     Setting("env.max_episode_steps", int, low=1),
     Setting("env.benchmark_seed", int, low=0),
+    Setting("env.reward_transform", str, choices=REWARD_TRANSFORMS),
     _positive("scale.max_episode_steps", int),
     _positive("scale.episodes.*", int),
     _fraction("scale.datasets.me_expert_fraction"),

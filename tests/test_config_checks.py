@@ -95,6 +95,16 @@ def test_every_numeric_or_boolean_setting_of_the_shipped_configs_is_checked():
      "conf/method/cql.yaml: loss.num_random: got True, expected an integer >= 1"),
     (["method=srtd_id", "method.imaginary.amount=2"],
      "conf/method/srtd_id.yaml: imaginary.amount: got 2, expected a number in (0, 1]"),
+    (["method=srtd", "method.embedding.kernel=gauss"],
+     "conf/method/srtd.yaml: embedding.kernel: got 'gauss', expected one of 'imq', 'rbf'"),
+    (["method=srtd_id", "method.imaginary.mode=real"],  # was reported only after the embedding pre-training
+     "conf/method/srtd_id.yaml: imaginary.mode: got 'real', expected one of 'paper', 'authors'"),
+    (["method=td3bc_torchrl", "method.loss.loss_function=huber"],
+     "conf/method/td3bc_torchrl.yaml: loss.loss_function: got 'huber', expected one of 'l2', 'l1', 'smooth_l1'"),
+    (["method.loss.bounds=[1]"],
+     "conf/method/td3bc.yaml: loss.bounds: got [1], expected a list of 2, each element a number"),
+    (["env.reward_transform=sparse"],
+     "conf/env/mt10.yaml: reward_transform: got 'sparse', expected one of 'raw', 'scaled', 'relative'"),
     (["method=srtd_hca", "scale.embedding.hca_steps=0"],  # reaches hca.steps by interpolation: both are reported
      "conf/scale/smoke.yaml: embedding.hca_steps: got 0, expected an integer >= 1"),
 ])
