@@ -1,4 +1,4 @@
-"""Every folder of conf/ is shipped by pyproject.toml, so a non-editable install has all configs."""
+"""pyproject.toml ships every folder of conf/ and every package (a non-editable install has all configs), and the PEP 561 marker."""
 
 from pathlib import Path
 
@@ -25,3 +25,9 @@ def test_every_python_package_is_listed():
         for p in (ROOT / top).rglob("__init__.py")
     }
     assert packages <= listed, sorted(packages - listed)
+
+
+def test_the_package_is_marked_typed_and_ships_the_marker():
+    assert (ROOT / "srtd_torchrl" / "py.typed").is_file()
+    package_data = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
+    assert "py.typed" in package_data["srtd_torchrl"]
