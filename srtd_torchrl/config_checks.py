@@ -252,7 +252,7 @@ COLLECT_SETTINGS: tuple[Setting, ...] = (
     _positive("scale.sac.snapshot_every", int),
     _positive("scale.sac.checkpoint_every", int),
     _positive("scale.sac.eval_episodes", int),
-    _fraction("scale.sac.expert_success"),
+    Setting("scale.sac.expert_success", float, low=0),  # above 1: never met, the whole budget runs
     _positive("scale.sac.hyperparameters.learning_rate"),
     _positive("scale.sac.hyperparameters.buffer_size", int),
     _positive("scale.sac.hyperparameters.batch_size", int),
@@ -263,6 +263,6 @@ COLLECT_SETTINGS: tuple[Setting, ...] = (
     Setting("scale.scripted.noise_levels", float, low=0, each=True, nullable=True),
     _positive("scale.scripted.episodes_per_level", int),
     _positive("scale.scripted.eval_episodes", int),
-    _fraction("scale.scripted.expert_success"),
+    Setting("scale.scripted.expert_success", float, low=0),  # above 1: never met, the whole budget runs
 )
 """What ``srtd-collect`` checks first (:func:`data_collection.collect.run_collection`)."""

@@ -151,3 +151,8 @@ def test_settings_accept_what_they_describe():
 
 def test_a_key_the_config_lacks_is_not_checked():
     check_settings(OmegaConf.create({"method": {"name": "x"}}), TRAIN_SETTINGS, root="conf/train.yaml")
+
+
+def test_an_expert_threshold_above_one_is_allowed_to_mean_never():
+    cfg = composed("collect", "scale.scripted.expert_success=1.1", "scale.sac.expert_success=2")
+    check_settings(cfg, COLLECT_SETTINGS, root="conf/collect.yaml")
