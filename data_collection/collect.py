@@ -22,7 +22,7 @@ from pathlib import Path
 
 import gymnasium as gym
 import hydra
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from data_collection.datasets import DatasetBuilder
 from data_collection.episodes import Policy
@@ -93,21 +93,33 @@ def _policy_factory(behavior: str, task: str, work_dir: Path, action_dim: int) -
     return lambda entry, seed: scripted_policy(task, entry, action_dim=action_dim, seed=seed)
 
 
+def _names(cfg: DictConfig, key: str, expected: str) -> list[str]:
+    """A list of names from the config; one name on its own (``tasks=reach-v3``) is a list of one."""
+    value = cfg[key]
+    if isinstance(value, str):
+        return [value]
+    names = OmegaConf.to_container(value) if isinstance(value, ListConfig) else value
+    if not isinstance(names, list) or not names or not all(isinstance(name, str) for name in names):
+        raise SrtdError("conf/collect.yaml", key, f"got {names!r}, expected {expected}")
+    return names
+
+
 def run_collection(cfg: DictConfig) -> DatasetStore:
     """Validate the config, then collect every requested task in turn."""
     check_settings(cfg, COLLECT_SETTINGS, root="conf/collect.yaml")
     if cfg.behavior not in BEHAVIORS:
-        raise SrtdError("collect.yaml", "behavior", f"got {cfg.behavior!r}, expected one of {BEHAVIORS}")
-    unknown = [q for q in cfg.qualities if q not in QUALITIES]
+        raise SrtdError("conf/collect.yaml", "behavior", f"got {cfg.behavior!r}, expected one of {BEHAVIORS}")
+    qualities = _names(cfg, "qualities", f"a subset of {list(QUALITIES)}")
+    unknown = [q for q in qualities if q not in QUALITIES]
     if unknown:
-        raise SrtdError("collect.yaml", "qualities", f"unknown {unknown}, expected a subset of {list(QUALITIES)}")
+        raise SrtdError("conf/collect.yaml", "qualities", f"unknown {unknown}, expected a subset of {list(QUALITIES)}")
     suite = get_suite(cfg.env.name)
-    tasks = list(cfg.tasks) if cfg.tasks else list(suite.tasks)
+    tasks = list(suite.tasks) if cfg.tasks is None else _names(cfg, "tasks", "task names, or null for every task")
     for task in tasks:
         suite.task_id(task)  # fail on an unknown task before any work
     store = DatasetStore(cfg.data_root)
     for task in tasks:
-        collect_task(task, qualities=list(cfg.qualities), seed=int(cfg.seed), suite=suite, store=store, cfg=cfg)
+        collect_task(task, qualities=qualities, seed=int(cfg.seed), suite=suite, store=store, cfg=cfg)
     print(format_listing([e for e in store.entries() if e.suite == suite.name and e.task in tasks]))
     return store
 

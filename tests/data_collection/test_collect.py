@@ -89,6 +89,11 @@ def test_finished_tasks_are_skipped(collect_cfg):
     assert (store.path("mt10", "reach-v3", "MR") / "dataset.json").stat().st_mtime_ns == stamp
 
 
+def test_one_task_and_one_quality_may_be_named_without_brackets(collect_cfg):
+    store = run_collection(collect_cfg("behavior=scripted", "tasks=reach-v3", "qualities=MR"))
+    assert [(e.task, e.quality) for e in store.entries()] == [("reach-v3", "MR")]
+
+
 def test_an_interrupted_scripted_run_resumes_to_the_same_datasets(collect_cfg, tmp_path, monkeypatch):
     import data_collection.scripted as scripted
 
@@ -119,7 +124,9 @@ def test_an_interrupted_scripted_run_resumes_to_the_same_datasets(collect_cfg, t
 @pytest.mark.parametrize(
     "override, match",
     [("behavior=ppo", "behavior: got 'ppo'"), ("qualities=[MR,XX]", "qualities: unknown"),
-     ("tasks=[reach-v2]", "unknown task 'reach-v2'")],
+     ("tasks=[reach-v2]", "unknown task 'reach-v2'"),
+     ("tasks=[]", r"^conf/collect.yaml: tasks: got \[\], expected task names, or null for every task$"),
+     ("qualities=[]", r"qualities: got \[\], expected a subset of"), ("tasks=5", "tasks: got 5, expected")],
 )
 def test_bad_config_fails_before_any_work(collect_cfg, tmp_path, override, match):
     with pytest.raises(SrtdError, match=match):
