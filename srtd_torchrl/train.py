@@ -40,6 +40,7 @@ from srtd_torchrl.embedding.imagination_quality import (
     warn_of_poor_imagination,
 )
 from srtd_torchrl.embedding.stage import run_embedding_stage
+from srtd_torchrl.envs import available_suites
 from srtd_torchrl.errors import MixError, SrtdError, exit_on_bad_input
 from srtd_torchrl.evaluation import SuiteEvaluator
 from srtd_torchrl.methods import OfflineMethod
@@ -104,9 +105,12 @@ def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> Trainin
         raise SrtdError(mix.datasets[0].path / "dataset.json", "max_episode_steps",
                         f"{mix.datasets[0].metadata.max_episode_steps}, but env.max_episode_steps is "
                         f"{cfg.env.max_episode_steps} (use the scale the data was collected at)")
+    if cfg.zero_shot is not None and cfg.zero_shot not in available_suites():  # before the embedding stage
+        raise SrtdError("conf/train.yaml", "zero_shot",
+                        f"got {cfg.zero_shot!r}, expected null or one of {list(available_suites())}")
     if cfg.zero_shot and cfg.method.conditioning != "embedding":
-        raise SrtdError("train.yaml", "zero_shot", f"{cfg.method.name} conditions on one-hot task ids, which do not "
-                        "exist for unseen tasks; use an embedding method (te, srtd, srtd_id, srtd_hca)")
+        raise SrtdError("conf/train.yaml", "zero_shot", f"{cfg.method.name} conditions on one-hot task ids, which do "
+                        "not exist for unseen tasks; use an embedding method (te, srtd, srtd_id, srtd_hca)")
     batch_size = int(cfg.scale.train.batch_size)
     if batch_size > mix.data.batch_size[0]:
         raise MixError(spec.source, "batch_size", f"got {batch_size}, expected 1..{mix.data.batch_size[0]} "

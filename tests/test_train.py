@@ -163,6 +163,13 @@ def test_zero_shot_evaluation_needs_an_embedding_method(store, tmp_path):
         prepare(train_cfg(store.root, "zero_shot=mt50"), tmp_path / "x")
 
 
+@pytest.mark.parametrize("value", ["mt51", "[]"])
+def test_an_unknown_zero_shot_suite_fails_before_the_embedding_stage(store, tmp_path, value):
+    with pytest.raises(SrtdError, match=r"^conf/train.yaml: zero_shot: got .*, expected null or one of \['drone'"):
+        prepare(train_cfg(store.root, "method=te", f"zero_shot={value}"), tmp_path)
+    assert not (tmp_path / "embedding").exists()
+
+
 def test_subtrajectory_length_is_one_override(store):
     cfg = train_cfg(store.root, "method=srtd", "method.n=8")
     assert cfg.method.n == 8 and cfg.method.name == "srtd" and cfg.method.loss.alpha == 2.5
