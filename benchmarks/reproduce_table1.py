@@ -19,6 +19,9 @@ also stops the command it runs and that command's launcher workers):
     python benchmarks/reproduce_table1.py --out runs/table1 --updates 20000 --embedding-epochs 10
     python benchmarks/reproduce_table1.py --out runs/table1 --behavior sac --launcher slurm
 
+Before any of it, every job's config is composed and checked (method and mix names, overrides,
+each value's type and range), so a typo fails in seconds with status 2, not after the collection.
+
 ``--updates`` and ``--embedding-epochs`` shrink the training budget of ``--scale``; the
 table's header states the budget that produced it, and only runs of that budget are counted.
 ``--skip-collect --skip-train`` re-tabulates a finished sweep. Soft-Mod runs as ``softmod_td3bc`` (the
@@ -43,8 +46,12 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from hydra import compose, initialize_config_module  # noqa: E402
+from hydra.errors import HydraException  # noqa: E402
 
-from srtd_torchrl.config import named_mix  # noqa: E402
+from srtd_torchrl.config import CONFIG_MODULE, named_mix  # noqa: E402
+from srtd_torchrl.config_checks import COLLECT_SETTINGS, TRAIN_SETTINGS, check_settings  # noqa: E402
+from srtd_torchrl.errors import SrtdError  # noqa: E402
 from srtd_torchrl.evaluation.summarize import find_results, summary_cells  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
@@ -72,20 +79,45 @@ def run(command: list[str], *, threads: int | None = None) -> None:
         raise subprocess.CalledProcessError(code, command)
 
 
+def collect_overrides(args: argparse.Namespace) -> list[str]:
+    return [f"behavior={args.behavior}", f"scale={args.scale}", f"data_root={args.data_root}",
+            f"seed={args.data_seed}", *args.collect_overrides]
+
+
+def budget_overrides(args: argparse.Namespace) -> list[str]:
+    overrides = [f"scale={args.scale}", f"data_root={args.data_root}", "logger=csv"]
+    if args.updates:
+        overrides += [f"scale.train.updates.default={args.updates}", f"++scale.train.updates.cql={args.updates}"]
+    if args.embedding_epochs:
+        overrides.append(f"scale.embedding.epochs={args.embedding_epochs}")
+    return overrides
+
+
+def preflight(args: argparse.Namespace) -> None:
+    """Compose and check the collection's config and every training job's, before hours of work.
+
+    A method or mix name that does not exist, an override Hydra cannot apply, or a value of the
+    wrong type or range fails here, as ``srtd-collect`` or that job of ``srtd-train`` would fail.
+    """
+    with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
+        if not args.skip_collect:
+            check_settings(compose("collect", overrides=collect_overrides(args)), COLLECT_SETTINGS,
+                           root="conf/collect.yaml")
+        for method in args.methods:
+            for mix in args.mixes:  # seeds change only `seed`: the lowest stands for them
+                cfg = compose("train", overrides=[f"method={method}", f"dataset={mix}", f"seed={min(args.seeds)}",
+                                                  *budget_overrides(args), *args.train_overrides])
+                check_settings(cfg, TRAIN_SETTINGS, root="conf/train.yaml")
+
+
 def collect(args: argparse.Namespace) -> None:
-    run([sys.executable, "-m", "data_collection.collect", f"behavior={args.behavior}", f"scale={args.scale}",
-         f"data_root={args.data_root}", f"seed={args.data_seed}", *args.collect_overrides])
+    run([sys.executable, "-m", "data_collection.collect", *collect_overrides(args)])
 
 
 def train(args: argparse.Namespace) -> Path:
     sweep = args.out / "sweep"
     overrides = [f"method={','.join(args.methods)}", f"dataset={','.join(args.mixes)}",
-                 f"seed={','.join(map(str, args.seeds))}", f"scale={args.scale}", f"data_root={args.data_root}",
-                 f"hydra.sweep.dir={sweep}", "logger=csv"]
-    if args.updates:
-        overrides += [f"scale.train.updates.default={args.updates}", f"++scale.train.updates.cql={args.updates}"]
-    if args.embedding_epochs:
-        overrides.append(f"scale.embedding.epochs={args.embedding_epochs}")
+                 f"seed={','.join(map(str, args.seeds))}", *budget_overrides(args), f"hydra.sweep.dir={sweep}"]
     if args.launcher != "basic":
         overrides.append(f"hydra/launcher={args.launcher}")
     if args.launcher == "local_parallel":
@@ -199,6 +231,12 @@ def main(argv: list[str] | None = None) -> None:
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(128 + signal.SIGTERM))  # unwinds through run()
     args.out = args.out.resolve()
     args.data_root = (args.data_root or args.out / "data").resolve()
+    if not args.skip_train:
+        try:
+            preflight(args)
+        except (SrtdError, HydraException) as err:  # as the commands report bad input: one message, status 2
+            print(f"reproduce_table1: error: {err}", file=sys.stderr)
+            sys.exit(2)
     args.out.mkdir(parents=True, exist_ok=True)
     began = time.perf_counter()
     if not args.skip_collect:

@@ -57,6 +57,21 @@ def test_cells_sit_beside_the_papers_in_its_order_and_other_budgets_are_left_out
     assert (tmp_path / "table1.png").stat().st_size > 1000
 
 
+@pytest.mark.parametrize(("extra", "message"), [
+    (["--train-overrides", "method.loss.alpha=abc"], "conf/method/td3bc.yaml: loss.alpha: got 'abc', expected"),
+    (["--methods", "td3bcc"], "Could not find 'method/td3bcc'"),
+    (["--mixes", "me11"], "Could not find 'dataset/me11'"),
+    (["--seeds", "-1", "0"], "conf/train.yaml: seed: got -1, expected an integer >= 0"),
+    (["--collect-overrides", "scale.sac.total_steps=0"], "sac.total_steps: got 0, expected an integer >= 1"),
+])
+def test_a_bad_job_fails_before_the_collection_starts(tmp_path, capsys, extra, message):
+    with pytest.raises(SystemExit) as exited:
+        reproduce_table1.main(["--out", str(tmp_path / "out"), *extra])
+    err = capsys.readouterr().err
+    assert exited.value.code == 2 and err.startswith("reproduce_table1: error: ") and message in err
+    assert not (tmp_path / "out").exists()
+
+
 @pytest.mark.slow
 def test_a_tiny_sweep_gives_a_table1_shaped_table_beside_the_paper(tmp_path):
     store = synthetic_mt10_store(tmp_path / "data", mix="me10")
