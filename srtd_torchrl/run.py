@@ -31,7 +31,7 @@ def collect_mix(cfg: DictConfig) -> DatasetStore:
     """Collect every dataset of ``cfg.dataset`` that the store lacks."""
     check_settings(cfg, COLLECT_SETTINGS + TRAIN_SETTINGS, root="conf/run.yaml")
     if cfg.behavior not in BEHAVIORS:
-        raise SrtdError("run.yaml", "behavior", f"got {cfg.behavior!r}, expected one of {BEHAVIORS}")
+        raise SrtdError("conf/run.yaml", "behavior", f"got {cfg.behavior!r}, expected one of {BEHAVIORS}")
     suite = get_suite(cfg.env.name)
     spec = MixSpec.from_config(cfg.dataset, source=f"conf/dataset/{cfg.dataset.name}.yaml")
     store = DatasetStore(cfg.data_root)

@@ -65,5 +65,6 @@ def _run(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     return _run(_parser().parse_args(argv))
 
+
 if __name__ == "__main__":
     sys.exit(main())
