@@ -84,7 +84,8 @@ def collect_overrides(args: argparse.Namespace) -> list[str]:
             f"seed={args.data_seed}", *args.collect_overrides]
 
 
-def budget_overrides(args: argparse.Namespace) -> list[str]:
+def train_job_overrides(args: argparse.Namespace) -> list[str]:
+    """What every training job shares: scale, data root, logger and the shrunk budget."""
     overrides = [f"scale={args.scale}", f"data_root={args.data_root}", "logger=csv"]
     if args.updates:
         overrides += [f"scale.train.updates.default={args.updates}", f"++scale.train.updates.cql={args.updates}"]
@@ -106,7 +107,7 @@ def preflight(args: argparse.Namespace) -> None:
         for method in args.methods:
             for mix in args.mixes:  # seeds change only `seed`: the lowest stands for them
                 cfg = compose("train", overrides=[f"method={method}", f"dataset={mix}", f"seed={min(args.seeds)}",
-                                                  *budget_overrides(args), *args.train_overrides])
+                                                  *train_job_overrides(args), *args.train_overrides])
                 check_settings(cfg, TRAIN_SETTINGS, root="conf/train.yaml")
 
 
@@ -117,7 +118,7 @@ def collect(args: argparse.Namespace) -> None:
 def train(args: argparse.Namespace) -> Path:
     sweep = args.out / "sweep"
     overrides = [f"method={','.join(args.methods)}", f"dataset={','.join(args.mixes)}",
-                 f"seed={','.join(map(str, args.seeds))}", *budget_overrides(args), f"hydra.sweep.dir={sweep}"]
+                 f"seed={','.join(map(str, args.seeds))}", *train_job_overrides(args), f"hydra.sweep.dir={sweep}"]
     if args.launcher != "basic":
         overrides.append(f"hydra/launcher={args.launcher}")
     if args.launcher == "local_parallel":
