@@ -62,13 +62,10 @@ DEFAULT_METHODS = ["td3bc", "pcgrad", "softmod_td3bc", "srtd", "srtd_id"]
 DEFAULT_MIXES = ["mr10", "rp10", "me10", "mr5_rp3_me2"]
 
 
-def run(command: list[str], *, threads: int | None = None) -> None:
-    env = dict(os.environ)
-    if threads is not None:
-        env |= {"OMP_NUM_THREADS": str(threads), "MKL_NUM_THREADS": str(threads)}
+def run(command: list[str]) -> None:
     print("+", " ".join(command), flush=True)
     # its own process group, so that stopping this script also stops the launcher's worker processes
-    process = subprocess.Popen(command, env=env, start_new_session=True)
+    process = subprocess.Popen(command, start_new_session=True)
     try:
         code = process.wait()
     except BaseException:  # Ctrl-C or SIGTERM (see main): stop the whole group, then stop here
@@ -123,8 +120,8 @@ def train(args: argparse.Namespace) -> Path:
         overrides.append(f"hydra/launcher={args.launcher}")
     if args.launcher == "local_parallel":
         overrides.append(f"hydra.launcher.n_jobs={args.jobs}")
-    threads = 1 if args.launcher == "local_parallel" and args.jobs > 1 else None
-    run([sys.executable, "-m", "srtd_torchrl.train", "-m", *overrides, *args.train_overrides], threads=threads)
+    # each job's threads=auto divides the cores by hydra.launcher.n_jobs (srtd_torchrl/threads.py)
+    run([sys.executable, "-m", "srtd_torchrl.train", "-m", *overrides, *args.train_overrides])
     return sweep
 
 

@@ -9,6 +9,7 @@ tasks: null                          # null: every task of the suite; a list, e.
 qualities: [MR, ME, RP, MIX-EPI]     # datasets written per task
 seed: 0                              # seeds the agent, the env configurations and every draw
 data_root: data                      # the dataset store (relative paths: from where you run)
+threads: auto                        # CPU threads (SAC's networks): auto (this process's share of the cores) or a count
 
 hydra:
   job:

@@ -8,6 +8,8 @@ defaults:
   - _self_
 
 seed: 0                          # seeds networks, sampling and evaluation
+threads: auto                    # CPU threads: auto (OMP_NUM_THREADS if set, else the usable cores / the launcher's jobs
+                                 # at once) or a count; see srtd_torchrl/threads.py
 device: cpu                      # the networks' device: cpu, cuda, cuda:<index> or auto (data and envs stay on the CPU)
 data_root: data                  # the dataset store (see srtd-collect)
 zero_shot: null                  # e.g. mt50: also evaluate on that suite (embedding methods; appendix Table 4)

@@ -37,6 +37,7 @@ from srtd_torchrl.data import DatasetMetadata, DatasetStore, format_listing
 from srtd_torchrl.data.format import QUALITIES
 from srtd_torchrl.envs import Suite, get_suite
 from srtd_torchrl.errors import SrtdError, exit_on_bad_input
+from srtd_torchrl.threads import set_threads
 
 log = logging.getLogger("srtd-collect")
 BEHAVIORS = ("sac", "scripted")
@@ -107,6 +108,7 @@ def _names(cfg: DictConfig, key: str, expected: str) -> list[str]:
 def run_collection(cfg: DictConfig) -> DatasetStore:
     """Validate the config, then collect every requested task in turn."""
     check_settings(cfg, COLLECT_SETTINGS, root="conf/collect.yaml")
+    set_threads(cfg.threads, where="conf/collect.yaml")
     if cfg.behavior not in BEHAVIORS:
         raise SrtdError("conf/collect.yaml", "behavior", f"got {cfg.behavior!r}, expected one of {BEHAVIORS}")
     qualities = _names(cfg, "qualities", f"a subset of {list(QUALITIES)}")

@@ -25,6 +25,10 @@ Example: train TD3+BC on a mix from Python, with the same trainer the Hydra app 
     >>> srtd.OfflineTrainer(method=method, buffer=buffer, total_updates=1000, run_dir="run").train()  # doctest: +SKIP
 """
 
+from srtd_torchrl.threads import wait_passively
+
+wait_passively()  # before anything below imports torch, whose OpenMP runtime reads the policy once (threads.py)
+
 from srtd_torchrl.conditioning import OneHotConditioning
 from srtd_torchrl.config import named_mix
 from srtd_torchrl.data import DatasetStore, MixSpec, load_dataset, load_mix, make_mix_buffer, write_dataset

@@ -24,12 +24,14 @@ from srtd_torchrl.config_checks import COLLECT_SETTINGS, TRAIN_SETTINGS, check_s
 from srtd_torchrl.data import DatasetStore, MixSpec
 from srtd_torchrl.envs import get_suite
 from srtd_torchrl.errors import SrtdError, exit_on_bad_input
+from srtd_torchrl.threads import set_threads
 from srtd_torchrl.train import method_label, run_training
 
 
 def collect_mix(cfg: DictConfig) -> DatasetStore:
     """Collect every dataset of ``cfg.dataset`` that the store lacks."""
     check_settings(cfg, COLLECT_SETTINGS + TRAIN_SETTINGS, root="conf/run.yaml")
+    set_threads(cfg.threads)  # conf/train.yaml's key, composed into run.yaml
     if cfg.behavior not in BEHAVIORS:
         raise SrtdError("conf/run.yaml", "behavior", f"got {cfg.behavior!r}, expected one of {BEHAVIORS}")
     suite = get_suite(cfg.env.name)

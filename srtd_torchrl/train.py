@@ -45,6 +45,7 @@ from srtd_torchrl.errors import MixError, SrtdError, exit_on_bad_input
 from srtd_torchrl.evaluation import SuiteEvaluator
 from srtd_torchrl.methods import OfflineMethod
 from srtd_torchrl.modules import ObservationNormalizer
+from srtd_torchrl.threads import set_threads
 from srtd_torchrl.trainers import OfflineTrainer
 from srtd_torchrl.versions import package_versions
 
@@ -63,6 +64,7 @@ class TrainingSetup:
     evaluator: SuiteEvaluator
     updates: int
     device: torch.device
+    threads: int
     zero_shot: SuiteEvaluator | None = None
     imagined: int = 0
     imagination: ImaginationQuality | None = None
@@ -92,6 +94,7 @@ def build_method(cfg: DictConfig, *, observation_dim: int, context_dim: int, act
 def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> TrainingSetup:
     """Load and check everything (and run an embedding method's embedding stage) before the agent."""
     check_settings(cfg, TRAIN_SETTINGS, root="conf/train.yaml")
+    threads = set_threads(cfg.threads)
     set_flush_denormal(bool(cfg.flush_denormal))  # threads inherit it only if set before they start: first thing
     device = resolve_device(str(cfg.device))
     set_matmul_precision(str(cfg.matmul_precision), device=device)
@@ -147,7 +150,7 @@ def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> Trainin
     if cfg.zero_shot:
         zero_shot = SuiteEvaluator(cfg.zero_shot, env_kwargs=env_kwargs, seed=int(cfg.seed),
                                    episodes_per_task=int(cfg.scale.train.eval_episodes), progress=progress)
-    return TrainingSetup(mix, conditioning, buffer, method, evaluator, updates_for(cfg), device, zero_shot,
+    return TrainingSetup(mix, conditioning, buffer, method, evaluator, updates_for(cfg), device, threads, zero_shot,
                          0 if imagined is None else imagined.batch_size[0], imagination)
 
 
@@ -210,6 +213,7 @@ def run_training(cfg: DictConfig, run_dir: Path, *, progress: bool = True, label
         "suite": setup.mix.suite.name,
         "seed": int(cfg.seed),
         "scale": cfg.scale.name,
+        "threads": setup.threads,
         "behavior_sources": sorted({d.metadata.behavior_source for d in setup.mix.datasets}),
         **final.as_dict(),
         "headline": headline(final, setup.mix),

@@ -2,6 +2,7 @@
 
 import contextlib
 import json
+import os
 import warnings
 
 import pytest
@@ -206,20 +207,35 @@ def test_method_label_names_the_method_overrides(store):
     assert method_label(cfg, ["seed=1"]) == "srtd"
 
 
-def test_a_multirun_sweep_writes_one_result_per_run_then_a_summary(store, tmp_path):
+def test_a_parallel_multirun_sweep_writes_one_result_per_run_then_a_summary(store, tmp_path):
     import subprocess
     import sys
 
     from srtd_torchrl.evaluation.summarize import summarize
+    from srtd_torchrl.threads import usable_cores
 
     command = [sys.executable, "-m", "srtd_torchrl.train", "-m", "method=td3bc,cql", "seed=0,1", "scale=smoke",
                f"data_root={store.root}", "logger=none", "method.hidden=[32,32]", "scale.train.eval_episodes=1",
-               "env.max_episode_steps=10", f"hydra.sweep.dir={tmp_path}"]
-    done = subprocess.run(command, capture_output=True, text=True, timeout=600)
+               "env.max_episode_steps=10", f"hydra.sweep.dir={tmp_path}", "hydra/launcher=local_parallel"]
+    env = {k: v for k, v in os.environ.items() if k != "OMP_NUM_THREADS"}
+    done = subprocess.run(command, capture_output=True, text=True, timeout=600, env=env)
     assert done.returncode == 0, done.stderr[-3000:]
-    assert len(list(tmp_path.rglob("results.json"))) == 4
+    results = [json.loads(path.read_text()) for path in tmp_path.rglob("results.json")]
+    assert len(results) == 4
+    assert {r["threads"] for r in results} == {max(usable_cores() // 2, 1)}  # two jobs at once share the cores
     text = summarize(tmp_path)
     assert "(n=2)" in text and (tmp_path / "summary.csv").exists()
+
+
+def test_threads_are_set_recorded_and_checked(store, tmp_path):
+    before = torch.get_num_threads()
+    try:
+        results = run_training(train_cfg(store.root, "threads=1"), tmp_path, progress=False)
+        assert results["threads"] == 1 == torch.get_num_threads()
+    finally:
+        torch.set_num_threads(before)
+    with pytest.raises(SrtdError, match=r"^conf/train.yaml: threads: got 'many', expected 'auto' or an integer >= 1$"):
+        prepare(train_cfg(store.root, "threads=many"), tmp_path / "bad")
 
 
 def test_cds_relabels_a_recorded_mix_and_trains(tmp_path):

@@ -21,10 +21,12 @@ from srtd_torchrl.data.mix import MixSpec
 from srtd_torchrl.data.store import DatasetStore, format_listing
 from srtd_torchrl.envs.suites import get_suite
 from srtd_torchrl.errors import exit_on_bad_input
+from srtd_torchrl.threads import add_threads_argument, set_threads
 
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="srtd-data", description=__doc__.split("\n\n")[0])
+    add_threads_argument(parser)
     sub = parser.add_subparsers(dest="command", required=True)
     listing = sub.add_parser("list", help="list the datasets of a store")
     listing.add_argument("root")
@@ -41,6 +43,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _run(args: argparse.Namespace) -> int:
+    set_threads(args.threads, where="srtd-data", key="--threads")
     store = DatasetStore(args.root)
     if args.command in ("list", "check"):
         entries = store.entries(verify=args.command == "check" or args.verify)

@@ -25,6 +25,7 @@ from omegaconf import OmegaConf
 from srtd_torchrl.data import DatasetStore, MixSpec, load_mix
 from srtd_torchrl.embedding import EmbeddingConditioning, EmbeddingLearner
 from srtd_torchrl.errors import SrtdError, exit_on_bad_input
+from srtd_torchrl.threads import add_threads_argument, set_threads
 from srtd_torchrl.trainers import load_checkpoint
 
 MAP_FILE = "embedding_map.png"
@@ -89,7 +90,9 @@ def _main(argv: list[str]) -> None:
     parser.add_argument("--samples", type=int, default=2000, help="transitions per map (default 2000)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--data-root", help="the store, when it moved since training")
+    add_threads_argument(parser)
     args = parser.parse_args(argv)
+    set_threads(args.threads, where="srtd-embed-map", key="--threads")
     panels = [run_embeddings(run, samples=args.samples, seed=args.seed, data_root=args.data_root) for run in args.runs]
     for run, panel in zip(args.runs, panels, strict=True):
         draw_maps([panel], run / MAP_FILE, seed=args.seed)

@@ -126,7 +126,8 @@ def test_an_interrupted_scripted_run_resumes_to_the_same_datasets(collect_cfg, t
     [("behavior=ppo", "behavior: got 'ppo'"), ("qualities=[MR,XX]", "qualities: unknown"),
      ("tasks=[reach-v2]", "unknown task 'reach-v2'"),
      ("tasks=[]", r"^conf/collect.yaml: tasks: got \[\], expected task names, or null for every task$"),
-     ("qualities=[]", r"qualities: got \[\], expected a subset of"), ("tasks=5", "tasks: got 5, expected")],
+     ("qualities=[]", r"qualities: got \[\], expected a subset of"), ("tasks=5", "tasks: got 5, expected"),
+     ("threads=0", r"^conf/collect.yaml: threads: got 0, expected 'auto' or an integer >= 1$")],
 )
 def test_bad_config_fails_before_any_work(collect_cfg, tmp_path, override, match):
     with pytest.raises(SrtdError, match=match):

@@ -23,6 +23,7 @@ from srtd_torchrl.data.exchange.replay_dump import export_replay_buffer
 from srtd_torchrl.data.mix_data import load_mix
 from srtd_torchrl.data.store import DatasetStore
 from srtd_torchrl.errors import SrtdError, exit_on_bad_input
+from srtd_torchrl.threads import add_threads_argument, set_threads
 
 
 def _selection(parser: argparse.ArgumentParser) -> None:
@@ -33,6 +34,7 @@ def _selection(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quality", help="... and quality")
     parser.add_argument("--suite", default="mt10")
     parser.add_argument("--root", help="Minari datasets folder (default: Minari's own)")
+    add_threads_argument(parser)
 
 
 def _datasets(args: argparse.Namespace):
@@ -50,6 +52,7 @@ def _export(argv: list[str]) -> None:
     parser.add_argument("format", choices=["hdf5", "minari", "torchrl"])
     _selection(parser)
     args = parser.parse_args(argv)
+    set_threads(args.threads, where="srtd-export", key="--threads")
     _, selected = _datasets(args)
     datasets = list(selected.datasets) if args.mix else [selected]
     if args.format == "hdf5":
@@ -72,7 +75,9 @@ def _import(argv: list[str]) -> None:
     parser.add_argument("--quality", required=True)
     parser.add_argument("--suite", default="mt10")
     parser.add_argument("--root", help="Minari datasets folder")
+    add_threads_argument(parser)
     args = parser.parse_args(argv)
+    set_threads(args.threads, where="srtd-import", key="--threads")
     store = DatasetStore(args.data_root)
     where = dict(store=store, suite=args.suite, task=args.task, quality=args.quality)
     dataset = import_hdf5(args.source, **where) if args.format == "hdf5" else import_minari(args.source, root=args.root,

@@ -1,0 +1,162 @@
+"""Each command's CPU threads and OpenMP wait policy: set before torch loads, a share of the cores, checked."""
+
+import copy
+import importlib.metadata
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_module
+from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
+from omegaconf import open_dict
+
+import srtd_torchrl.threads as threads_module
+from srtd_torchrl.config import CONFIG_MODULE
+from srtd_torchrl.errors import SrtdError
+from srtd_torchrl.threads import jobs_at_once, resolve_threads, set_threads, usable_cores, wait_passively
+
+ROOT = Path(__file__).resolve().parents[1]
+# Run in a fresh interpreter: report OMP_WAIT_POLICY at the moment anything first imports torch, then stop.
+SPY = """
+import importlib, os, sys
+class Spy:
+    def find_spec(self, name, path=None, target=None):
+        if name == "torch":
+            print("at torch import:", os.environ.get("OMP_WAIT_POLICY"), flush=True)
+            os._exit(0)
+sys.meta_path.insert(0, Spy())
+importlib.import_module(sys.argv[1])
+print("torch never imported", flush=True)
+"""
+
+
+@pytest.fixture
+def restore_threads():
+    before = torch.get_num_threads()
+    yield
+    torch.set_num_threads(before)
+
+
+@pytest.fixture
+def no_thread_variables(monkeypatch):
+    for name in ("OMP_NUM_THREADS", "SLURM_CPUS_PER_TASK"):
+        monkeypatch.delenv(name, raising=False)
+
+
+def entry_point_modules() -> list[str]:
+    scripts = importlib.metadata.distribution("srtd-torchrl").entry_points.select(group="console_scripts")
+    return sorted({script.module for script in scripts})
+
+
+def policy_at_torch_import(module: str, **env: str) -> str:
+    clean = {k: v for k, v in os.environ.items() if k not in threads_module.POLICY_VARIABLES}
+    done = subprocess.run([sys.executable, "-c", SPY, module], capture_output=True, text=True, timeout=120,
+                          env=clean | env, cwd=ROOT)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return done.stdout.strip().splitlines()[-1]
+
+
+def test_every_command_waits_passively_from_before_torch_loads():
+    # each console script's module is in one of the two packages whose __init__ sets the policy first
+    modules = entry_point_modules()
+    assert "srtd_torchrl.train" in modules and "data_collection.collect" in modules
+    assert all(m.split(".")[0] in ("srtd_torchrl", "data_collection") for m in modules), modules
+    assert policy_at_torch_import("srtd_torchrl") == "at torch import: PASSIVE"
+    assert policy_at_torch_import("data_collection.collect") == "at torch import: PASSIVE"
+
+
+def test_a_policy_the_user_chose_is_kept():
+    assert policy_at_torch_import("srtd_torchrl.train", OMP_WAIT_POLICY="ACTIVE") == "at torch import: ACTIVE"
+    assert policy_at_torch_import("srtd_torchrl.train", GOMP_SPINCOUNT="10000") == "at torch import: None"
+
+
+def test_wait_passively_sets_only_an_unset_policy(monkeypatch):
+    monkeypatch.delenv("OMP_WAIT_POLICY", raising=False)
+    monkeypatch.setenv("GOMP_SPINCOUNT", "5")
+    wait_passively()
+    assert "OMP_WAIT_POLICY" not in os.environ
+    monkeypatch.delenv("GOMP_SPINCOUNT")
+    wait_passively()
+    assert os.environ["OMP_WAIT_POLICY"] == "PASSIVE"
+
+
+def test_usable_cores_are_the_affinity_capped_by_slurm(monkeypatch, no_thread_variables):
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1, 2, 3, 4, 5})
+    assert usable_cores() == 6
+    monkeypatch.setenv("SLURM_CPUS_PER_TASK", "4")
+    assert usable_cores() == 4 == resolve_threads("auto")
+    monkeypatch.setenv("SLURM_CPUS_PER_TASK", "16")  # a larger allocation than this process may use
+    assert usable_cores() == 6
+
+
+def test_auto_takes_omp_num_threads_where_set(monkeypatch, no_thread_variables):
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1, 2, 3})
+    assert resolve_threads("auto") == resolve_threads(None) == 4
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")
+    assert resolve_threads("auto") == 3
+    assert resolve_threads(2) == 2  # a count given is the count used
+
+
+@pytest.mark.parametrize("n_jobs, expected", [(2, 2), (3, 3), (-1, 4), (-2, 3), (8, 8)])
+def test_a_joblib_multirun_divides_the_cores_among_its_jobs(monkeypatch, no_thread_variables, n_jobs, expected):
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1, 2, 3})
+    with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
+        cfg = compose("train", overrides=["hydra/launcher=local_parallel", f"hydra.launcher.n_jobs={n_jobs}"],
+                      return_hydra_config=True)
+
+    def in_mode(mode: RunMode) -> None:  # Hydra's config as a job of that mode sees it (set_config locks it)
+        job = copy.deepcopy(cfg)
+        with open_dict(job):
+            job.hydra.mode = mode
+        HydraConfig.instance().set_config(job)
+
+    try:
+        in_mode(RunMode.MULTIRUN)
+        assert jobs_at_once() == expected
+        assert resolve_threads("auto") == max(4 // expected, 1)
+        in_mode(RunMode.RUN)  # a single run with the same launcher named runs alone
+        assert jobs_at_once() == 1
+    finally:
+        HydraConfig.instance().cfg = None
+    assert jobs_at_once() == 1  # outside Hydra
+
+
+@pytest.mark.parametrize("bad", [0, -2, 1.5, "many", True])
+def test_a_bad_thread_count_names_file_and_key(bad):
+    with pytest.raises(SrtdError, match=rf"^conf/collect.yaml: threads: got {bad!r}, expected 'auto' or an integer >= 1$"):
+        resolve_threads(bad, where="conf/collect.yaml")
+
+
+def test_set_threads_sets_pytorch_s_pool(restore_threads):
+    assert set_threads(1) == 1 == torch.get_num_threads()
+
+
+def plain_cli_calls(root: str) -> dict:
+    from srtd_torchrl.data.cli import main as data_main
+    from srtd_torchrl.data.exchange.cli import export_main, import_main
+    from srtd_torchrl.evaluation.embedding_map import main as embed_map_main
+
+    return {"srtd-data": lambda t: data_main(["--threads", t, "list", root]),
+            "srtd-export": lambda t: export_main(["hdf5", root, "out.h5", "--mix", "me10", "--threads", t]),
+            "srtd-import": lambda t: import_main(["hdf5", "in.h5", root, "--task", "reach-v3", "--quality", "MR",
+                                                  "--threads", t]),
+            "srtd-embed-map": lambda t: embed_map_main([root, "--threads", t])}
+
+
+@pytest.mark.parametrize("prog", ["srtd-data", "srtd-export", "srtd-import", "srtd-embed-map"])
+def test_plain_clis_refuse_a_bad_threads_option(prog, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exited:
+        plain_cli_calls(str(tmp_path))[prog]("0")
+    assert exited.value.code == 2
+    assert "--threads: got '0', expected 'auto' or an integer >= 1" in capsys.readouterr().err
+
+
+def test_srtd_data_sets_its_threads(tmp_path, restore_threads):
+    from srtd_torchrl.data.cli import main
+
+    assert main(["--threads", "1", "list", str(tmp_path)]) == 0
+    assert torch.get_num_threads() == 1
