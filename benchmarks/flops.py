@@ -1,4 +1,4 @@
-"""Analytic FLOPs of one TD3+BC or CQL update, and this machine's matrix-multiply and memory-copy throughput.
+"""Analytic FLOPs of one TD3+BC, CQL or SRTD embedding update, and this machine's matmul and memory-copy throughput.
 
 A linear layer ``[B, i] -> [B, o]`` costs ``2 B i o`` FLOPs forward; its backward costs as much
 again for the weight gradient and again for the input gradient (skipped for the first layer,
@@ -49,6 +49,33 @@ def cql_update_flops(*, batch: int, observation_dim: int, action_dim: int, hidde
     critic_step = 2 * critic + 2 * rows * (critic + 2 * critic - critic_first)  # targets; scored rows fwd + bwd
     actor_step = 3 * actor + (2 * actor - actor_first) + 2 * (2 * critic)  # pi(s'), pi(s) x2, backward; Q fwd + dQ/da
     return critic_step + actor_step
+
+
+def embedding_update_flops(*, batch: int, n: int, observation_dim: int, action_dim: int, latent_dim: int,
+                           skill_hidden: tuple[int, ...], task_hidden: tuple[int, ...], skill: bool = True) -> float:
+    """FLOPs of one embedding pre-training update (``EmbeddingLearner``; TE when ``skill`` is false).
+
+    Per window of ``2n`` steps: the skill encoder reads all of it, the skill decoder runs on every
+    position (``2n`` rows per window), the task encoder on the ``n``-step past and ``s_t``, the task
+    decoder on ``n + 1`` positions. The decoders' inputs carry the latent, which takes a gradient, so
+    their first layers compute an input gradient too; the encoders' inputs are data. Each MMD prior
+    term (one per latent) multiplies three ``[B, d] @ [d, B]`` distance blocks and two gradient blocks.
+    """
+    obs, act = observation_dim, action_dim
+
+    def trained(rows: int, sizes: list[int], *, input_gradient: bool) -> float:
+        forward, first = linear_flops(rows, sizes)
+        return 3 * forward - (0 if input_gradient else first)
+
+    total = trained(batch, [n * (obs + act + 1) + obs, *task_hidden, latent_dim], input_gradient=False)
+    total += trained(batch * (n + 1), [obs + act + latent_dim, *task_hidden, obs + 1], input_gradient=True)
+    mmd = 5 * 2 * batch * batch * latent_dim
+    total += mmd
+    if skill:
+        total += trained(batch, [2 * n * (obs + act), *skill_hidden, latent_dim], input_gradient=False)
+        total += trained(batch * 2 * n, [obs + latent_dim, *skill_hidden, act], input_gradient=True)
+        total += mmd
+    return total
 
 
 def synchronize(device: torch.device) -> None:

@@ -40,7 +40,15 @@ from multiprocessing.connection import Connection
 from pathlib import Path
 
 import torch
-from flops import copy_gbps, cpu_model, cql_update_flops, matmul_gflops, synchronize, td3bc_update_flops
+from flops import (
+    copy_gbps,
+    cpu_model,
+    cql_update_flops,
+    embedding_update_flops,
+    matmul_gflops,
+    synchronize,
+    td3bc_update_flops,
+)
 from hydra import compose, initialize_config_module
 from plain_cql import PlainCQL
 from plain_td3bc import PlainTD3BC
@@ -89,6 +97,7 @@ VARIANTS = {  # row -> (conf/method entry, extra overrides)
     "softmod_td3bc:matmul-medium": ("softmod_td3bc", ["matmul_precision=medium"]),
     "softmod_td3bc_torchrl": ("td3bc_torchrl", ["+body@method.body=softmod"]),
 }
+SRTD_EMBEDDING = {"n": 4, "latent_dim": LATENT, "skill_hidden": (256, 256, 256), "task_hidden": (256, 256)}  # srtd.yaml
 PRETRAIN_ROWS = {"srtd_pretrain": [], "srtd_pretrain:matmul-medium": ["matmul_precision=medium"]}  # row -> overrides
 PLAIN_ROWS = {"plain_td3bc": PlainTD3BC, "plain_cql": PlainCQL}  # row -> the plain-PyTorch learner
 ROWS = [*VARIANTS, *PLAIN_ROWS, *PRETRAIN_ROWS]
@@ -342,6 +351,8 @@ def main() -> None:
                                        hidden=(256, 256, 256))
         elif name in CQL_ROWS:
             flops = cql_update_flops(batch=batch, observation_dim=OBS + TASKS, action_dim=ACT, hidden=(256, 256, 256))
+        elif name in PRETRAIN_ROWS:
+            flops = embedding_update_flops(batch=batch, observation_dim=OBS, action_dim=ACT, **SRTD_EMBEDDING)
         if flops is not None:
             peak = peaks["bf16_layer" if "bf16" in name else "fp32_medium_layer" if "matmul-medium" in name
                          else "fp32_layer"]

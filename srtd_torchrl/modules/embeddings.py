@@ -34,6 +34,16 @@ def _masked(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     return x * mask.unsqueeze(-1).to(x.dtype)
 
 
+def _per_row(net: nn.Module, x: torch.Tensor) -> torch.Tensor:
+    """``net`` over the rows of ``x`` ``[..., features]`` as one 2-D batch.
+
+    A linear layer's output on a 3-D input is a view of a 2-D product, and the in-place ReLU on
+    that view made autograd rebuild the whole activation in backward (a fill and two copies per
+    layer, about 10% of an embedding update at batch 2048).
+    """
+    return net(x.reshape(-1, x.shape[-1])).view(*x.shape[:-1], -1)
+
+
 class SkillEncoder(nn.Module):
     """``q_phi``: ``b = MLP(flatten((s, a)_{t-n..t+n-1}))`` (3x256 in Table 3)."""
 
@@ -58,7 +68,7 @@ class SkillDecoder(nn.Module):
         self.net = make_mlp(observation_dim + latent_dim, action_dim, hidden=hidden)
 
     def forward(self, observation: torch.Tensor, latent: torch.Tensor) -> torch.Tensor:
-        return torch.tanh(self.net(torch.cat([observation, latent], dim=-1)))
+        return torch.tanh(_per_row(self.net, torch.cat([observation, latent], dim=-1)))
 
 
 class TaskEncoder(nn.Module):
@@ -94,7 +104,7 @@ class TaskDecoder(nn.Module):
 
     def forward(self, observation: torch.Tensor, action: torch.Tensor, latent: torch.Tensor
                 ) -> tuple[torch.Tensor, torch.Tensor]:
-        out = self.net(torch.cat([observation, action, latent], dim=-1))
+        out = _per_row(self.net, torch.cat([observation, action, latent], dim=-1))
         next_observation = out[..., : self.observation_dim]
         if self.residual:
             next_observation = observation + next_observation

@@ -19,6 +19,7 @@ from __future__ import annotations
 import torch
 
 KERNELS = ("imq", "rbf")
+BLOCK_ROWS = 256  # rows of a kernel matrix computed at a time: 2 MB at a batch of 2048
 
 
 def kernel_matrix(x: torch.Tensor, y: torch.Tensor, *, kernel: str = "imq", scale: float = 2.0) -> torch.Tensor:
@@ -32,13 +33,67 @@ def kernel_matrix(x: torch.Tensor, y: torch.Tensor, *, kernel: str = "imq", scal
     raise ValueError(f"unknown kernel {kernel!r}, expected one of {KERNELS}")
 
 
-def mmd(x: torch.Tensor, y: torch.Tensor, *, kernel: str = "imq", scale: float = 2.0) -> torch.Tensor:
-    """Unbiased MMD^2 between samples ``x`` ``[B, d]`` and ``y`` ``[B, d]`` (diagonals excluded)."""
-    n = x.shape[0]
-    if n < 2:
+def mmd(x: torch.Tensor, y: torch.Tensor, *, kernel: str = "imq", scale: float = 2.0,
+        block_rows: int = BLOCK_ROWS) -> torch.Tensor:
+    """Unbiased MMD^2 between samples ``x`` ``[B, d]`` and ``y`` ``[B, d]`` of the prior (diagonals excluded).
+
+    The value is ``mean_{i != j} k(x_i, x_j) + mean_{i != j} k(y_i, y_j) - 2 mean_{i, j} k(x_i, y_j)``
+    over :func:`kernel_matrix`. It is computed ``block_rows`` rows of each kernel matrix at a time, and
+    the gradient with respect to ``x`` in the same pass (analytically: ``dk/dD`` is ``-k^2 / C`` for IMQ
+    and ``-k / C`` for RBF), so no ``[B, B]`` matrix is kept for the backward. ``y`` takes no gradient.
+    """
+    if x.shape[0] < 2:
         raise ValueError("MMD needs at least two samples")
-    off_diagonal = 1.0 - torch.eye(n, dtype=x.dtype, device=x.device)
-    pairs = n * (n - 1)
-    within_x = (kernel_matrix(x, x, kernel=kernel, scale=scale) * off_diagonal).sum() / pairs
-    within_y = (kernel_matrix(y, y, kernel=kernel, scale=scale) * off_diagonal).sum() / pairs
-    return within_x + within_y - 2.0 * kernel_matrix(x, y, kernel=kernel, scale=scale).mean()
+    if kernel not in KERNELS:
+        raise ValueError(f"unknown kernel {kernel!r}, expected one of {KERNELS}")
+    if y.requires_grad:
+        raise ValueError("y is a sample of the prior and takes no gradient")
+    return _BlockMMD.apply(x, y, kernel, scale, block_rows)
+
+
+class _BlockMMD(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, x: torch.Tensor, y: torch.Tensor, kernel: str, scale: float, block_rows: int) -> torch.Tensor:
+        n, c = x.shape[0], 2.0 * x.shape[-1] * scale
+        pairs = n * (n - 1)
+        gradient = ctx.needs_input_grad[0]
+        sum_xx, trace_xx, grad_xx = _kernel_sums(x, x, c=c, kernel=kernel, block_rows=block_rows, gradient=gradient)
+        sum_yy, trace_yy, _ = _kernel_sums(y, y, c=c, kernel=kernel, block_rows=block_rows, gradient=False)
+        sum_xy, _, grad_xy = _kernel_sums(x, y, c=c, kernel=kernel, block_rows=block_rows, gradient=gradient)
+        if gradient:  # x appears on both sides of k(x_i, x_j): twice the one-sided gradient
+            ctx.save_for_backward(2.0 * grad_xx / pairs - 2.0 * grad_xy / (n * y.shape[0]))
+        return (sum_xx - trace_xx) / pairs + (sum_yy - trace_yy) / pairs - 2.0 * sum_xy / (n * y.shape[0])
+
+    @staticmethod
+    def backward(ctx, grad_output: torch.Tensor):
+        (grad_x,) = ctx.saved_tensors
+        return grad_output * grad_x, None, None, None, None
+
+
+def _kernel_sums(a: torch.Tensor, b: torch.Tensor, *, c: float, kernel: str, block_rows: int, gradient: bool
+                 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+    """``(sum_ij k(a_i, b_j), sum_i k(a_i, b_i), d/da of the first)``, ``block_rows`` rows at a time.
+
+    A block's squared distances come from one ``addmm`` (``|a|^2 + |b|^2 - 2 a b^T``, clamped at 0, as
+    ``torch.cdist`` computes them for more than 25 rows); the kernel and its derivative overwrite it in
+    place, so each block is written once and stays in cache.
+    """
+    norms_a, norms_b = a.pow(2).sum(-1, keepdim=True), b.pow(2).sum(-1)
+    total, trace = a.new_zeros(()), a.new_zeros(())
+    grad = torch.empty_like(a) if gradient else None
+    for start in range(0, a.shape[0], block_rows):
+        rows = a[start:start + block_rows]
+        block = torch.addmm(norms_a[start:start + block_rows] + norms_b, rows, b.T, alpha=-2.0).clamp_min_(0.0)
+        if kernel == "imq":
+            block.add_(c).reciprocal_().mul_(c)  # k = C / (C + D)
+        else:
+            block.div_(-c).exp_()  # k = exp(-D / C)
+        total += block.sum()
+        if start < b.shape[0]:
+            trace += block.diagonal(offset=start).sum()
+        if gradient:
+            if kernel == "imq":
+                block.square_()  # -C dk/dD = k^2
+            # d/da_i sum_j k(a_i, b_j) = sum_j dk/dD_ij 2 (a_i - b_j), with dk/dD = -block / C
+            grad[start:start + block_rows] = (rows * block.sum(1, keepdim=True) - block @ b).mul_(-2.0 / c)
+    return total, trace, grad

@@ -7,12 +7,19 @@ from pathlib import Path
 
 import pytest
 import torch
+from tensordict import TensorDict
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import throughput  # noqa: E402
-from flops import cpu_model, cql_update_flops, linear_flops, td3bc_update_flops  # noqa: E402
+from flops import (  # noqa: E402
+    cpu_model,
+    cql_update_flops,
+    embedding_update_flops,
+    linear_flops,
+    td3bc_update_flops,
+)
 
 
 def test_benchmark_prints_tables_and_writes_json(tmp_path):
@@ -31,7 +38,10 @@ def test_benchmark_prints_tables_and_writes_json(tmp_path):
     assert list(rows) == ["td3bc", "td3bc:bf16", "td3bc:matmul-medium", "td3bc_torchrl", "plain_td3bc", "cql", "plain_cql", "cql_torchrl", "srtd_pretrain",
                           "softmod_td3bc", "softmod_td3bc_torchrl"]
     assert all(len(r["rounds"]) == 2 and r["updates_per_s"] > 0 for r in rows.values())
-    assert rows["td3bc"]["gflop_per_update"] > 0 and "gflops" not in rows["srtd_pretrain"]
+    assert rows["td3bc"]["gflop_per_update"] > 0
+    pretrain = rows["srtd_pretrain"]
+    assert pretrain["gflops"] == pretrain["gflop_per_update"] * pretrain["updates_per_s"]
+    assert pretrain["fraction_of_peak"] == pretrain["gflops"] / report["matmul_gflops"]["fp32_layer"]
     assert rows["cql"]["gflop_per_update"] > rows["td3bc"]["gflop_per_update"]
     assert {r["method"]: r.get("baseline") for r in rows.values()} == {
         "td3bc": "td3bc_torchrl", "td3bc:bf16": "td3bc_torchrl", "td3bc:matmul-medium": "td3bc_torchrl", "td3bc_torchrl": "td3bc_torchrl", "plain_td3bc": "td3bc_torchrl",
@@ -87,6 +97,40 @@ def test_flops_of_a_td3bc_update_count_every_product():
     assert (forward, first) == (2 * 10 * 12 + 2 * 10 * 4, 2 * 10 * 12)
     # paper settings: obs 39 + one-hot 10, act 4, 3x256, batch 1280 -> about 4.1 GFLOP per update
     assert 4.0e9 < td3bc_update_flops(batch=1280, observation_dim=49, action_dim=4, hidden=(256,) * 3) < 4.3e9
+
+
+@pytest.mark.parametrize("skill", [True, False])
+def test_flops_of_an_embedding_update_are_the_products_it_runs(skill):
+    from torch.utils.flop_counter import FlopCounterMode
+
+    from srtd_torchrl.embedding import EmbeddingLearner
+
+    sizes = dict(n=2, latent_dim=3, skill_hidden=(16, 8, 8), task_hidden=(8, 16))
+    learner = EmbeddingLearner(observation_dim=5, action_dim=2, sr_weight=0.01 if skill else 0.0, **sizes)
+    rows = 2 * throughput.EPISODE
+    data = TensorDict({"observation": torch.randn(rows, 5), "action": torch.rand(rows, 2) * 2 - 1,
+                       "quality": torch.rand(rows, 1),
+                       "next": {"observation": torch.randn(rows, 5), "reward": torch.randn(rows, 1)}}, [rows])
+    batch = throughput.window_buffer(data, batch=24, n=2).sample()
+    with FlopCounterMode(display=False) as counter:
+        learner.update(batch)
+    assert counter.get_total_flops() == embedding_update_flops(batch=24, observation_dim=5, action_dim=2, skill=skill,
+                                                               **sizes)
+    # the paper's sizes (Table 3) at batch 2048: about 23 GFLOP, four fifths of it the skill decoder's 16k rows
+    paper = embedding_update_flops(batch=2048, observation_dim=39, action_dim=4, **throughput.SRTD_EMBEDDING)
+    assert 23e9 < paper < 24e9
+
+
+def test_the_embedding_sizes_counted_are_the_srtd_config_s():
+    from hydra import compose, initialize_config_module
+
+    from srtd_torchrl.config import CONFIG_MODULE
+
+    with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
+        method = compose("train", overrides=["method=srtd"]).method
+    assert throughput.SRTD_EMBEDDING == {"n": method.n, "latent_dim": method.embedding.latent_dim,
+                                         "skill_hidden": tuple(method.embedding.skill_hidden),
+                                         "task_hidden": tuple(method.embedding.task_hidden)}
 
 
 def test_flops_of_a_cql_update_grow_with_the_sampled_actions():

@@ -28,3 +28,16 @@ def test_the_learner_builds_the_decoder_it_is_asked_for():
     sizes = dict(observation_dim=3, action_dim=2, n=2, skill_hidden=(8,), task_hidden=(8,))
     assert not EmbeddingLearner(**sizes).task_decoder.residual  # the paper's decoder by default
     assert EmbeddingLearner(**sizes, residual_task_decoder=True).task_decoder.residual
+
+
+def test_decoders_run_their_networks_on_every_window_position():
+    from srtd_torchrl.modules.embeddings import SkillDecoder
+
+    torch.manual_seed(0)
+    obs, act, latent = torch.randn(5, 6, 3), torch.randn(5, 6, 2), torch.randn(5, 6, 4)
+    skill = SkillDecoder(observation_dim=3, action_dim=2, latent_dim=4, hidden=(8, 8))
+    assert torch.equal(skill(obs, latent), torch.tanh(skill.net(torch.cat([obs, latent], -1))))
+    task = TaskDecoder(observation_dim=3, action_dim=2, latent_dim=4, hidden=(8, 8))
+    next_obs, reward = task(obs, act, latent)
+    out = task.net(torch.cat([obs, act, latent], -1))
+    assert torch.equal(next_obs, out[..., :3]) and torch.equal(reward, out[..., 3:])

@@ -78,3 +78,27 @@ def test_reconstruction_falls_with_training(windows):
     model = learner()
     first = [float(model.update(windows)["loss_task_reconstruction"]) for _ in range(60)]
     assert first[-1] < first[0]
+
+
+def test_losses_and_gradients_equal_those_of_the_whole_matrix_mmd(windows, monkeypatch):
+    import sys
+
+    from tests.objectives.test_mmd import reference_mmd
+
+    def losses_and_grads(model):
+        model.zero_grad()
+        torch.manual_seed(1)  # the same prior samples for both
+        out = model.loss_module(windows)
+        sum(out.get(k) for k in out.keys() if k.startswith("loss_")).backward()
+        return out, [p.grad.clone() for p in model.parameters() if p.grad is not None]
+
+    model = learner()
+    blocked, blocked_grads = losses_and_grads(model)
+    monkeypatch.setattr(sys.modules["srtd_torchrl.objectives.embedding"], "mmd", reference_mmd)
+    whole, whole_grads = losses_and_grads(model)
+    assert sorted(blocked.keys()) == sorted(whole.keys())
+    for key in whole.keys():
+        torch.testing.assert_close(blocked.get(key), whole.get(key), rtol=1e-5, atol=1e-6)
+    assert len(blocked_grads) == len(whole_grads)
+    for got, expected in zip(blocked_grads, whole_grads, strict=True):
+        torch.testing.assert_close(got, expected, rtol=1e-4, atol=1e-6)
