@@ -19,6 +19,7 @@ import logging
 from collections.abc import Callable
 from functools import partial
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import hydra
@@ -38,9 +39,32 @@ from srtd_torchrl.data.format import QUALITIES
 from srtd_torchrl.envs import Suite, get_suite
 from srtd_torchrl.errors import SrtdError, exit_on_bad_input
 from srtd_torchrl.threads import set_threads
+from srtd_torchrl.trainers.run_identity import differences, flat_settings
 
 log = logging.getLogger("srtd-collect")
 BEHAVIORS = ("sac", "scripted")
+ENV_SETTINGS = ("max_episode_steps", "reward_transform", "benchmark_seed")
+BUDGET_SETTINGS = ("total_steps", "checkpoint_every")  # a resumed source may change these: the data stays the same
+
+
+def collection_settings(cfg: DictConfig) -> dict[str, Any]:
+    """The settings a task's stream is recorded under: the env's and the behaviour source's, less its budget."""
+    behavior = cfg.behavior
+    return flat_settings({"env": {k: cfg.env[k] for k in ENV_SETTINGS},
+                          f"scale.{behavior}": OmegaConf.to_container(cfg.scale[behavior], resolve=True)},
+                         skip=tuple(f"scale.{behavior}.{key}" for key in BUDGET_SETTINGS))
+
+
+def _resumable(state: CollectionState, settings: dict[str, Any], path: Path) -> CollectionState:
+    """``state``, when its stream was recorded under ``settings``; else a clear refusal, nothing changed."""
+    if not state.settings:
+        raise SrtdError(path, "settings", "none recorded (an earlier version's collection); finish it with that "
+                        "version, or delete this work folder to collect the task again")
+    changed = differences(state.settings, settings)
+    if changed:
+        raise SrtdError(path, "settings", "this task's collection was recorded under other settings ("
+                        + "; ".join(changed) + "); rerun with them, or use another data_root")
+    return state
 
 
 def collect_task(task: str, *, qualities: list[str], seed: int, suite: Suite, store: DatasetStore,
@@ -54,8 +78,11 @@ def collect_task(task: str, *, qualities: list[str], seed: int, suite: Suite, st
     env_kwargs = {k: cfg.env[k] for k in ("max_episode_steps", "reward_transform", "benchmark_seed")}
     make_env: Callable[[], gym.Env] = partial(suite.make_env, task, **env_kwargs)
     with TaskLock(work_dir):
-        state_path = work_dir / "state.json"
-        state = CollectionState.load(state_path) if state_path.exists() else CollectionState(task, behavior, seed)
+        state_path, settings = work_dir / "state.json", collection_settings(cfg)
+        if state_path.exists():
+            state = _resumable(CollectionState.load(state_path), settings, state_path)
+        else:
+            state = CollectionState(task, behavior, seed, settings=settings)
         if not state.finished:
             if state.num_timesteps:
                 log.info("%s: resuming %s from step %d (%d episodes)",

@@ -87,6 +87,8 @@ class CollectionState:
         expert_id: pool id of the expert policy; ``expert_met`` says if it met its criterion.
         best_return: best evaluation return of any snapshot (normalizes drone returns).
         finished: the source is done; only datasets remain to be written.
+        settings: what the stream was recorded under (``collect.collection_settings``); a resume
+            under other settings is refused.
     """
 
     task: str
@@ -104,6 +106,7 @@ class CollectionState:
     expert_met: bool = False
     best_return: float | None = None
     finished: bool = False
+    settings: dict[str, Any] = field(default_factory=dict)
 
     def entry(self, policy_id: int) -> PoolEntry:
         return next(e for e in self.pool if e.id == policy_id)

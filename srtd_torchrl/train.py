@@ -43,10 +43,12 @@ from srtd_torchrl.embedding.stage import run_embedding_stage
 from srtd_torchrl.envs import available_suites
 from srtd_torchrl.errors import MixError, SrtdError, exit_on_bad_input
 from srtd_torchrl.evaluation import SuiteEvaluator
+from srtd_torchrl.folder_lock import FolderLock
 from srtd_torchrl.methods import OfflineMethod
 from srtd_torchrl.modules import ObservationNormalizer
 from srtd_torchrl.threads import set_threads
 from srtd_torchrl.trainers import OfflineTrainer
+from srtd_torchrl.trainers.run_identity import claim_run
 from srtd_torchrl.versions import package_versions
 
 RESULTS = "results.json"
@@ -118,6 +120,7 @@ def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> Trainin
     if batch_size > mix.data.batch_size[0]:
         raise MixError(spec.source, "batch_size", f"got {batch_size}, expected 1..{mix.data.batch_size[0]} "
                        "(the number of transitions in the mix)")
+    claim_run(cfg, run_dir, updates=updates_for(cfg))  # the last check: every stage after it writes into run_dir
     if cfg.method.conditioning == "embedding":
         conditioning = run_embedding_stage(cfg, mix, run_dir / "embedding", progress=progress, device=device)
     else:
@@ -187,7 +190,12 @@ def run_training(cfg: DictConfig, run_dir: Path, *, progress: bool = True, label
 
     ``label`` names the method in summaries (default: ``cfg.method.name``).
     """
-    run_dir.mkdir(parents=True, exist_ok=True)
+    with FolderLock(run_dir, busy="another srtd-train is writing this run folder; wait for it, or train into "
+                    "a new folder (hydra.run.dir=...)"):
+        return _train_and_evaluate(cfg, run_dir, progress=progress, label=label)
+
+
+def _train_and_evaluate(cfg: DictConfig, run_dir: Path, *, progress: bool, label: str | None) -> dict[str, Any]:
     setup = prepare(cfg, run_dir, progress=progress)
     logger = None
     if cfg.logger.backend:

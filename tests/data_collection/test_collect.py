@@ -94,10 +94,10 @@ def test_one_task_and_one_quality_may_be_named_without_brackets(collect_cfg):
     assert [(e.task, e.quality) for e in store.entries()] == [("reach-v3", "MR")]
 
 
-def test_an_interrupted_scripted_run_resumes_to_the_same_datasets(collect_cfg, tmp_path, monkeypatch):
+def interrupt_after_the_first_level(monkeypatch):
+    """Make a scripted collection stop (KeyboardInterrupt) as it appends its second noise level; returns the undo."""
     import data_collection.scripted as scripted
 
-    reference = run_collection(collect_cfg("behavior=scripted", "tasks=[reach-v3]", f"data_root={tmp_path / 'ref'}"))
     calls = {"n": 0}
     original = scripted.EpisodeStream.append
 
@@ -108,17 +108,44 @@ def test_an_interrupted_scripted_run_resumes_to_the_same_datasets(collect_cfg, t
         return original(self, episodes)
 
     monkeypatch.setattr(scripted.EpisodeStream, "append", killed_after_first_level)
+    return lambda: monkeypatch.setattr(scripted.EpisodeStream, "append", original)
+
+
+def test_an_interrupted_scripted_run_resumes_to_the_same_datasets(collect_cfg, tmp_path, monkeypatch):
+    reference = run_collection(collect_cfg("behavior=scripted", "tasks=[reach-v3]", f"data_root={tmp_path / 'ref'}"))
+    undo = interrupt_after_the_first_level(monkeypatch)
     cfg = collect_cfg("behavior=scripted", "tasks=[reach-v3]")
     with pytest.raises(KeyboardInterrupt) as killed:  # its traceback keeps an unclosed bar alive
         run_collection(cfg)
     assert killed.traceback and not [bar for bar in open_bars() if bar.desc == "reach-v3 scripted"]
-    monkeypatch.setattr(scripted.EpisodeStream, "append", original)
+    undo()
     state = json.loads((tmp_path / "data/.collect/mt10/reach-v3/scripted-seed0/state.json").read_text())
     assert state["chunks"] == 1 and not state["finished"]
     store = run_collection(cfg)
     for quality in QUALITIES:
         assert store.load("mt10", "reach-v3", quality).metadata.checksum == \
             reference.load("mt10", "reach-v3", quality).metadata.checksum
+
+
+def test_a_resume_under_other_settings_is_refused_and_changes_nothing(collect_cfg, tmp_path, monkeypatch):
+    undo = interrupt_after_the_first_level(monkeypatch)
+    with pytest.raises(KeyboardInterrupt):
+        run_collection(collect_cfg("behavior=scripted", "tasks=[reach-v3]"))
+    undo()
+    work = tmp_path / "data/.collect/mt10/reach-v3/scripted-seed0"
+    before = {p: p.read_bytes() for p in work.rglob("*") if p.is_file()}
+    with pytest.raises(SrtdError) as refused:
+        run_collection(collect_cfg("behavior=scripted", "tasks=[reach-v3]", "env.reward_transform=scaled"))
+    assert str(refused.value) == (
+        f"{work / 'state.json'}: settings: this task's collection was recorded under other settings "
+        "(env.reward_transform: was 'relative', now 'scaled'); rerun with them, or use another data_root")
+    assert {p: p.read_bytes() for p in work.rglob("*") if p.is_file()} == before
+    assert not list((tmp_path / "data").glob("mt10/reach-v3/*/dataset.json"))
+    state = json.loads((work / "state.json").read_text())
+    state.pop("settings")  # a state an earlier version wrote
+    (work / "state.json").write_text(json.dumps(state))
+    with pytest.raises(SrtdError, match=r"state.json: settings: none recorded \(an earlier version's collection\)"):
+        run_collection(collect_cfg("behavior=scripted", "tasks=[reach-v3]"))
 
 
 @pytest.mark.parametrize(

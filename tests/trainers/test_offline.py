@@ -9,8 +9,9 @@ from tensordict import TensorDict
 from torch import nn
 
 from srtd_torchrl.data.buffer import memmap_buffer
+from srtd_torchrl.errors import SrtdError
 from srtd_torchrl.methods.base import Learner, OfflineMethod
-from srtd_torchrl.train import run_training
+from srtd_torchrl.train import prepare, run_training
 from srtd_torchrl.trainers import OfflineTrainer
 from srtd_torchrl.trainers.checkpoint import CheckpointError
 from tests.conftest import open_bars
@@ -70,14 +71,14 @@ def test_a_damaged_checkpoint_is_refused_with_its_path(store, tmp_path):
 def test_a_checkpoint_of_another_method_is_refused(store, tmp_path):
     run_training(train_cfg(store.root, "scale.train.updates.default=10", "scale.train.eval_every=0"), tmp_path,
                  progress=False)
-    from srtd_torchrl.trainers import load_checkpoint, save_checkpoint
-
-    payload = load_checkpoint(tmp_path / "checkpoint.pt")
-    payload["updates"] = 5
-    save_checkpoint(tmp_path / "checkpoint.pt", payload)
-    with pytest.raises(CheckpointError, match="method: does not fit"):
-        run_training(train_cfg(store.root, "scale.train.updates.default=10", "method.hidden=[16]"), tmp_path,
-                     progress=False)
+    other = train_cfg(store.root, "scale.train.updates.default=10", "scale.train.eval_every=0", "method.hidden=[16]")
+    with pytest.raises(SrtdError, match=r"run.json: this folder holds a run of other settings \(method.hidden: "):
+        run_training(other, tmp_path, progress=False)  # srtd-train's run record refuses it first
+    setup = prepare(other, tmp_path / "other")
+    trainer = OfflineTrainer(method=setup.method, buffer=setup.buffer, total_updates=10, run_dir=tmp_path,
+                             progress=False)
+    with pytest.raises(CheckpointError, match="method: does not fit"):  # so does the trainer, from Python
+        trainer.train()
 
 
 class DeviceRecorder(Learner):

@@ -1,0 +1,120 @@
+"""A run folder knows what it is: ``run.json`` records the settings that define its run.
+
+``srtd-train`` resumes a run folder from its checkpoints, so a rerun into the folder must be the
+same run. The first session writes ``run.json`` before any stage writes anything: the run's
+identity (every resolved setting of the config but those in :data:`NOT_IDENTITY`: the update
+budget, logging, checkpoint cadence, where the store lives, the threads and the zero-shot
+evaluation), the files Hydra wrote into ``.hydra/`` for its last accepted session, and one line
+per session. A later
+session with other settings is refused before any work, naming each key that differs with both
+values, and ``.hydra/``, which Hydra has already overwritten by then, is written back as it was.
+A larger update budget trains a finished run further; each session's budget is in ``sessions``.
+
+Example:
+    >>> from omegaconf import OmegaConf
+    >>> cfg = OmegaConf.create({"seed": 0, "scale": {"train": {"batch_size": 32, "updates": {"default": 10}}}})
+    >>> run_identity(cfg)
+    {'scale.train.batch_size': 32, 'seed': 0}
+    >>> differences({"seed": 0, "scale.train.batch_size": 32}, {"seed": 1, "scale.train.batch_size": 32})
+    ['seed: was 0, now 1']
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf
+
+from srtd_torchrl.data.metadata import temporary_sibling, write_json_atomic
+from srtd_torchrl.errors import SrtdError
+
+RUN_FILE = "run.json"
+NOT_IDENTITY = ("scale.train.updates", "scale.train.log_every", "scale.train.checkpoint_every",
+                "scale.embedding.log_every", "scale.embedding.checkpoint_every", "logger", "data_root", "threads",
+                "zero_shot")  # keys (and the keys under them) that a resumed run may change
+STARTED_WORK = ("checkpoint.pt", "embedding")  # what a run folder holds once a session has trained in it
+
+
+def flat_settings(settings: DictConfig | dict[str, Any], *, skip: tuple[str, ...] = ()) -> dict[str, Any]:
+    """Every resolved leaf of ``settings`` as ``dotted.key: value``, less the keys in ``skip`` (and under them)."""
+    flat: dict[str, Any] = {}
+
+    def walk(node: Any, prefix: str) -> None:
+        if any(prefix == key or prefix.startswith(key + ".") for key in skip):
+            return
+        if isinstance(node, dict) and node:
+            for name, value in node.items():
+                walk(value, f"{prefix}.{name}" if prefix else str(name))
+        else:
+            flat[prefix] = node
+
+    walk(OmegaConf.to_container(settings, resolve=True) if isinstance(settings, DictConfig) else settings, "")
+    return dict(sorted(flat.items()))
+
+
+def run_identity(cfg: DictConfig) -> dict[str, Any]:
+    """The settings that define a training run: :func:`flat_settings` of ``cfg`` less :data:`NOT_IDENTITY`."""
+    return flat_settings(cfg, skip=NOT_IDENTITY)
+
+
+def differences(recorded: dict[str, Any], current: dict[str, Any]) -> list[str]:
+    """``key: was X, now Y`` for every key whose value differs (or that only one side has)."""
+    absent = "(absent)"
+    keys = sorted(recorded.keys() | current.keys())
+    return [f"{key}: was {recorded.get(key, absent)!r}, now {current.get(key, absent)!r}"
+            for key in keys if recorded.get(key, absent) != current.get(key, absent)]
+
+
+def claim_run(cfg: DictConfig, run_dir: Path, *, updates: int) -> None:
+    """Record this session in ``run_dir/run.json``, or refuse a folder that holds another run.
+
+    Raises :class:`~srtd_torchrl.errors.SrtdError` naming ``run.json`` when its settings differ from
+    ``cfg``'s (``.hydra/`` is restored first), when the file is not one this package wrote, and when
+    the folder holds a started run with no ``run.json`` (an earlier version's), whose settings are unknown.
+    """
+    path, identity = run_dir / RUN_FILE, run_identity(cfg)
+    session = {"started": datetime.datetime.now().isoformat(timespec="seconds"), "updates": updates}
+    if not path.exists():
+        started = [name for name in STARTED_WORK if (run_dir / name).exists()]
+        if started:
+            raise SrtdError(path, None, f"missing, but {run_dir} holds a started run ({', '.join(started)}) whose "
+                            "settings are unknown; resume it with the version that started it, or train into a "
+                            "new folder (hydra.run.dir=...)")
+        run_dir.mkdir(parents=True, exist_ok=True)
+        write_json_atomic(path, {"identity": identity, "hydra": _hydra_files(run_dir), "sessions": [session]})
+        return
+    record = _read(path)
+    changed = differences(record["identity"], identity)
+    if changed:
+        _restore_hydra_files(run_dir, record["hydra"])
+        raise SrtdError(path, None, "this folder holds a run of other settings (" + "; ".join(changed) + "); "
+                        "resume it with its own settings, or train into a new folder (hydra.run.dir=...)")
+    write_json_atomic(path, {**record, "hydra": _hydra_files(run_dir), "sessions": [*record["sessions"], session]})
+
+
+def _read(path: Path) -> dict[str, Any]:
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, ValueError) as err:
+        raise SrtdError(path, None, f"unreadable ({err}); it records which run this folder holds") from None
+    shapes = {"identity": dict, "hydra": dict, "sessions": list}
+    if not isinstance(record, dict) or any(not isinstance(record.get(k), t) for k, t in shapes.items()):
+        raise SrtdError(path, None, f"expected an object with {', '.join(shapes)}; it is not one srtd-train wrote")
+    return record
+
+
+def _hydra_files(run_dir: Path) -> dict[str, str]:
+    """The text of each file Hydra wrote into ``run_dir/.hydra/`` (none when the run was started from Python)."""
+    folder = run_dir / ".hydra"
+    return {p.name: p.read_text() for p in sorted(folder.glob("*.yaml"))} if folder.is_dir() else {}
+
+
+def _restore_hydra_files(run_dir: Path, files: dict[str, str]) -> None:
+    for name, text in files.items():
+        target = run_dir / ".hydra" / name
+        tmp = temporary_sibling(target)
+        tmp.write_text(text)
+        tmp.replace(target)

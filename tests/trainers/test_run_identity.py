@@ -1,0 +1,80 @@
+"""A run folder holds one run: a rerun with other settings is refused and leaves it as it was; one writer at a time."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from srtd_torchrl.errors import SrtdError
+from srtd_torchrl.folder_lock import FolderBusyError, FolderLock
+from srtd_torchrl.train import run_training
+from srtd_torchrl.trainers.run_identity import RUN_FILE, run_identity
+from tests.train_fixtures import SMALL_NETS, synthetic_mt10_store, train_cfg
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory):
+    return synthetic_mt10_store(tmp_path_factory.mktemp("store"))
+
+
+def contents(folder):
+    return {p.relative_to(folder): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_a_rerun_with_other_settings_is_refused_and_changes_nothing(store, tmp_path):
+    run = tmp_path / "run"
+    run_training(train_cfg(store.root), run, progress=False)
+    before = contents(run)
+    with pytest.raises(SrtdError) as refused:
+        run_training(train_cfg(store.root, "scale.train.batch_size=64", "seed=1"), run, progress=False)
+    assert str(refused.value) == (
+        f"{run / RUN_FILE}: this folder holds a run of other settings (scale.train.batch_size: was 32, now 64; "
+        "seed: was 0, now 1); resume it with its own settings, or train into a new folder (hydra.run.dir=...)")
+    assert contents(run) == before
+
+
+def test_a_larger_budget_trains_a_finished_run_further_and_is_recorded(store, tmp_path):
+    run = tmp_path / "run"
+    first = run_training(train_cfg(store.root, "logger=none"), run, progress=False)
+    # the budget, logging, threads and the store's place are not the run's identity
+    further = run_training(train_cfg(store.root, "scale.train.updates.default=40", "threads=1",
+                                     "scale.train.log_every=10", f"data_root={store.root}/."), run, progress=False)
+    assert (first["updates"], further["updates"], further["resumed_from"]) == (30, 40, 30)
+    record = json.loads((run / RUN_FILE).read_text())
+    assert [s["updates"] for s in record["sessions"]] == [30, 40]
+    assert record["identity"] == run_identity(train_cfg(store.root))
+    assert "scale.train.updates.default" not in record["identity"] and record["identity"]["seed"] == 0
+
+
+def test_a_started_folder_without_a_record_is_refused(store, tmp_path):
+    run = tmp_path / "run"
+    run_training(train_cfg(store.root), run, progress=False)
+    (run / RUN_FILE).unlink()  # as an earlier version left it
+    with pytest.raises(SrtdError, match=r"run.json: missing, but .* holds a started run \(checkpoint.pt\) whose "
+                                         "settings are unknown"):
+        run_training(train_cfg(store.root), run, progress=False)
+    (run / RUN_FILE).write_text("[1, 2]")
+    with pytest.raises(SrtdError, match=r"run.json: expected an object with identity, hydra, sessions"):
+        run_training(train_cfg(store.root), run, progress=False)
+
+
+def test_a_second_writer_is_refused_at_once(store, tmp_path):
+    run = tmp_path / "run"
+    with FolderLock(run, busy="held by this test"), pytest.raises(
+            FolderBusyError, match="another srtd-train is writing this run folder; wait for it"):
+        run_training(train_cfg(store.root), run, progress=False)
+    assert not (run / RUN_FILE).exists()
+
+
+def test_srtd_train_refuses_a_changed_rerun_and_puts_hydra_s_record_back(store, tmp_path):
+    run = tmp_path / "run"
+    command = [sys.executable, "-m", "srtd_torchrl.train", f"data_root={store.root}", "scale=smoke", "logger=none",
+               *SMALL_NETS, f"hydra.run.dir={run}"]
+    assert subprocess.run(command, capture_output=True, text=True, timeout=300).returncode == 0
+    hydra_record = contents(run / ".hydra")
+    done = subprocess.run([*command, "seed=1"], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines()[-1].startswith(f"srtd-train: error: {run / RUN_FILE}: this folder holds "
+                                                           "a run of other settings (seed: was 0, now 1)")
+    assert contents(run / ".hydra") == hydra_record
