@@ -40,7 +40,7 @@ def test_benchmark_prints_tables_and_writes_json(tmp_path):
     assert all(len(r["rounds"]) == 2 and r["updates_per_s"] > 0 for r in rows.values())
     assert rows["td3bc"]["gflop_per_update"] > 0
     pretrain = rows["srtd_pretrain"]
-    assert pretrain["gflops"] == pretrain["gflop_per_update"] * pretrain["updates_per_s"]
+    assert pretrain["gflops"] == pytest.approx(pretrain["gflop_per_update"] * pretrain["updates_per_s"])
     assert pretrain["fraction_of_peak"] == pretrain["gflops"] / report["matmul_gflops"]["fp32_layer"]
     assert rows["cql"]["gflop_per_update"] > rows["td3bc"]["gflop_per_update"]
     assert {r["method"]: r.get("baseline") for r in rows.values()} == {

@@ -2,8 +2,8 @@
 
 The moments count from the command's first checkpoint of that start (``state.json`` of a
 collection, ``checkpoint.pt`` of a training run, the export's temporary file), so every kill
-lands in the work and each rerun resumes from what the killed one saved. The default part
-kills each command once (a collection 30% into the work its uninterrupted run did after its
+lands in the work and each rerun resumes from what the killed one saved; the default export test
+has the export kill itself in the middle of its write. The default part kills each command once (a collection 30% into the work its uninterrupted run did after its
 first checkpoint); ``pytest -m slow`` runs the kill loops (five seeded random moments per
 command, each 2-15% of that work, so that they fit any machine's speed) and the kills during
 SRTD+ID's embedding and agent stages.
@@ -11,6 +11,8 @@ SRTD+ID's embedding and agent stages.
 
 import json
 import random
+import signal
+import subprocess
 
 import pytest
 
@@ -147,17 +149,41 @@ def _check_export(reference, path):
             np.testing.assert_array_equal(ref[name][:], got[name][:])
 
 
-@pytest.mark.parametrize("moments", [
-    (0.0,),
-    pytest.param((0.0, 0.01, 0.02, 0.05, 0.1), marks=pytest.mark.slow),
-], ids=["once", "loop"])
-def test_export_killed_leaves_no_partial_file(store, tmp_path, moments):
+# The export SIGKILLs itself as it starts its third HDF5 dataset: killed in the state the test is about (a
+# temporary file half written), whatever the machine's speed. A kill timed from outside could miss an export
+# that writes and renames its file between two looks at the folder.
+KILLED_MID_WRITE = """
+import os, signal, h5py
+write = h5py.Group.create_dataset
+def dies_at_the_third(self, *args, _done=[0], **kwargs):
+    if _done[0] == 2:
+        os.kill(os.getpid(), signal.SIGKILL)
+    _done[0] += 1
+    return write(self, *args, **kwargs)
+h5py.Group.create_dataset = dies_at_the_third
+from srtd_torchrl.data.exchange.cli import export_main; export_main()
+"""
+
+
+def test_export_killed_mid_write_leaves_no_partial_file(store, tmp_path):
+    run_ok(_export(store, tmp_path / "ref.hdf5"))
+    cmd = _export(store, tmp_path / "mix.hdf5")
+    killed = subprocess.run([cmd[0], "-c", KILLED_MID_WRITE, *cmd[3:]], capture_output=True, timeout=300)
+    assert killed.returncode == -signal.SIGKILL, killed.stderr[-2000:]
+    assert not (tmp_path / "mix.hdf5").exists() and leftovers(tmp_path)  # only the temporary was written
+    run_ok(cmd)
+    _check_export(tmp_path / "ref.hdf5", tmp_path / "mix.hdf5")
+    assert not leftovers(tmp_path)  # the rerun removed what the killed writer left
+
+
+@pytest.mark.slow
+def test_export_kill_loop_leaves_no_partial_file(store, tmp_path):
     import h5py
 
     run_ok(_export(store, tmp_path / "ref.hdf5"))
     cmd = _export(store, tmp_path / "mix.hdf5")
     killed = 0
-    for moment in moments:  # counted from the temporary file's first write, in the middle of the export
+    for moment in (0.0, 0.01, 0.02, 0.05, 0.1):  # counted from the temporary file's first write
         killed += kill_after(cmd, moment, after_writing=(tmp_path, ".mix.hdf5.tmp-*"))
         assert not (tmp_path / "mix.hdf5").exists() or h5py.is_hdf5(tmp_path / "mix.hdf5")
     assert killed
