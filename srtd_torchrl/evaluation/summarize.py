@@ -6,6 +6,11 @@ Student-t interval, and the number of seeds. A second table gives the interquart
 all (seed, task) scores with a 95% bootstrap interval.
 Both are printed and written as ``summary.md`` and ``summary.csv`` in FOLDER.
 
+A cell pools only runs that differ in their seed alone: runs of one method and mix whose
+recorded config (less the seed, logging, threads and where the store lives) or update count
+differ get a column each, named by what differs, e.g. ``td3bc{updates=400}``. Run folders
+without ``results.json`` (a failed or unfinished run) are listed under the tables.
+
 Example:
     >>> rows = [{"method": "td3bc", "mix": {"name": "mr10", "label": "MR 10"}, "suite": "mt10", "seed": s,
     ...          "mean_success_last": v, "per_task": {"a": {"success_last": v}}} for s, v in enumerate([0.2, 0.3])]
@@ -30,9 +35,11 @@ import numpy as np
 
 from srtd_torchrl.errors import SrtdError, exit_on_bad_input
 from srtd_torchrl.evaluation.stats import bootstrap_iqm_ci, mean_ci95
+from srtd_torchrl.trainers.run_identity import NOT_IDENTITY, RUN_FILE, flat_settings
 
 RESULTS = "results.json"
 Key = tuple[str, str]  # (mix cell label, method)
+NOT_POOLED = (*NOT_IDENTITY, "seed")  # what may differ within a cell (the budget: the updates done stand for it)
 
 
 def find_results(folder: Path) -> list[dict[str, Any]]:
@@ -50,12 +57,38 @@ def find_results(folder: Path) -> list[dict[str, Any]]:
     return found
 
 
+def pooled_settings(result: dict[str, Any]) -> dict[str, Any]:
+    """What must be equal for runs to share a cell: the recorded config less :data:`NOT_POOLED`, and the updates."""
+    settings = flat_settings(result.get("config", {}), skip=NOT_POOLED)
+    return settings | ({"updates": result["updates"]} if "updates" in result else {})
+
+
 def group_results(results: Iterable[dict[str, Any]]) -> dict[Key, list[dict[str, Any]]]:
-    groups: dict[Key, list[dict[str, Any]]] = defaultdict(list)
+    """Runs by (mix, method label), the label extended by ``{key=value, ...}`` where runs of one label differ
+    in more than their seed (:func:`pooled_settings`)."""
+    by_label: dict[Key, dict[str, list[dict[str, Any]]]] = defaultdict(lambda: defaultdict(list))
     for result in results:
         mix = result["mix"]
-        groups[(f"{mix['name']} ({mix['label']})", result.get("method_label", result["method"]))].append(result)
-    return dict(groups)
+        key = (f"{mix['name']} ({mix['label']})", result.get("method_label", result["method"]))
+        by_label[key][json.dumps(pooled_settings(result), sort_keys=True, default=str)].append(result)
+    groups: dict[Key, list[dict[str, Any]]] = {}
+    for (mix, method), variants in by_label.items():
+        if len(variants) == 1:
+            groups[(mix, method)] = next(iter(variants.values()))
+            continue
+        settings = {name: json.loads(name) for name in variants}
+        differing = sorted({k for s in settings.values() for k in s
+                            if len({json.dumps(other.get(k), default=str) for other in settings.values()}) > 1})
+        for name, runs in variants.items():
+            named = ", ".join(f"{k}={settings[name].get(k)}" for k in differing)
+            groups[(mix, f"{method}{{{named}}}")] = runs
+    return groups
+
+
+def runs_without_results(folder: Path) -> list[Path]:
+    """Run folders under ``folder`` (a ``.hydra/`` or a ``run.json``) that hold no ``results.json``."""
+    marks = {p.parent for p in folder.rglob(".hydra") if p.is_dir()} | {p.parent for p in folder.rglob(RUN_FILE)}
+    return sorted(run for run in marks if not (run / RESULTS).exists() and run != folder)
 
 
 def summary_cells(groups: dict[Key, list[dict[str, Any]]]) -> tuple[list[str], list[str], dict[Key, dict[str, float]]]:
@@ -138,6 +171,10 @@ def summarize(folder: Path) -> str:
     groups = group_results(results)
     text = (f"{_metric_names(results).capitalize()}, mean ± 95% CI over seeds ({len(results)} runs)\n\n"
             f"{summary_markdown(groups)}\n\nIQM over (seed, task) [95% bootstrap CI]\n\n{iqm_markdown(groups)}\n")
+    missing = runs_without_results(folder)
+    if missing:
+        text += (f"\n{len(missing)} run folder(s) without {RESULTS} (failed or unfinished; not in the tables):\n"
+                 + "".join(f"- {run.relative_to(folder)}\n" for run in missing))
     (folder / "summary.md").write_text(text)
     (folder / "summary.csv").write_text(summary_csv(groups))
     return text

@@ -46,3 +46,36 @@ def test_method_labels_split_a_sweep_over_method_options(tmp_path):
             "mean_success_last": value, "per_task": {"a": {"success_last": value}}}))
     text = summarize(tmp_path)
     assert "| mix | srtd[n=2] | srtd[n=8] |" in text
+
+
+def write_run(root, name, *, seed, updates=30, batch=32, success=0.5):
+    folder = root / name
+    folder.mkdir(parents=True)
+    (folder / "results.json").write_text(json.dumps({
+        "method": "td3bc", "mix": {"name": "mr10", "label": "MR 10"}, "seed": seed, "updates": updates,
+        "mean_success_last": success, "per_task": {"a": {"success_last": success}},
+        "config": {"seed": seed, "threads": 1, "data_root": f"data{seed}", "logger": {"backend": "csv"},
+                   "scale": {"train": {"batch_size": batch, "updates": {"default": updates}}}}}))
+
+
+def test_a_cell_pools_only_runs_that_differ_in_their_seed(tmp_path):
+    write_run(tmp_path, "a", seed=0, success=0.2)
+    write_run(tmp_path, "b", seed=1, success=0.4)  # another seed, store and threads: the same cell
+    write_run(tmp_path, "c", seed=0, batch=64, success=0.9)
+    write_run(tmp_path, "d", seed=0, updates=400, batch=64, success=0.7)
+    text = summarize(tmp_path)
+    header = "| mix | td3bc{scale.train.batch_size=32, updates=30} | td3bc{scale.train.batch_size=64, updates=30} | " \
+             "td3bc{scale.train.batch_size=64, updates=400} |"
+    assert header in text
+    assert "| mr10 (MR 10) | 30.00 ± 127.06 (n=2) | 90.00 ± n/a (n=1) | 70.00 ± n/a (n=1) |" in text
+
+
+def test_run_folders_without_results_are_listed(tmp_path):
+    write_run(tmp_path, "done", seed=0)
+    (tmp_path / "failed" / ".hydra").mkdir(parents=True)
+    (tmp_path / "unfinished").mkdir()
+    (tmp_path / "unfinished" / "run.json").write_text("{}")
+    text = summarize(tmp_path)
+    assert text.endswith("2 run folder(s) without results.json (failed or unfinished; not in the tables):\n"
+                         "- failed\n- unfinished\n")
+    assert "(n=1)" in text
