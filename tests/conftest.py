@@ -55,11 +55,12 @@ def synthetic_episode(length: int, *, seed: int, obs_dim: int = OBS_DIM, act_dim
 
 
 def metadata_for(task: str, quality: str, *, suite: str = "mt10", max_episode_steps: int = 20,
-                 obs_dim: int = OBS_DIM, act_dim: int = ACT_DIM, seed: int = 0) -> DatasetMetadata:
+                 obs_dim: int = OBS_DIM, act_dim: int = ACT_DIM, seed: int = 0,
+                 reward_transform: str = "relative") -> DatasetMetadata:
     return DatasetMetadata(
         suite=suite, task=task, task_id=get_suite(suite).task_id(task), quality=quality,
         observation_dim=obs_dim, action_dim=act_dim, max_episode_steps=max_episode_steps,
-        reward_transform="relative", behavior_source="synthetic", seed=seed,
+        reward_transform=reward_transform, behavior_source="synthetic", seed=seed,
         behavior_policies=(BehaviorPolicy(id=0, name="random", success_rate=0.0),
                            BehaviorPolicy(id=1, name="better", success_rate=0.5)),
     )

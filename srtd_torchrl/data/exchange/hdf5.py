@@ -71,17 +71,39 @@ def export_hdf5(datasets: Sequence[Dataset], path: str | Path) -> Path:
 
 
 def import_hdf5(path: str | Path, *, store: DatasetStore, suite: str, task: str, quality: str,
-                reward_transform: str = "relative", source_name: str = "imported-hdf5") -> Dataset:
+                reward_transform: str | None = None, source_name: str = "imported-hdf5") -> Dataset:
     """Read a D4RL-style file and write it into ``store`` as one dataset of ``task`` at ``quality``.
 
-    Only the required D4RL keys must be present; ``infos/*`` are used when there. Every
-    transition is assigned to ``task`` (import a mix file task by task with its ``infos/task_id``
-    filter, :func:`read_hdf5_transitions`).
+    Only the required D4RL keys must be present; ``infos/*`` are used when there. The file is
+    checked whole before anything is written: it must hold one task (its ``infos/task_id``, where
+    present, is ``task``'s id in ``suite``; export a mix dataset by dataset to import it), and
+    observations and actions of the suite's sizes. ``reward_transform`` is what the file's
+    ``metadata/datasets`` records (an export of this package's); given, it must agree with it.
+    Without a record and without a value it is ``relative``, the paper's.
     """
     from srtd_torchrl.envs import get_suite
 
     data = read_hdf5_transitions(path)
     suite_obj = get_suite(suite)
+    task_ids = data.get("task_id").unique().tolist() if "task_id" in data.keys() else []
+    if len(task_ids) > 1:
+        raise DatasetError(path, "infos/task_id", f"holds transitions of {len(task_ids)} tasks (ids {task_ids}); a "
+                           "dataset is one task: export the mix's datasets one by one (srtd-export hdf5 ROOT FILE "
+                           "--task T --quality Q) and import each")
+    if task_ids and task_ids[0] != suite_obj.task_id(task):
+        raise DatasetError(path, "infos/task_id", f"{task_ids[0]}, but --task {task} is id {suite_obj.task_id(task)} "
+                           f"in {suite}")
+    for key, got, expected in (("observations", data["observation"].shape[-1], suite_obj.observation_dim),
+                               ("actions", data["action"].shape[-1], suite_obj.action_dim)):
+        if got != expected:
+            raise DatasetError(path, key, f"{got} wide, but {suite}'s are {expected}")
+    _check_values(data, path)
+    recorded = {d.get("reward_transform") for d in _recorded_datasets(path)} - {None}
+    if len(recorded) > 1 or (reward_transform is not None and recorded and recorded != {reward_transform}):
+        expected = repr(reward_transform) if reward_transform else "one"
+        raise DatasetError(path, "metadata/datasets", f"records reward_transform {sorted(recorded)}, expected "
+                           f"{expected}")
+    reward_transform = reward_transform or (recorded.pop() if recorded else "relative")
     episodes = _episodes_from_flags(data, path)
     meta = DatasetMetadata(
         suite=suite, task=task, task_id=suite_obj.task_id(task), quality=quality,
@@ -93,6 +115,35 @@ def import_hdf5(path: str | Path, *, store: DatasetStore, suite: str, task: str,
         extra={"imported_from": str(path)},
     )
     return store.write(episodes, meta)
+
+
+def _check_values(data: TensorDict, path: str | Path) -> None:
+    """Finite floats and actions in [-1, 1], named by the file's keys (the store would name its own folder)."""
+    for name, key in (("observations", "observation"), ("actions", "action"), ("rewards", ("next", "reward")),
+                      ("next_observations", ("next", "observation")), ("infos/env_reward", ("next", "env_reward"))):
+        bad = ~torch.isfinite(data.get(key))
+        if bad.any():
+            raise DatasetError(path, name, f"non-finite value (NaN or inf) at row {int(bad.nonzero()[0, 0])}")
+    action = data.get("action").abs()
+    if (action > 1.0).any():
+        raise DatasetError(path, "actions", f"values outside [-1, 1] (max |a| = {action.max():.3g})")
+
+
+def _recorded_datasets(path: str | Path) -> list[dict]:
+    """The dataset metadata an export of this package's records in ``metadata/datasets`` (none otherwise)."""
+    import h5py
+
+    with h5py.File(path, "r") as handle:
+        if "metadata/datasets" not in handle:
+            return []
+        raw = handle["metadata/datasets"][()]
+    try:
+        records = json.loads(raw.decode() if isinstance(raw, bytes) else str(raw))
+    except ValueError as err:
+        raise DatasetError(path, "metadata/datasets", f"not JSON ({err})") from None
+    if not isinstance(records, list) or not all(isinstance(r, dict) for r in records):
+        raise DatasetError(path, "metadata/datasets", "expected a JSON list of dataset records")
+    return records
 
 
 def read_hdf5_transitions(path: str | Path) -> TensorDict:
@@ -111,6 +162,11 @@ def read_hdf5_transitions(path: str | Path) -> TensorDict:
             if name not in handle:
                 raise DatasetError(path, name, "missing (a D4RL-style file needs it)")
         n = handle["observations"].shape[0]
+        if n == 0:
+            raise DatasetError(path, "observations", "no transitions")
+        for name in (*_COLUMNS, "next_observations"):
+            if name in handle and (not isinstance(handle[name], h5py.Dataset) or handle[name].shape[:1] != (n,)):
+                raise DatasetError(path, name, f"expected {n} rows, as observations has")
         read = lambda name: torch.as_tensor(np.asarray(handle[name])) if name in handle else None  # noqa: E731
         observation = read("observations").float()
         next_observation = read("next_observations")
@@ -122,8 +178,10 @@ def read_hdf5_transitions(path: str | Path) -> TensorDict:
         timeouts[-1] |= ~terminals[-1]
         reward = read("rewards").float().reshape(n, 1)
         env_reward, success = read("infos/env_reward"), read("infos/success")
-        behavior = read("infos/behavior_id")
+        behavior, task_id = read("infos/behavior_id"), read("infos/task_id")
+        columns = {} if task_id is None else {"task_id": task_id.long().reshape(n)}
         return TensorDict({
+            **columns,
             "observation": observation, "action": read("actions").float(),
             "behavior_id": torch.zeros(n, dtype=torch.int64) if behavior is None else behavior.long(),
             "next": {"observation": next_observation.float(), "reward": reward,

@@ -107,3 +107,33 @@ def test_a_whole_mix_exports_with_its_task_ids(tmp_path):
         task_id = f["infos/task_id"][:]
         assert sorted(set(task_id)) == list(range(10)) and len(task_id) == 400
         assert len(set(f["infos/episode"][:])) == 40  # episode ids stay unique across the mix
+
+
+def test_hdf5_import_refuses_what_it_would_have_to_guess(two, tmp_path):
+    from srtd_torchrl.errors import DatasetError
+
+    into = DatasetStore(tmp_path / "imported")
+    where = dict(store=into, suite="mt10", quality="MR")
+    mix = export_hdf5(two, tmp_path / "mix.hdf5")
+    with pytest.raises(DatasetError, match=r"mix.hdf5: infos/task_id: holds transitions of 2 tasks \(ids \[0, 1\]\); "
+                                           "a dataset is one task: export the mix's datasets one by one"):
+        import_hdf5(mix, task="push-v3", **where)
+    single = export_hdf5(two[:1], tmp_path / "reach.hdf5")
+    with pytest.raises(DatasetError, match="reach.hdf5: infos/task_id: 0, but --task push-v3 is id 1 in mt10"):
+        import_hdf5(single, task="push-v3", **where)
+    with pytest.raises(DatasetError, match=r"records reward_transform \['relative'\], expected 'scaled'"):
+        import_hdf5(single, task="reach-v3", reward_transform="scaled", **where)
+    narrow = tmp_path / "narrow.hdf5"
+    with h5py.File(narrow, "w") as f:
+        f["observations"], f["actions"] = torch.zeros(4, 5).numpy(), torch.zeros(4, 4).numpy()
+        f["rewards"], f["terminals"] = torch.zeros(4).numpy(), torch.zeros(4, dtype=torch.bool).numpy()
+    with pytest.raises(DatasetError, match="narrow.hdf5: observations: 5 wide, but mt10's are 39"):
+        import_hdf5(narrow, task="reach-v3", **where)
+    assert into.entries() == []  # nothing was written by any refused import
+
+
+def test_hdf5_import_keeps_the_file_s_reward_transform(store, tmp_path):
+    scaled = write_synthetic(store, "reach-v3", "RP", reward_transform="scaled")
+    path = export_hdf5([scaled], tmp_path / "scaled.hdf5")
+    back = import_hdf5(path, store=DatasetStore(tmp_path / "imported"), suite="mt10", task="reach-v3", quality="RP")
+    assert back.metadata.reward_transform == "scaled"
