@@ -106,7 +106,7 @@ def collect_task(task: str, *, qualities: list[str], seed: int, suite: Suite, st
                 max_episode_steps=int(cfg.env.max_episode_steps), reward_transform=cfg.env.reward_transform,
                 behavior_source=behavior, seed=seed,
                 behavior_policies=tuple(state.entry(i).as_behavior_policy() for i in used),
-                extra={**builder.criteria(), "scale": cfg.scale.name,
+                extra={**builder.criteria(), "scale": cfg.scale.name, "benchmark_seed": int(cfg.env.benchmark_seed),
                        "target_episodes": int(cfg.scale.episodes[quality]),
                        "dataset_rules": OmegaConf.to_container(cfg.scale.datasets)},
             )

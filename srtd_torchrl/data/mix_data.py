@@ -121,10 +121,14 @@ def _check_compatible(datasets: tuple[Dataset, ...], suite: Suite) -> None:
             raise MixError(
                 where, "task_id", f"got {meta.task_id}, expected {expected_id} ({meta.task} in {suite.name})"
             )
-        for key, want in (
-            ("observation_dim", suite.observation_dim),
-            ("action_dim", suite.action_dim),
-            ("reward_transform", first.reward_transform),
-        ):
+        for key, want in (("observation_dim", suite.observation_dim), ("action_dim", suite.action_dim)):
             if getattr(meta, key) != want:
                 raise MixError(where, key, f"got {getattr(meta, key)!r}, expected {want!r} like the rest of the mix")
+        checks = [(key, getattr(meta, key), getattr(first, key))
+                  for key in ("reward_transform", "max_episode_steps", "behavior_source")]
+        if "benchmark_seed" in meta.extra and "benchmark_seed" in first.extra:  # srtd-collect's env configurations
+            checks.append(("extra.benchmark_seed", meta.extra["benchmark_seed"], first.extra["benchmark_seed"]))
+        for key, got, want in checks:
+            if got != want:
+                raise MixError(where, key, f"got {got!r}, expected {want!r} as {datasets[0].path / 'dataset.json'} "
+                               "has: a mix's datasets must agree on it")

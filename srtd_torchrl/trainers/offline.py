@@ -7,6 +7,7 @@ Example:
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -19,12 +20,17 @@ from torchrl.data import ReplayBuffer
 from torchrl.record.loggers import Logger
 from tqdm import tqdm
 
+from srtd_torchrl.errors import SrtdError
 from srtd_torchrl.evaluation import EvaluationResult
 from srtd_torchrl.methods.base import Learner
 from srtd_torchrl.trainers.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from srtd_torchrl.trainers.csv_logs import trim_csv_scalars
 
 CHECKPOINT = "checkpoint.pt"
+
+
+class NonFiniteLossError(SrtdError):
+    """A loss became NaN or infinite: the run stops rather than train on it."""
 
 
 @dataclass
@@ -91,15 +97,28 @@ class OfflineTrainer:
                 losses = self.method.update(self._sample())
                 updates += 1
                 bar.update(1)
-                if updates % self.log_every == 0 or updates == self.total_updates:
-                    self._last_losses = {k: float(v) for k, v in losses.items()}
+                logged = updates % self.log_every == 0 or updates == self.total_updates
+                checkpointed = updates % self.checkpoint_every == 0 or updates == self.total_updates
+                if logged or checkpointed:  # a loss read back anyway, or a checkpoint that must not hold a diverged run
+                    values = {k: float(v) for k, v in losses.items()}
+                    self._stop_if_not_finite(values, updates)
+                if logged:
+                    self._last_losses = values
                     self._log(self._last_losses, updates)
                     bar.set_postfix({k.removeprefix("loss_"): f"{v:.3g}" for k, v in self._last_losses.items()})
                 if self._evaluation_due(updates):
                     self._evaluate(updates)
-                if updates % self.checkpoint_every == 0 or updates == self.total_updates:
+                if checkpointed:
                     self._checkpoint(updates)
         return TrainingOutcome(updates, self._train_time_s(), start, dict(self._last_losses), self.evaluations)
+
+    def _stop_if_not_finite(self, losses: dict[str, float], updates: int) -> None:
+        bad = {k: v for k, v in losses.items() if not math.isfinite(v)}
+        if bad:
+            kept = (f"its last checkpoint (update {int(load_checkpoint(self.checkpoint_path)['updates'])}) is kept"
+                    if self.checkpoint_path.exists() else "no checkpoint was written")
+            raise NonFiniteLossError(self.run_dir, next(iter(bad)), f"{bad} at update {updates}: training stopped and "
+                                     f"{kept}; lower the learning rate or check the data for extreme values")
 
     def _evaluation_due(self, updates: int) -> bool:
         """An evaluation every ``eval_every`` updates; the run's final one is left to the caller."""

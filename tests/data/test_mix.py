@@ -1,3 +1,5 @@
+import dataclasses
+
 import pytest
 from hydra import compose, initialize_config_module
 
@@ -104,4 +106,25 @@ def test_load_mix_refuses_wrong_suite_and_mismatched_dims(store):
     _fill(store, spec)
     write_synthetic(store, "push-v3", "MR", overwrite=True, obs_dim=12)
     with pytest.raises(MixError, match="observation_dim: got 12, expected 39"):
+        load_mix(store, spec)
+
+
+@pytest.mark.parametrize("key, value, shown", [("max_episode_steps", 30, "30"), ("behavior_source", "sac", "'sac'"),
+                                               ("reward_transform", "scaled", "'scaled'"),
+                                               ("extra.benchmark_seed", 1, "1")])
+def test_a_mix_whose_datasets_disagree_on_what_defines_them_is_refused(tmp_path, key, value, shown):
+    from srtd_torchrl.data import DatasetStore
+    from tests.conftest import metadata_for, synthetic_episode
+
+    store = DatasetStore(tmp_path)
+    spec = named_mix("mr10")
+    tasks = list(spec.assign(get_suite("mt10").tasks))
+    for i, task in enumerate(tasks):
+        meta = dataclasses.replace(metadata_for(task, "MR", seed=i), extra={"benchmark_seed": 0})
+        if i == 3:
+            field = key.removeprefix("extra.")
+            meta = dataclasses.replace(meta, **({"extra": {field: value}} if key.startswith("extra.") else {key: value}))
+        store.write([synthetic_episode(5, seed=i)], meta)
+    with pytest.raises(MixError, match=rf"{tasks[3]}/MR/dataset.json: {key}: got {shown}, expected .* as "
+                                       rf".*{tasks[0]}/MR/dataset.json has: a mix's datasets must agree on it"):
         load_mix(store, spec)

@@ -133,3 +133,31 @@ def test_a_resumed_run_counts_the_training_time_of_its_earlier_sessions(tmp_path
     assert resumed.wall_time_s >= 0.30  # 20 updates before the checkpoint, 10 after it, 10 ms each
     finished = trainer(SlowLearner()).train()  # nothing left to do: the whole run's time, not this call's
     assert finished.resumed_from == 30 and finished.wall_time_s >= resumed.wall_time_s - 0.05
+
+
+class DivergingLearner(Learner):
+    """A learner whose loss turns NaN from update ``nan_from`` on, as a diverging critic's does."""
+
+    def __init__(self, nan_from: int):
+        super().__init__()
+        self.loss_module = nn.Linear(1, 1)
+        self.nan_from = nan_from
+
+    def _update(self, batch):
+        value = float("nan") if self.updates_done + 1 >= self.nan_from else 1.0
+        return {"loss_qvalue": torch.tensor(value), "loss_actor": torch.tensor(0.5)}
+
+
+def test_a_run_whose_loss_stops_being_finite_stops_before_its_next_checkpoint(tmp_path):
+    from srtd_torchrl.trainers import load_checkpoint
+    from srtd_torchrl.trainers.offline import NonFiniteLossError
+
+    buffer = memmap_buffer(TensorDict({"observation": torch.randn(8, 3)}, [8]), batch_size=4, seed=0)
+    trainer = OfflineTrainer(method=DivergingLearner(nan_from=15), buffer=buffer, total_updates=50, run_dir=tmp_path,
+                             checkpoint_every=10, log_every=100, progress=False)
+    with pytest.raises(NonFiniteLossError) as stopped:
+        trainer.train()
+    assert str(stopped.value) == (f"{tmp_path}: loss_qvalue: {{'loss_qvalue': nan}} at update 20: training stopped and "
+                                  "its last checkpoint (update 10) is kept; lower the learning rate or check the data "
+                                  "for extreme values")
+    assert load_checkpoint(tmp_path / "checkpoint.pt")["updates"] == 10
