@@ -17,6 +17,7 @@ import sys
 
 from srtd_torchrl.config import named_mix
 from srtd_torchrl.data.dataset import remove_stale_temporaries
+from srtd_torchrl.data.metadata import remove_writers_leftovers
 from srtd_torchrl.data.mix import MixSpec
 from srtd_torchrl.data.store import DatasetStore, format_listing
 from srtd_torchrl.envs.suites import get_suite
@@ -37,7 +38,9 @@ def _parser() -> argparse.ArgumentParser:
     mix.add_argument("root")
     mix.add_argument("mix", help="a conf/dataset name or a spec like 'MR 5, RP 3, ME 2'")
     mix.add_argument("--suite", default="mt10", help="suite of a spec given inline (default mt10)")
-    clean = sub.add_parser("clean", help="delete temporary folders of interrupted writes")
+    clean = sub.add_parser("clean", help="delete what interrupted writes left: unfinished datasets in a store, and "
+                           "under any folder (a store, a run, an export's folder, a Minari root) the temporary "
+                           "files and export staging folders of writers no longer running")
     clean.add_argument("root")
     return parser
 
@@ -60,7 +63,8 @@ def _run(args: argparse.Namespace) -> int:
             print(f"  {task:<28} {quality:<8} {state}  {store.path(suite.name, task, quality)}")
         return 0
     removed = [p for folder in store.root.glob("*/*") if folder.is_dir() for p in remove_stale_temporaries(folder)]
-    print(f"removed {len(removed)} temporary folder(s)")
+    removed += remove_writers_leftovers(store.root)
+    print(f"removed {len(removed)} temporary file(s) and folder(s)")
     return 0
 
 

@@ -41,7 +41,13 @@ from tensordict import TensorDict, TensorDictBase
 
 from srtd_torchrl.data.checksum import tensor_checksum
 from srtd_torchrl.data.format import DATA_DIR, DATASET_JSON, FIELDS, OPTIONAL_FIELDS
-from srtd_torchrl.data.metadata import BehaviorPolicy, DatasetMetadata, read_metadata, write_json_atomic
+from srtd_torchrl.data.metadata import (
+    BehaviorPolicy,
+    DatasetMetadata,
+    read_metadata,
+    write_json_atomic,
+    written_by_a_running_process,
+)
 from srtd_torchrl.data.validation import check_files, validate_tensors
 from srtd_torchrl.errors import DatasetError
 from srtd_torchrl.versions import package_versions
@@ -186,6 +192,8 @@ def remove_stale_temporaries(folder: str | Path) -> list[Path]:
             shutil.rmtree(child, ignore_errors=True)
             removed.append(child)
     for child in sorted(folder.glob(f".*{TEMP_MARK}*")):
+        if child.is_file() and written_by_a_running_process(child):  # temporary_sibling's, of a writer at work
+            continue
         shutil.rmtree(child, ignore_errors=True) if child.is_dir() else child.unlink()
         removed.append(child)
     return removed

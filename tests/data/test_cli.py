@@ -48,3 +48,25 @@ def test_console_script_is_installed(tmp_path):
         [sys.executable, "-m", "srtd_torchrl.data.cli", "list", str(tmp_path)], capture_output=True, text=True
     )
     assert result.returncode == 0 and "no datasets" in result.stdout
+
+
+def test_clean_removes_what_gone_writers_left_anywhere_under_the_folder(tmp_path, capsys):
+    gone = int(subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
+                              text=True).stdout)
+    running = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        run = tmp_path / "outputs" / "run"
+        run.mkdir(parents=True)
+        leftovers = [run / f".results.json.tmp-{gone}", tmp_path / f".mix.hdf5.tmp-{gone}"]
+        for path in leftovers:
+            path.write_text("partial")
+        (tmp_path / f".srtd-export.tmp-{gone}" / "srtd").mkdir(parents=True)
+        live = run / f".checkpoint.pt.tmp-{running.pid}"
+        live.write_text("being written")
+        assert main(["clean", str(tmp_path)]) == 0
+        assert "removed 3 temporary file(s) and folder(s)" in capsys.readouterr().out  # the live one stays
+        assert live.exists() and not any(p.exists() for p in leftovers)
+        assert not (tmp_path / f".srtd-export.tmp-{gone}").exists()
+    finally:
+        running.kill()
+        running.wait()

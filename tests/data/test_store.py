@@ -49,3 +49,28 @@ def test_unfinished_writes_are_listed_separately(store, written):
     (written.path.parent / ".ME.tmp-0000").mkdir()
     assert [p.name for p in store.unfinished()] == [".ME.tmp-0000"]
     assert [e.quality for e in store.entries()] == ["MR"]
+
+
+def test_a_temporary_file_of_a_running_writer_is_left_alone(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    from srtd_torchrl.data.metadata import temporary_sibling
+
+    target = tmp_path / "results.json"
+    gone = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    running = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        stale = tmp_path / f".results.json.tmp-{int(gone.stdout)}"
+        alive = tmp_path / f".results.json.tmp-{running.pid}"
+        mine = tmp_path / f".results.json.tmp-{os.getpid()}"
+        for path in (stale, alive, mine):
+            path.write_text("partial")
+        assert temporary_sibling(target) == mine
+        assert alive.exists() and not stale.exists() and not mine.exists()
+    finally:
+        running.kill()
+        running.wait()
+    temporary_sibling(target)
+    assert not alive.exists()  # once its writer is gone

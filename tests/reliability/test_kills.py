@@ -190,3 +190,28 @@ def test_export_kill_loop_leaves_no_partial_file(store, tmp_path):
     run_ok(cmd)
     _check_export(tmp_path / "ref.hdf5", tmp_path / "mix.hdf5")
     assert not leftovers(tmp_path)  # the rerun removed what the killed writers left
+
+
+KILLED_BEFORE_THE_MOVE = """
+import os, signal, sys, minari
+create = minari.create_dataset_from_buffers
+def created_then_killed(*args, **kwargs):
+    create(*args, **kwargs)
+    os.kill(os.getpid(), signal.SIGKILL)  # the dataset made, not yet moved into place
+minari.create_dataset_from_buffers = created_then_killed
+from srtd_torchrl.data.exchange.cli import export_main; export_main()
+"""
+
+
+def test_minari_export_killed_leaves_no_dataset_and_the_rerun_makes_it(store, tmp_path):
+    pytest.importorskip("minari")
+    import sys
+
+    root = tmp_path / "minari"
+    argv = ["minari", str(store.root), "srtd/mt10-kill-v0", "--mix", "mr5_rp3_me2", "--root", str(root)]
+    killed = subprocess.run([sys.executable, "-c", KILLED_BEFORE_THE_MOVE, *argv], capture_output=True, timeout=300)
+    assert killed.returncode == -signal.SIGKILL, killed.stderr[-2000:]
+    assert not (root / "srtd" / "mt10-kill-v0").exists() and list(root.glob(".srtd-export.tmp-*"))
+    run_ok([sys.executable, "-c", "from srtd_torchrl.data.exchange.cli import export_main; export_main()", *argv])
+    assert (root / "srtd" / "mt10-kill-v0" / "data" / "metadata.json").exists()
+    assert not list(root.glob(".srtd-export.tmp-*"))  # the killed writer's staging folder is gone

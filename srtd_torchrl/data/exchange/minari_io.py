@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -26,9 +27,11 @@ from tensordict import TensorDict
 
 from srtd_torchrl.data.dataset import Dataset
 from srtd_torchrl.data.exchange.episodes import split_episodes
-from srtd_torchrl.data.metadata import BehaviorPolicy, DatasetMetadata
+from srtd_torchrl.data.metadata import BehaviorPolicy, DatasetMetadata, written_by_a_running_process
 from srtd_torchrl.data.store import DatasetStore
 from srtd_torchrl.errors import DatasetError
+
+STAGING = ".srtd-export.tmp-"  # + the writer's pid: where an export's dataset is made before it is moved into place
 
 
 def _root(root: str | Path | None) -> None:
@@ -37,11 +40,44 @@ def _root(root: str | Path | None) -> None:
 
 
 def export_minari(datasets: Sequence[Dataset], dataset_id: str, *, root: str | Path | None = None):
-    """Create the Minari dataset ``dataset_id`` (e.g. ``srtd/mt10-mr10-v0``) from ``datasets``."""
+    """Create the Minari dataset ``dataset_id`` (e.g. ``srtd/mt10-mr10-v0``) from ``datasets``, atomically.
+
+    Minari writes it into a staging folder of the datasets root (``.srtd-export.tmp-<pid>``); the finished
+    dataset folder is then renamed into place, so a killed export leaves no partial dataset (a later export
+    removes the staging folders of writers no longer running).
+    """
+    import minari
+    from minari.storage import get_dataset_path
+
+    _root(root)
+    final = get_dataset_path(dataset_id)
+    if final.exists():
+        raise DatasetError(final, None, f"Minari dataset {dataset_id!r} exists already; delete it or choose another id")
+    datasets_root = get_dataset_path()
+    for stale in datasets_root.glob(f"{STAGING}*"):
+        if not written_by_a_running_process(stale):
+            shutil.rmtree(stale, ignore_errors=True)
+    staging = datasets_root / f"{STAGING}{os.getpid()}"
+    shutil.rmtree(staging, ignore_errors=True)
+    os.environ["MINARI_DATASETS_PATH"] = str(staging)
+    try:
+        _create(datasets, dataset_id)
+        for parent in reversed(Path(dataset_id).parents[:-1]):  # the namespaces' metadata, where new
+            (datasets_root / parent).mkdir(parents=True, exist_ok=True)
+            namespace_file = staging / parent / "namespace_metadata.json"
+            if namespace_file.exists() and not (datasets_root / parent / namespace_file.name).exists():
+                os.replace(namespace_file, datasets_root / parent / namespace_file.name)
+        os.replace(staging / dataset_id, final)
+    finally:
+        os.environ["MINARI_DATASETS_PATH"] = str(datasets_root)
+        shutil.rmtree(staging, ignore_errors=True)
+    return minari.load_dataset(dataset_id)
+
+
+def _create(datasets: Sequence[Dataset], dataset_id: str):
     import minari
     from minari.data_collector import EpisodeBuffer
 
-    _root(root)
     first = datasets[0].metadata
     buffers = []
     for dataset in datasets:
