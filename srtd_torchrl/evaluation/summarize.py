@@ -53,8 +53,37 @@ def find_results(folder: Path) -> list[dict[str, Any]]:
         for key in ("method", "mix", "seed", "mean_success_last", "per_task"):
             if not isinstance(result, dict) or key not in result:
                 raise SrtdError(path, key, "missing (not a srtd-train results file)")
+        _check_shape(result, path)
         found.append(result)
     return found
+
+
+def _number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _check_shape(result: dict[str, Any], path: Path) -> None:
+    """The types the tables read, each refused with its key (a hand-edited or foreign file)."""
+    mix, per_task, headline = result["mix"], result["per_task"], result.get("headline")
+    problems = [
+        ("method", isinstance(result["method"], str), "a string"),
+        ("mix", isinstance(mix, dict) and all(isinstance(mix.get(k), str) for k in ("name", "label")),
+         "an object with the strings name and label"),
+        ("seed", isinstance(result["seed"], int) and not isinstance(result["seed"], bool), "an integer"),
+        ("mean_success_last", _number(result["mean_success_last"]), "a number"),
+        ("per_task", isinstance(per_task, dict) and all(isinstance(t, dict) and _number(t.get("success_last"))
+                                                        for t in per_task.values()),
+         "an object of tasks, each with a number success_last"),
+        ("headline", headline is None or (isinstance(headline, dict) and _number(headline.get("value"))
+                                          and isinstance(headline.get("per_task"), dict)
+                                          and all(_number(v) for v in headline["per_task"].values())),
+         "an object with a number value and per_task numbers"),
+        ("updates", _number(result.get("updates", 0)), "a number"),
+        ("config", isinstance(result.get("config", {}), dict), "an object"),
+    ]
+    for key, holds, expected in problems:
+        if not holds:
+            raise SrtdError(path, key, f"expected {expected}, got {json.dumps(result.get(key))[:80]}")
 
 
 def pooled_settings(result: dict[str, Any]) -> dict[str, Any]:

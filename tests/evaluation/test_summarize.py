@@ -79,3 +79,19 @@ def test_run_folders_without_results_are_listed(tmp_path):
     assert text.endswith("2 run folder(s) without results.json (failed or unfinished; not in the tables):\n"
                          "- failed\n- unfinished\n")
     assert "(n=1)" in text
+
+
+@pytest.mark.parametrize("key, value, expected", [
+    ("mix", "mr10", "an object with the strings name and label"),
+    ("per_task", [1, 2], "an object of tasks, each with a number success_last"),
+    ("mean_success_last", "x", "a number"),
+    ("seed", True, "an integer"),
+    ("headline", {"value": "high"}, "an object with a number value and per_task numbers"),
+])
+def test_a_results_file_of_another_shape_is_named_with_its_key(tmp_path, key, value, expected):
+    write_result(tmp_path, "td3bc", "mr10", 0, 0.5)
+    path = tmp_path / "td3bc" / "mr10" / "seed0" / "results.json"
+    result = json.loads(path.read_text())
+    path.write_text(json.dumps(result | {key: value}))
+    with pytest.raises(SrtdError, match=rf"results.json: {key}: expected {expected}, got "):
+        summarize(tmp_path)
