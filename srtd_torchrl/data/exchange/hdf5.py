@@ -23,6 +23,7 @@ import torch
 from tensordict import TensorDict
 
 from srtd_torchrl.data.dataset import Dataset
+from srtd_torchrl.data.exchange.import_checks import check_import
 from srtd_torchrl.data.metadata import BehaviorPolicy, DatasetMetadata, temporary_sibling
 from srtd_torchrl.data.store import DatasetStore
 from srtd_torchrl.errors import DatasetError
@@ -85,25 +86,9 @@ def import_hdf5(path: str | Path, *, store: DatasetStore, suite: str, task: str,
 
     data = read_hdf5_transitions(path)
     suite_obj = get_suite(suite)
-    task_ids = data.get("task_id").unique().tolist() if "task_id" in data.keys() else []
-    if len(task_ids) > 1:
-        raise DatasetError(path, "infos/task_id", f"holds transitions of {len(task_ids)} tasks (ids {task_ids}); a "
-                           "dataset is one task: export the mix's datasets one by one (srtd-export hdf5 ROOT FILE "
-                           "--task T --quality Q) and import each")
-    if task_ids and task_ids[0] != suite_obj.task_id(task):
-        raise DatasetError(path, "infos/task_id", f"{task_ids[0]}, but --task {task} is id {suite_obj.task_id(task)} "
-                           f"in {suite}")
-    for key, got, expected in (("observations", data["observation"].shape[-1], suite_obj.observation_dim),
-                               ("actions", data["action"].shape[-1], suite_obj.action_dim)):
-        if got != expected:
-            raise DatasetError(path, key, f"{got} wide, but {suite}'s are {expected}")
-    _check_values(data, path)
-    recorded = {d.get("reward_transform") for d in _recorded_datasets(path)} - {None}
-    if len(recorded) > 1 or (reward_transform is not None and recorded and recorded != {reward_transform}):
-        expected = repr(reward_transform) if reward_transform else "one"
-        raise DatasetError(path, "metadata/datasets", f"records reward_transform {sorted(recorded)}, expected "
-                           f"{expected}")
-    reward_transform = reward_transform or (recorded.pop() if recorded else "relative")
+    reward_transform = check_import(data, source=path, suite=suite_obj, task=task, reward_transform=reward_transform,
+                                    recorded=_recorded_datasets(path), record_key="metadata/datasets",
+                                    export_hint="srtd-export hdf5 ROOT FILE --task T --quality Q")
     episodes = _episodes_from_flags(data, path)
     meta = DatasetMetadata(
         suite=suite, task=task, task_id=suite_obj.task_id(task), quality=quality,
@@ -115,18 +100,6 @@ def import_hdf5(path: str | Path, *, store: DatasetStore, suite: str, task: str,
         extra={"imported_from": str(path)},
     )
     return store.write(episodes, meta)
-
-
-def _check_values(data: TensorDict, path: str | Path) -> None:
-    """Finite floats and actions in [-1, 1], named by the file's keys (the store would name its own folder)."""
-    for name, key in (("observations", "observation"), ("actions", "action"), ("rewards", ("next", "reward")),
-                      ("next_observations", ("next", "observation")), ("infos/env_reward", ("next", "env_reward"))):
-        bad = ~torch.isfinite(data.get(key))
-        if bad.any():
-            raise DatasetError(path, name, f"non-finite value (NaN or inf) at row {int(bad.nonzero()[0, 0])}")
-    action = data.get("action").abs()
-    if (action > 1.0).any():
-        raise DatasetError(path, "actions", f"values outside [-1, 1] (max |a| = {action.max():.3g})")
 
 
 def _recorded_datasets(path: str | Path) -> list[dict]:

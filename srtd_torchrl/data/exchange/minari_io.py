@@ -27,6 +27,7 @@ from tensordict import TensorDict
 
 from srtd_torchrl.data.dataset import Dataset
 from srtd_torchrl.data.exchange.episodes import split_episodes
+from srtd_torchrl.data.exchange.import_checks import check_import
 from srtd_torchrl.data.metadata import BehaviorPolicy, DatasetMetadata, written_by_a_running_process
 from srtd_torchrl.data.store import DatasetStore
 from srtd_torchrl.errors import DatasetError
@@ -110,8 +111,13 @@ def _with_reset(values: np.ndarray) -> np.ndarray:
 
 
 def import_minari(dataset_id: str, *, store: DatasetStore, suite: str, task: str, quality: str,
-                  root: str | Path | None = None, reward_transform: str = "relative") -> Dataset:
-    """Write the Minari dataset ``dataset_id`` into ``store`` as ``task`` at ``quality``."""
+                  root: str | Path | None = None, reward_transform: str | None = None) -> Dataset:
+    """Write the Minari dataset ``dataset_id`` into ``store`` as ``task`` at ``quality``.
+
+    Checked whole first, as :func:`~srtd_torchrl.data.exchange.import_checks.check_import` does: one task
+    (``infos/task_id``), the suite's sizes, sound values, and the reward transform that an export of this
+    package's records in the dataset's ``description``.
+    """
     import minari
 
     from srtd_torchrl.envs import get_suite
@@ -124,6 +130,10 @@ def import_minari(dataset_id: str, *, store: DatasetStore, suite: str, task: str
     episodes = [_episode(e) for e in source.iterate_episodes()]
     if not episodes:
         raise DatasetError(dataset_id, None, "holds no episodes")
+    reward_transform = check_import(torch.cat(episodes), source=dataset_id, suite=get_suite(suite), task=task,
+                                    reward_transform=reward_transform, recorded=_recorded_datasets(source),
+                                    record_key="description",
+                                    export_hint="srtd-export minari ROOT ID --task T --quality Q")
     ids = sorted({int(i) for e in episodes for i in e["behavior_id"].unique()})
     meta = DatasetMetadata(
         suite=suite, task=task, task_id=get_suite(suite).task_id(task), quality=quality,
@@ -136,13 +146,24 @@ def import_minari(dataset_id: str, *, store: DatasetStore, suite: str, task: str
     return store.write(episodes, meta)
 
 
+def _recorded_datasets(source) -> list[dict]:
+    """The dataset records an export of this package's keeps in the description (none for other datasets)."""
+    try:
+        records = json.loads(source.storage.metadata.get("description") or "").get("srtd_torchrl", [])
+    except (ValueError, AttributeError):  # another author's free text
+        return []
+    return [r for r in records if isinstance(r, dict)] if isinstance(records, list) else []
+
+
 def _episode(source) -> TensorDict:
     n = len(source.actions)
     obs = torch.as_tensor(np.asarray(source.observations), dtype=torch.float32)
     infos = source.infos if isinstance(source.infos, dict) else {}
     info = lambda key, default: torch.as_tensor(np.asarray(infos[key])[1:]) if key in infos else default  # noqa: E731
     reward = torch.as_tensor(np.asarray(source.rewards), dtype=torch.float32).reshape(n, 1)
+    task_id = info("task_id", None)
     return TensorDict({
+        **({} if task_id is None else {"task_id": task_id.long().reshape(n)}),
         "observation": obs[:-1], "action": torch.as_tensor(np.asarray(source.actions), dtype=torch.float32),
         "behavior_id": info("behavior_id", torch.zeros(n)).long(),
         "next": {"observation": obs[1:], "reward": reward,

@@ -61,9 +61,18 @@ def test_minari_round_trip_with_minari_and_torchrl(two, tmp_path):
     episodes = list(loaded.iterate_episodes())
     assert episodes[3].terminations[-1] and not episodes[3].truncations[-1] and episodes[2].truncations[-1]
     assert json.loads(loaded.storage.metadata["description"])["srtd_torchrl"][1]["task"] == "push-v3"
-    back = import_minari("srtd/mt10-test-v0", store=DatasetStore(tmp_path / "imported"), suite="mt10",
-                         task="reach-v3", quality="MR", root=root)
-    same(back.data[:21], two[0].data)
+    from srtd_torchrl.errors import DatasetError
+
+    into = dict(store=DatasetStore(tmp_path / "imported"), suite="mt10", task="reach-v3", quality="MR", root=root)
+    with pytest.raises(DatasetError, match="srtd/mt10-test-v0: infos/task_id: holds transitions of 2 tasks"):
+        import_minari("srtd/mt10-test-v0", **into)  # a mix is imported dataset by dataset
+    export_minari(two[:1], "srtd/mt10-reach-v0", root=root)
+    with pytest.raises(DatasetError, match=r"srtd/mt10-reach-v0: description: records reward_transform \['relative'\], "
+                                           "expected 'scaled'"):
+        import_minari("srtd/mt10-reach-v0", reward_transform="scaled", **into)
+    back = import_minari("srtd/mt10-reach-v0", **into)
+    assert back.metadata.reward_transform == "relative"
+    same(back.data, two[0].data)
     from torchrl.data.datasets import MinariExperienceReplay
 
     rb = MinariExperienceReplay("srtd/mt10-test-v0", batch_size=8, root=tmp_path / "torchrl",
