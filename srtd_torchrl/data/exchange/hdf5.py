@@ -120,7 +120,10 @@ def _recorded_datasets(path: str | Path) -> list[dict]:
 
 
 def read_hdf5_transitions(path: str | Path) -> TensorDict:
-    """The file's transitions as a flat TensorDict in the project's keys (missing infos filled)."""
+    """The file's transitions as a flat TensorDict in the project's keys (missing infos filled).
+
+    ``next_observations`` is required: the observation after an episode's last step is in no other row.
+    """
     import h5py
 
     path = Path(path)
@@ -143,8 +146,9 @@ def read_hdf5_transitions(path: str | Path) -> TensorDict:
         read = lambda name: torch.as_tensor(np.asarray(handle[name])) if name in handle else None  # noqa: E731
         observation = read("observations").float()
         next_observation = read("next_observations")
-        if next_observation is None:
-            next_observation = torch.cat([observation[1:], observation[-1:]])
+        if next_observation is None:  # the next row's observation is right inside an episode, not at its end
+            raise DatasetError(path, "next_observations", "missing: the observation after each episode's last step "
+                               "is in no other row; export the file with next_observations")
         terminals = read("terminals").bool().reshape(n, 1)
         timeouts = read("timeouts")
         timeouts = torch.zeros(n, 1, dtype=torch.bool) if timeouts is None else timeouts.bool().reshape(n, 1)

@@ -136,6 +136,11 @@ def test_hdf5_import_refuses_what_it_would_have_to_guess(two, tmp_path):
     with h5py.File(narrow, "w") as f:
         f["observations"], f["actions"] = torch.zeros(4, 5).numpy(), torch.zeros(4, 4).numpy()
         f["rewards"], f["terminals"] = torch.zeros(4).numpy(), torch.zeros(4, dtype=torch.bool).numpy()
+    with pytest.raises(DatasetError, match="narrow.hdf5: next_observations: missing: the observation after each "
+                                           "episode's last step is in no other row"):
+        import_hdf5(narrow, task="reach-v3", **where)
+    with h5py.File(narrow, "a") as f:
+        f["next_observations"] = torch.zeros(4, 5).numpy()
     with pytest.raises(DatasetError, match="narrow.hdf5: observations: 5 wide, but mt10's are 39"):
         import_hdf5(narrow, task="reach-v3", **where)
     assert into.entries() == []  # nothing was written by any refused import
