@@ -23,8 +23,12 @@ import torch
 from tensordict import TensorDict
 
 from srtd_torchrl.data.dataset import Dataset
-from srtd_torchrl.data.exchange.import_checks import check_import
-from srtd_torchrl.data.metadata import BehaviorPolicy, DatasetMetadata, temporary_sibling
+from srtd_torchrl.data.exchange.import_checks import (
+    check_import,
+    recorded_behavior_policies,
+    recorded_episode_limit,
+)
+from srtd_torchrl.data.metadata import DatasetMetadata, temporary_sibling
 from srtd_torchrl.data.store import DatasetStore
 from srtd_torchrl.errors import DatasetError
 from srtd_torchrl.versions import package_versions
@@ -86,17 +90,19 @@ def import_hdf5(path: str | Path, *, store: DatasetStore, suite: str, task: str,
 
     data = read_hdf5_transitions(path)
     suite_obj = get_suite(suite)
+    recorded = _recorded_datasets(path)
     reward_transform = check_import(data, source=path, suite=suite_obj, task=task, reward_transform=reward_transform,
-                                    recorded=_recorded_datasets(path), record_key="metadata/datasets",
+                                    recorded=recorded, record_key="metadata/datasets",
                                     export_hint="srtd-export hdf5 ROOT FILE --task T --quality Q")
     episodes = _episodes_from_flags(data, path)
     meta = DatasetMetadata(
         suite=suite, task=task, task_id=suite_obj.task_id(task), quality=quality,
         observation_dim=data["observation"].shape[-1], action_dim=data["action"].shape[-1],
-        max_episode_steps=max(e.batch_size[0] for e in episodes), reward_transform=reward_transform,
-        behavior_source=source_name, seed=0,
-        behavior_policies=tuple(BehaviorPolicy(id=int(i), name=f"{source_name}-{int(i)}")
-                                for i in data["behavior_id"].unique()),
+        max_episode_steps=recorded_episode_limit(recorded, longest=max(e.batch_size[0] for e in episodes),
+                                                 source=path, record_key="metadata/datasets"),
+        reward_transform=reward_transform, behavior_source=source_name, seed=0,
+        behavior_policies=recorded_behavior_policies(recorded, used=data["behavior_id"].unique().tolist(),
+                                                     fallback=source_name),
         extra={"imported_from": str(path)},
     )
     return store.write(episodes, meta)

@@ -21,6 +21,7 @@ from typing import Any
 import torch
 from tensordict import TensorDictBase
 
+from srtd_torchrl.data.metadata import BehaviorPolicy
 from srtd_torchrl.envs import Suite
 from srtd_torchrl.errors import DatasetError
 
@@ -61,3 +62,30 @@ def check_import(data: TensorDictBase, *, source: str | Path, suite: Suite, task
         expected = repr(reward_transform) if reward_transform else "one"
         raise DatasetError(source, record_key, f"records reward_transform {sorted(transforms)}, expected {expected}")
     return reward_transform or (transforms.pop() if transforms else "relative")
+
+
+def recorded_episode_limit(recorded: list[dict[str, Any]], *, longest: int, source: str | Path, record_key: str) -> int:
+    """The step limit the source records (its episodes must fit it), else its longest episode's length."""
+    limits = {r.get("max_episode_steps") for r in recorded} - {None}
+    if not limits:
+        return longest
+    if len(limits) > 1 or not all(isinstance(x, int) for x in limits) or longest > next(iter(limits)):
+        raise DatasetError(source, record_key, f"records max_episode_steps {sorted(limits, key=str)}, expected one "
+                           f"integer of at least {longest} (the longest episode)")
+    return limits.pop()
+
+
+def recorded_behavior_policies(recorded: list[dict[str, Any]], *, used: list[int], fallback: str
+                               ) -> tuple[BehaviorPolicy, ...]:
+    """The source's records of the behaviour policies whose ids its transitions use (names, training steps,
+    returns, success rates), where it has one for each; else ``<fallback>-<id>`` with nothing measured."""
+    known = {}
+    for record in recorded:
+        for policy in record.get("behavior_policies") or []:
+            try:
+                known[int(policy["id"])] = BehaviorPolicy(**policy)
+            except (KeyError, TypeError, ValueError):  # a record of another shape: not used
+                return tuple(BehaviorPolicy(id=i, name=f"{fallback}-{i}") for i in used)
+    if all(i in known for i in used):
+        return tuple(known[i] for i in used)
+    return tuple(BehaviorPolicy(id=i, name=f"{fallback}-{i}") for i in used)

@@ -27,8 +27,12 @@ from tensordict import TensorDict
 
 from srtd_torchrl.data.dataset import Dataset
 from srtd_torchrl.data.exchange.episodes import split_episodes
-from srtd_torchrl.data.exchange.import_checks import check_import
-from srtd_torchrl.data.metadata import BehaviorPolicy, DatasetMetadata, written_by_a_running_process
+from srtd_torchrl.data.exchange.import_checks import (
+    check_import,
+    recorded_behavior_policies,
+    recorded_episode_limit,
+)
+from srtd_torchrl.data.metadata import DatasetMetadata, written_by_a_running_process
 from srtd_torchrl.data.store import DatasetStore
 from srtd_torchrl.errors import DatasetError
 
@@ -130,17 +134,18 @@ def import_minari(dataset_id: str, *, store: DatasetStore, suite: str, task: str
     episodes = [_episode(e) for e in source.iterate_episodes()]
     if not episodes:
         raise DatasetError(dataset_id, None, "holds no episodes")
+    recorded = _recorded_datasets(source)
     reward_transform = check_import(torch.cat(episodes), source=dataset_id, suite=get_suite(suite), task=task,
-                                    reward_transform=reward_transform, recorded=_recorded_datasets(source),
-                                    record_key="description",
+                                    reward_transform=reward_transform, recorded=recorded, record_key="description",
                                     export_hint="srtd-export minari ROOT ID --task T --quality Q")
     ids = sorted({int(i) for e in episodes for i in e["behavior_id"].unique()})
     meta = DatasetMetadata(
         suite=suite, task=task, task_id=get_suite(suite).task_id(task), quality=quality,
         observation_dim=episodes[0]["observation"].shape[-1], action_dim=episodes[0]["action"].shape[-1],
-        max_episode_steps=max(e.batch_size[0] for e in episodes), reward_transform=reward_transform,
-        behavior_source="imported-minari", seed=0,
-        behavior_policies=tuple(BehaviorPolicy(id=i, name=f"minari-{i}") for i in ids),
+        max_episode_steps=recorded_episode_limit(recorded, longest=max(e.batch_size[0] for e in episodes),
+                                                 source=dataset_id, record_key="description"),
+        reward_transform=reward_transform, behavior_source="imported-minari", seed=0,
+        behavior_policies=recorded_behavior_policies(recorded, used=ids, fallback="minari"),
         extra={"imported_from": dataset_id},
     )
     return store.write(episodes, meta)

@@ -41,6 +41,9 @@ def test_hdf5_round_trip_keeps_every_transition_and_the_mix_task_ids(two, tmp_pa
     back = import_hdf5(single, store=DatasetStore(tmp_path / "imported"), suite="mt10", task="reach-v3", quality="MR")
     assert back.metadata.num_episodes == 3 and back.metadata.behavior_source == "imported-hdf5"
     same(back.data, two[0].data)
+    # what the file records is kept: the step limit (20; its longest episode has 9 steps) and the behaviour policies
+    assert back.metadata.max_episode_steps == two[0].metadata.max_episode_steps == 20
+    assert back.metadata.behavior_policies == two[0].metadata.behavior_policies
 
 
 def test_hdf5_import_refuses_a_file_without_required_keys(tmp_path):
@@ -71,7 +74,8 @@ def test_minari_round_trip_with_minari_and_torchrl(two, tmp_path):
                                            "expected 'scaled'"):
         import_minari("srtd/mt10-reach-v0", reward_transform="scaled", **into)
     back = import_minari("srtd/mt10-reach-v0", **into)
-    assert back.metadata.reward_transform == "relative"
+    assert back.metadata.reward_transform == "relative" and back.metadata.max_episode_steps == 20
+    assert back.metadata.behavior_policies == two[0].metadata.behavior_policies
     same(back.data, two[0].data)
     from torchrl.data.datasets import MinariExperienceReplay
 
