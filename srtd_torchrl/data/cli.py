@@ -19,7 +19,7 @@ from srtd_torchrl.config import named_mix
 from srtd_torchrl.data.dataset import remove_stale_temporaries
 from srtd_torchrl.data.metadata import remove_writers_leftovers
 from srtd_torchrl.data.mix import MixSpec
-from srtd_torchrl.data.store import DatasetStore, format_listing
+from srtd_torchrl.data.store import DatasetStore, format_listing, stores_under
 from srtd_torchrl.envs.suites import get_suite
 from srtd_torchrl.errors import exit_on_bad_input
 from srtd_torchrl.threads import add_threads_argument, set_threads
@@ -49,11 +49,22 @@ def _run(args: argparse.Namespace) -> int:
     set_threads(args.threads, where="srtd-data", key="--threads")
     store = DatasetStore(args.root)
     if args.command in ("list", "check"):
-        entries = store.entries(verify=args.command == "check" or args.verify)
-        print(format_listing(entries) if entries else f"no datasets under {store.root}")
-        for path in store.unfinished():
-            print(f"unfinished write (ignored, remove with `srtd-data clean`): {path}")
-        return 1 if args.command == "check" and any(e.problem for e in entries) else 0
+        stores = [store] if store.is_store() else stores_under(store.root)
+        if not stores:
+            print(f"no datasets under {store.root}")
+            return 0
+        if stores != [store]:
+            print(f"no store at {store.root} itself; the store(s) below it:")
+        problems = False
+        for found in stores:
+            entries = found.entries(verify=args.command == "check" or args.verify)
+            if stores != [store]:
+                print(f"\n{found.root}:")
+            print(format_listing(entries) if entries else f"no datasets under {found.root}")
+            for path in found.unfinished():
+                print(f"unfinished write (ignored, remove with `srtd-data clean`): {path}")
+            problems |= any(e.problem for e in entries)
+        return 1 if args.command == "check" and problems else 0
     if args.command == "mix":
         spec = MixSpec.parse(args.mix, suite=args.suite) if " " in args.mix.strip() else named_mix(args.mix)
         suite = get_suite(spec.suite)

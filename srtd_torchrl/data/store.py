@@ -77,13 +77,21 @@ class DatasetStore:
         path = self.path(metadata.suite, metadata.task, metadata.quality)
         return write_dataset(path, episodes, metadata, overwrite=overwrite)
 
+    def is_store(self) -> bool:
+        """Whether the root holds a folder named after a registered suite (the store's first level)."""
+        return self.root.is_dir() and any((self.root / suite).is_dir() for suite in _suites())
+
     def entries(self, *, verify: bool = False) -> list[StoreEntry]:
-        """Every dataset folder in the store, sorted; ``verify`` loads and checks each fully."""
+        """Every dataset folder in the store (``<suite>/<task>/<quality>`` under a registered suite), sorted;
+        ``verify`` loads and checks each fully."""
         found = []
         if not self.root.is_dir():
             return found
+        suites = _suites()
         for quality_dir in sorted(self.root.glob("*/*/*")):
             if not quality_dir.is_dir() or any(p.startswith(".") for p in quality_dir.parts[-3:]):
+                continue
+            if quality_dir.parts[-3] not in suites:  # not a store's folder (a parent of stores, say)
                 continue
             suite, task, quality = quality_dir.parts[-3:]
             meta, problem = None, None
@@ -99,6 +107,21 @@ class DatasetStore:
     def unfinished(self) -> list[Path]:
         """Temporary folders left by interrupted writes (never loaded; safe to delete)."""
         return sorted(p for p in self.root.glob(f"*/*/.*{TEMP_MARK}*")) if self.root.is_dir() else []
+
+
+def stores_under(folder: str | Path, *, depth: int = 3) -> list[DatasetStore]:
+    """The stores at ``folder`` or up to ``depth`` levels below it (``data`` holds ``data/quickstart``, say)."""
+    folder = Path(folder)
+    candidates = [folder, *(p for level in range(1, depth + 1) for p in sorted(folder.glob("/".join(["*"] * level)))
+                            if p.is_dir() and not any(part.startswith(".") for part in p.relative_to(folder).parts))]
+    stores = [DatasetStore(p) for p in candidates if DatasetStore(p).is_store()]
+    return [s for s in stores if not any(s.root != o.root and o.root in s.root.parents for o in stores)]
+
+
+def _suites() -> tuple[str, ...]:
+    from srtd_torchrl.envs import available_suites  # at call time: suites a user registers count too
+
+    return available_suites()
 
 
 def format_listing(entries: Sequence[StoreEntry]) -> str:

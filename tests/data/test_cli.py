@@ -70,3 +70,18 @@ def test_clean_removes_what_gone_writers_left_anywhere_under_the_folder(tmp_path
     finally:
         running.kill()
         running.wait()
+
+
+def test_a_folder_above_stores_lists_each_store_and_calls_nothing_corrupt(tmp_path, capsys):
+    from srtd_torchrl.data import DatasetStore
+
+    write_synthetic(DatasetStore(tmp_path / "data" / "quickstart"), "reach-v3", "MR")
+    write_synthetic(DatasetStore(tmp_path / "data" / "big"), "push-v3", "ME")
+    (tmp_path / "data" / "outputs" / "x" / "y").mkdir(parents=True)  # not a store: no suite folder
+    assert main(["check", str(tmp_path / "data")]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"no store at {tmp_path / 'data'} itself; the store(s) below it:\n")
+    assert f"\n{tmp_path / 'data' / 'big'}:\n" in out and f"\n{tmp_path / 'data' / 'quickstart'}:\n" in out
+    assert "reach-v3" in out and "push-v3" in out and "missing" not in out
+    assert main(["list", str(tmp_path / "data" / "outputs")]) == 0
+    assert capsys.readouterr().out.startswith("no datasets under")
