@@ -11,11 +11,17 @@ Example:
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from srtd_torchrl.errors import EnvError
+
+# Meta-World's scripted controllers warn at every step whose proportional response exceeds [-1, 1], which the
+# env clips by design; the warning said nothing to a user and broke the progress bars' lines.
+warnings.filterwarnings("ignore", message=r"Constant\(s\) may be too high", category=UserWarning,
+                        module="metaworld.policies.policy")
 
 
 def scripted_expert(task: str):
