@@ -27,7 +27,7 @@ import json
 import math
 import sys
 from collections import defaultdict
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
@@ -120,14 +120,19 @@ def runs_without_results(folder: Path) -> list[Path]:
     return sorted(run for run in marks if not (run / RESULTS).exists() and run != folder)
 
 
-def summary_cells(groups: dict[Key, list[dict[str, Any]]]) -> tuple[list[str], list[str], dict[Key, dict[str, float]]]:
+def summary_cells(groups: dict[Key, list[dict[str, Any]]], *, score: Callable[[dict[str, Any]], float] | None = None
+                  ) -> tuple[list[str], list[str], dict[Key, dict[str, float]]]:
+    """Each cell's mean ± CI of ``score`` (default: the headline number) and the headline's IQM ± bootstrap CI
+    (no interval from a single run: NaN)."""
     mixes = sorted({mix for mix, _ in groups})
     methods = sorted({method for _, method in groups})
     cells = {}
     for key, runs in groups.items():
-        mean, half = mean_ci95([_headline(r) for r in runs])
+        mean, half = mean_ci95([(score or _headline)(r) for r in runs])
         scores = np.array([_headline_per_task(r) for r in runs])
         value, low, high = bootstrap_iqm_ci(scores)
+        if len(runs) < 2:  # resampling one run gives it back every time: an interval of zero width says nothing
+            low = high = math.nan
         cells[key] = {"mean": mean, "ci95": half, "n": len(runs), "iqm": value, "iqm_low": low, "iqm_high": high}
     return mixes, methods, cells
 
@@ -151,9 +156,10 @@ def _metric_names(results: list[dict[str, Any]]) -> str:
                        "normalized_return": "normalized return (%)"}.get(n, n) for n in names)
 
 
-def summary_markdown(groups: dict[Key, list[dict[str, Any]]]) -> str:
-    """The mean ± 95% CI table (Markdown)."""
-    mixes, methods, cells = summary_cells(groups)
+def summary_markdown(groups: dict[Key, list[dict[str, Any]]], *,
+                     score: Callable[[dict[str, Any]], float] | None = None) -> str:
+    """The mean ± 95% CI table (Markdown) of ``score`` (default: the headline number)."""
+    mixes, methods, cells = summary_cells(groups, score=score)
     lines = ["| mix | " + " | ".join(methods) + " |", "|---" * (len(methods) + 1) + "|"]
     for mix in mixes:
         row = []
@@ -173,7 +179,8 @@ def iqm_markdown(groups: dict[Key, list[dict[str, Any]]]) -> str:
     mixes, methods, cells = summary_cells(groups)
     lines = ["| mix | " + " | ".join(methods) + " |", "|---" * (len(methods) + 1) + "|"]
     for mix in mixes:
-        row = [f"{c['iqm']:.2f} [{c['iqm_low']:.2f}, {c['iqm_high']:.2f}]" if (c := cells.get((mix, m))) else ""
+        row = [("" if (c := cells.get((mix, m))) is None else f"{c['iqm']:.2f} [n/a: one run]"
+                if math.isnan(c["iqm_low"]) else f"{c['iqm']:.2f} [{c['iqm_low']:.2f}, {c['iqm_high']:.2f}]")
                for m in methods]
         lines.append(f"| {mix} | " + " | ".join(row) + " |")
     return "\n".join(lines)
@@ -200,6 +207,10 @@ def summarize(folder: Path) -> str:
     groups = group_results(results)
     text = (f"{_metric_names(results).capitalize()}, mean ± 95% CI over seeds ({len(results)} runs)\n\n"
             f"{summary_markdown(groups)}\n\nIQM over (seed, task) [95% bootstrap CI]\n\n{iqm_markdown(groups)}\n")
+    if all(r.get("headline", {}).get("metric", "success_last") == "success_last" and _number(r.get("mean_success_any"))
+           for r in results):  # Meta-World runs: its own definition beside the paper's
+        text += ("\nSuccess rate (%) at any step (Meta-World's definition), mean ± 95% CI over seeds\n\n"
+                 f"{summary_markdown(groups, score=lambda r: 100.0 * r['mean_success_any'])}\n")
     missing = runs_without_results(folder)
     if missing:
         text += (f"\n{len(missing)} run folder(s) without {RESULTS} (failed or unfinished; not in the tables):\n"

@@ -95,3 +95,15 @@ def test_a_results_file_of_another_shape_is_named_with_its_key(tmp_path, key, va
     path.write_text(json.dumps(result | {key: value}))
     with pytest.raises(SrtdError, match=rf"results.json: {key}: expected {expected}, got "):
         summarize(tmp_path)
+
+
+def test_a_single_run_shows_both_success_definitions_and_no_interval_it_cannot_have(tmp_path):
+    write_run(tmp_path, "a", seed=0, success=0.44)
+    path = tmp_path / "a" / "results.json"
+    result = json.loads(path.read_text())
+    path.write_text(json.dumps(result | {"mean_success_any": 0.57,
+                                         "headline": {"metric": "success_last", "value": 44.0, "per_task": {"a": 44.0}}}))
+    text = summarize(tmp_path)
+    assert "| mr10 (MR 10) | 44.00 ± n/a (n=1) |" in text
+    assert "| mr10 (MR 10) | 44.00 [n/a: one run] |" in text
+    assert text.split("Success rate (%) at any step (Meta-World's definition)")[1].count("57.00 ± n/a (n=1)") == 1
