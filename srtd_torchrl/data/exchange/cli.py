@@ -50,6 +50,7 @@ def _datasets(args: argparse.Namespace):
 def _export(argv: list[str]) -> None:
     parser = argparse.ArgumentParser(prog="srtd-export", description="Export datasets for other libraries.")
     parser.add_argument("format", choices=["hdf5", "minari", "torchrl"])
+    parser.add_argument("--batch-size", type=int, default=256, help="torchrl: the batch the dump samples (default 256)")
     _selection(parser)
     args = parser.parse_args(argv)
     set_threads(args.threads, where="srtd-export", key="--threads")
@@ -61,8 +62,10 @@ def _export(argv: list[str]) -> None:
         dataset = export_minari(datasets, args.target, root=args.root)
         print(f"created Minari dataset {args.target} ({dataset.total_episodes} episodes)")
     else:
-        data = selected.data
-        print(f"wrote {export_replay_buffer(data, args.target)} (open with TensorDictReplayBuffer.loads)")
+        buffer = export_replay_buffer(selected.data, args.target, batch_size=args.batch_size)
+        capacity = selected.data.batch_size[0]
+        print(f"wrote {buffer}: TensorDictReplayBuffer(storage=LazyMemmapStorage({capacity})).loads('{buffer}') "
+              f"opens it, sampling {args.batch_size}")
 
 
 @exit_on_bad_input("srtd-import")

@@ -24,6 +24,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 from tensordict import TensorDict
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
 from srtd_torchrl.data.dataset import Dataset
 from srtd_torchrl.data.exchange.episodes import split_episodes
@@ -149,6 +150,33 @@ def import_minari(dataset_id: str, *, store: DatasetStore, suite: str, task: str
         extra={"imported_from": dataset_id},
     )
     return store.write(episodes, meta)
+
+
+def minari_replay_buffer(dataset_id: str, *, root: str | Path | None = None, batch_size: int = 256
+                         ) -> TensorDictReplayBuffer:
+    """A TorchRL replay buffer over every transition of the Minari dataset ``dataset_id``, read with Minari.
+
+    The keys are TorchRL's (``observation``, ``action``, ``("next", "observation" | "reward" | "done" |
+    "terminated" | "truncated")``, plus ``episode`` and the dataset's per-step ``infos``). TorchRL 0.14.1's own
+    ``MinariExperienceReplay(..., load_from_local_minari=True)`` fills its storage in memory, then makes a memmap
+    copy with ``memmap_like``, which copies no contents: every sample is zeros.
+    """
+    import minari
+
+    _root(root)
+    try:
+        source = minari.load_dataset(dataset_id)
+    except Exception as err:  # minari raises several types for a missing or unreadable dataset
+        raise DatasetError(dataset_id, None, f"cannot be loaded by Minari ({err})") from None
+    episodes = [_episode(e).set("episode", torch.full((len(e.actions),), i)) for i, e in
+                enumerate(source.iterate_episodes())]
+    if not episodes:
+        raise DatasetError(dataset_id, None, "holds no episodes")
+    data = torch.cat(episodes)
+    data["next", "done"] = data["next", "terminated"] | data["next", "truncated"]
+    buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(data.batch_size[0]), batch_size=batch_size)
+    buffer.extend(data)
+    return buffer
 
 
 def _recorded_datasets(source) -> list[dict]:

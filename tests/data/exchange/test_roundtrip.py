@@ -79,18 +79,31 @@ def test_minari_round_trip_with_minari_and_torchrl(two, tmp_path):
     same(back.data, two[0].data)
     from torchrl.data.datasets import MinariExperienceReplay
 
-    rb = MinariExperienceReplay("srtd/mt10-test-v0", batch_size=8, root=tmp_path / "torchrl",
-                                load_from_local_minari=True, download=False)
-    assert len(rb) == 33 and rb.sample()["observation"].shape == (8, 39)
+    from srtd_torchrl.data.exchange import minari_replay_buffer
+
+    rb = minari_replay_buffer("srtd/mt10-test-v0", root=root, batch_size=8)  # value by value, every transition
+    assert len(rb) == 33 and rb.sample().batch_size == torch.Size([8])
+    everything = rb[:]
+    for got, source in ((everything[:21], two[0].data), (everything[21:], two[1].data)):
+        same(got, source)
+        assert torch.equal(got["next", "done"], source["next", "terminated"] | source["next", "truncated"])
+    assert everything["episode"].unique().tolist() == [0, 1, 2, 3, 4]
+    upstream = MinariExperienceReplay("srtd/mt10-test-v0", batch_size=8, root=tmp_path / "torchrl",
+                                      load_from_local_minari=True, download=False)
+    # TorchRL 0.14.1's loader reads the right length and shapes but zeros (README, Export and import); this
+    # fails once it is fixed upstream, to say the README's workaround can go
+    assert len(upstream) == 33 and float(upstream[:]["observation"].abs().sum()) == 0.0
 
 
 def test_replay_buffer_dump_opens_with_loads(two, tmp_path):
     from torchrl.data import LazyMemmapStorage, TensorDictReplayBuffer
 
-    path = export_replay_buffer(two[0].data, tmp_path / "dump")
-    rb = TensorDictReplayBuffer(storage=LazyMemmapStorage(21))
+    path = export_replay_buffer(two[0].data, tmp_path / "dump", batch_size=5)
+    dump = json.loads((tmp_path / "dump" / "dump.json").read_text())
+    assert dump == {"capacity": 21, "batch_size": 5, "buffer": "buffer"}
+    rb = TensorDictReplayBuffer(storage=LazyMemmapStorage(dump["capacity"]))  # the README's lines
     rb.loads(path)
-    assert len(rb) == 21
+    assert len(rb) == 21 and rb.sample().batch_size == torch.Size([5])
     same(rb[:], two[0].data)
     with pytest.raises(FileExistsError):
         export_replay_buffer(two[0].data, tmp_path / "dump")
