@@ -118,6 +118,15 @@ def stores_under(folder: str | Path, *, depth: int = 3) -> list[DatasetStore]:
     return [s for s in stores if not any(s.root != o.root and o.root in s.root.parents for o in stores)]
 
 
+def _criteria(extra: dict) -> str:
+    """Whether srtd-collect met its medium and expert criteria, or used a stand-in (``-``: not recorded)."""
+    recorded = {name: extra[name].get("met") for name in ("medium", "expert") if isinstance(extra.get(name), dict)}
+    if not recorded:
+        return "-"
+    unmet = [name for name, met in recorded.items() if not met]
+    return "met" if not unmet else "+".join(unmet) + " stand-in"
+
+
 def _suites() -> tuple[str, ...]:
     from srtd_torchrl.envs import available_suites  # at call time: suites a user registers count too
 
@@ -126,18 +135,20 @@ def _suites() -> tuple[str, ...]:
 
 def format_listing(entries: Sequence[StoreEntry]) -> str:
     """A plain-text table of store entries: counts, source and behaviour-policy quality."""
-    header = ("suite", "task", "quality", "episodes", "transitions", "source", "policies", "success", "status")
+    header = ("suite", "task", "quality", "episodes", "transitions", "source", "policies", "success", "criteria",
+              "status")
     rows = [header]
     for entry in entries:
         meta = entry.metadata
         if meta is None:
-            rows.append((entry.suite, entry.task, entry.quality, "-", "-", "-", "-", "-", entry.problem or ""))
+            rows.append((entry.suite, entry.task, entry.quality, "-", "-", "-", "-", "-", "-", entry.problem or ""))
             continue
         rates = [p.success_rate for p in meta.behavior_policies if p.success_rate is not None]
         success = f"{min(rates):.2f}-{max(rates):.2f}" if rates else "n/a"
         rows.append((
             entry.suite, entry.task, entry.quality, str(meta.num_episodes), str(meta.num_transitions),
-            meta.behavior_source, str(len(meta.behavior_policies)), success, entry.problem or "ok",
+            meta.behavior_source, str(len(meta.behavior_policies)), success, _criteria(meta.extra),
+            entry.problem or "ok",
         ))
     widths = [max(len(row[i]) for row in rows) for i in range(len(header))]
     return "\n".join("  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip() for row in rows)

@@ -74,3 +74,20 @@ def test_a_temporary_file_of_a_running_writer_is_left_alone(tmp_path):
         running.wait()
     temporary_sibling(target)
     assert not alive.exists()  # once its writer is gone
+
+
+def test_the_listing_says_where_a_criterion_was_not_met_and_a_stand_in_was_used(tmp_path):
+    import dataclasses
+
+    from srtd_torchrl.data import DatasetStore
+    from srtd_torchrl.data.store import format_listing
+    from tests.conftest import metadata_for, synthetic_episode
+
+    store = DatasetStore(tmp_path)
+    met = {"medium": {"met": True}, "expert": {"met": True}}
+    for task, extra in (("reach-v3", met), ("door-open-v3", met | {"expert": {"met": False}}), ("push-v3", {})):
+        store.write([synthetic_episode(5, seed=0)], dataclasses.replace(metadata_for(task, "ME"), extra=extra))
+    rows = {line.split()[1]: line.split() for line in format_listing(store.entries()).splitlines()[1:]}
+    assert format_listing(store.entries()).splitlines()[0].split()[-2:] == ["criteria", "status"]
+    assert rows["reach-v3"][-2] == "met" and rows["push-v3"][-2] == "-"
+    assert rows["door-open-v3"][-3:-1] == ["expert", "stand-in"]
