@@ -2,9 +2,10 @@
 
 Datasets ``observations``, ``actions``, ``rewards``, ``next_observations``, ``terminals``,
 ``timeouts``, ``infos/success``, ``infos/task_id``, ``infos/env_reward``,
-``infos/behavior_id``, ``infos/episode``; metadata as ``metadata/<key>`` (scalars and JSON
-strings). A whole mix goes into one file, transitions of each task after the other.
-Importing splits episodes at ``terminals | timeouts`` (the last transition ends an episode).
+``infos/behavior_id``, ``infos/episode`` (and ``infos/config_index`` where every dataset has
+it); metadata as ``metadata/<key>`` (scalars and JSON strings). A whole mix goes into one
+file, transitions of each task after the other. Importing splits episodes at ``terminals |
+timeouts`` (the last transition ends an episode).
 
 Example:
     >>> export_hdf5([dataset], "reach_mr.hdf5")  # doctest: +SKIP
@@ -56,10 +57,13 @@ def export_hdf5(datasets: Sequence[Dataset], path: str | Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = temporary_sibling(path)
     offset = 0
-    columns: dict[str, list[np.ndarray]] = {name: [] for name in _COLUMNS}
+    written = dict(_COLUMNS)
+    if all("config_index" in d.data.keys() for d in datasets):  # optional: collected data has it
+        written["infos/config_index"] = "config_index"
+    columns: dict[str, list[np.ndarray]] = {name: [] for name in written}
     for dataset in datasets:
         data = dataset.data
-        for name, key in _COLUMNS.items():
+        for name, key in written.items():
             value = data.get(key).numpy()
             if name == "infos/episode":
                 value = value + offset
@@ -146,7 +150,7 @@ def read_hdf5_transitions(path: str | Path) -> TensorDict:
         n = handle["observations"].shape[0]
         if n == 0:
             raise DatasetError(path, "observations", "no transitions")
-        for name in (*_COLUMNS, "next_observations"):
+        for name in (*_COLUMNS, "next_observations", "infos/config_index"):
             if name in handle and (not isinstance(handle[name], h5py.Dataset) or handle[name].shape[:1] != (n,)):
                 raise DatasetError(path, name, f"expected {n} rows, as observations has")
         read = lambda name: torch.as_tensor(np.asarray(handle[name])) if name in handle else None  # noqa: E731
@@ -161,8 +165,10 @@ def read_hdf5_transitions(path: str | Path) -> TensorDict:
         timeouts[-1] |= ~terminals[-1]
         reward = read("rewards").float().reshape(n, 1)
         env_reward, success = read("infos/env_reward"), read("infos/success")
-        behavior, task_id = read("infos/behavior_id"), read("infos/task_id")
+        behavior, task_id, config_index = read("infos/behavior_id"), read("infos/task_id"), read("infos/config_index")
         columns = {} if task_id is None else {"task_id": task_id.long().reshape(n)}
+        if config_index is not None:  # lets CDS replay the imported episodes
+            columns["config_index"] = config_index.long().reshape(n)
         return TensorDict({
             **columns,
             "observation": observation, "action": read("actions").float(),

@@ -97,7 +97,9 @@ def _create(datasets: Sequence[Dataset], dataset_id: str):
                 truncations=step["truncated"],
                 infos={"success": _with_reset(step["success"]), "env_reward": _with_reset(step["env_reward"]),
                        "task_id": _with_reset(episode["task_id"].numpy()),
-                       "behavior_id": _with_reset(episode["behavior_id"].numpy())},
+                       "behavior_id": _with_reset(episode["behavior_id"].numpy()),
+                       **({"config_index": _with_reset(episode["config_index"].numpy())}
+                          if "config_index" in episode.keys() else {})},
             ))
     description = json.dumps({"srtd_torchrl": [d.metadata.to_dict() for d in datasets]})
     return minari.create_dataset_from_buffers(
@@ -194,9 +196,10 @@ def _episode(source) -> TensorDict:
     infos = source.infos if isinstance(source.infos, dict) else {}
     info = lambda key, default: torch.as_tensor(np.asarray(infos[key])[1:]) if key in infos else default  # noqa: E731
     reward = torch.as_tensor(np.asarray(source.rewards), dtype=torch.float32).reshape(n, 1)
-    task_id = info("task_id", None)
+    task_id, config_index = info("task_id", None), info("config_index", None)
     return TensorDict({
         **({} if task_id is None else {"task_id": task_id.long().reshape(n)}),
+        **({} if config_index is None else {"config_index": config_index.long().reshape(n)}),
         "observation": obs[:-1], "action": torch.as_tensor(np.asarray(source.actions), dtype=torch.float32),
         "behavior_id": info("behavior_id", torch.zeros(n)).long(),
         "next": {"observation": obs[1:], "reward": reward,

@@ -168,3 +168,20 @@ def test_hdf5_import_keeps_the_file_s_reward_transform(store, tmp_path):
     path = export_hdf5([scaled], tmp_path / "scaled.hdf5")
     back = import_hdf5(path, store=DatasetStore(tmp_path / "imported"), suite="mt10", task="reach-v3", quality="RP")
     assert back.metadata.reward_transform == "scaled"
+
+
+def test_the_env_configuration_of_each_episode_survives_both_round_trips(tmp_path):
+    minari = pytest.importorskip("minari")  # noqa: F841
+    from tests.train_fixtures import recorded_mt10_store
+
+    recorded = recorded_mt10_store(tmp_path / "store", episodes=2, steps=5)
+    source = recorded.load("mt10", "reach-v3", "MR")
+    assert "config_index" in source.data.keys()
+    into = DatasetStore(tmp_path / "imported")
+    back = import_hdf5(export_hdf5([source], tmp_path / "r.hdf5"), store=into, suite="mt10", task="reach-v3",
+                       quality="MR")
+    assert torch.equal(back.data["config_index"], source.data["config_index"])
+    export_minari([source], "srtd/mt10-config-v0", root=tmp_path / "minari")
+    back = import_minari("srtd/mt10-config-v0", store=into, suite="mt10", task="reach-v3", quality="RP",
+                         root=tmp_path / "minari")
+    assert torch.equal(back.data["config_index"], source.data["config_index"])
