@@ -33,6 +33,7 @@ from srtd_torchrl.data.buffer import memmap_buffer
 from srtd_torchrl.data.metadata import write_json_atomic
 from srtd_torchrl.data.task_rewards import TASK_REWARDS_KEY, task_rewards
 from srtd_torchrl.device import check_network_precision, resolve_device, set_flush_denormal, set_matmul_precision
+from srtd_torchrl.embedding.diagnostics import embedding_diagnostics
 from srtd_torchrl.embedding.imaginary import imaginary_demonstrations, with_imagined
 from srtd_torchrl.embedding.imagination_quality import (
     ImaginationQuality,
@@ -70,6 +71,7 @@ class TrainingSetup:
     zero_shot: SuiteEvaluator | None = None
     imagined: int = 0
     imagination: ImaginationQuality | None = None
+    embedding_diagnostics: dict[str, Any] | None = None
 
 
 def updates_for(cfg: DictConfig) -> int:
@@ -126,6 +128,9 @@ def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> Trainin
     else:
         conditioning = make_conditioning(cfg.method.conditioning, num_tasks=mix.suite.num_tasks)
     conditioning.annotate(mix.data)
+    diagnostics = None
+    if cfg.method.conditioning == "embedding":  # what z carries, before the agent relies on it
+        diagnostics = embedding_diagnostics(mix.data, seed=int(cfg.seed))
     if cfg.method.get("relabel"):
         if cfg.method.conditioning != "one_hot":
             raise SrtdError(f"conf/method/{cfg.method.name}.yaml", "conditioning",
@@ -154,7 +159,7 @@ def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> Trainin
         zero_shot = SuiteEvaluator(cfg.zero_shot, env_kwargs=env_kwargs, seed=int(cfg.seed),
                                    episodes_per_task=int(cfg.scale.train.eval_episodes), progress=progress)
     return TrainingSetup(mix, conditioning, buffer, method, evaluator, updates_for(cfg), device, threads, zero_shot,
-                         0 if imagined is None else imagined.batch_size[0], imagination)
+                         0 if imagined is None else imagined.batch_size[0], imagination, diagnostics)
 
 
 def method_label(cfg: DictConfig, overrides: list[str]) -> str:
@@ -227,6 +232,7 @@ def _train_and_evaluate(cfg: DictConfig, run_dir: Path, *, progress: bool, label
         "headline": headline(final, setup.mix),
         "imagined_transitions": setup.imagined,
         "imagination_quality": None if setup.imagination is None else setup.imagination.as_dict(),
+        "embedding_diagnostics": setup.embedding_diagnostics,
         "updates": outcome.updates,
         "resumed_from": outcome.resumed_from,
         "train_wall_time_s": outcome.wall_time_s,  # the whole run's, over every session that trained it

@@ -137,6 +137,9 @@ def test_embedding_methods_run_end_to_end(store, tmp_path, method):
     assert results["imagined_transitions"] == (200 if method == "srtd_id" else 0)  # half of 400 real ones
     assert (results["imagination_quality"] is None) == (method != "srtd_id")
     assert results["config"]["method"]["conditioning"] == "embedding"
+    report = results["embedding_diagnostics"]  # what z carries of the task, on held-out transitions
+    assert set(report["task_probe_accuracy"]) == {"z", "observation", "observation_and_z"} and report["chance"] == 0.1
+    assert all(0.0 <= v <= 1.0 for v in report["task_probe_accuracy"].values()) and report["rows"] == 400
 
 
 def test_the_agent_does_not_move_the_frozen_task_encoder(store, tmp_path):
@@ -185,15 +188,18 @@ def test_embedding_maps_are_drawn_for_te_beside_srtd(store, tmp_path):
         run_training(train_cfg(store.root, f"method={method}", "method.embedding.skill_hidden=[32]",
                                "method.embedding.task_hidden=[32]"), run, progress=False)
         runs.append(run)
-    main([str(r) for r in runs] + ["--output", str(tmp_path / "both.png"), "--samples", "200"])
+    main([str(r) for r in runs] + ["--output", str(tmp_path / "both.png"), "--samples", "200", "--diagnostics"])
     for path in (runs[0] / "embedding_map.png", runs[1] / "embedding_map.png", tmp_path / "both.png"):
         assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    for run in runs:  # the command on a finished run gives what the run recorded
+        recorded = json.loads((run / "results.json").read_text())["embedding_diagnostics"]
+        assert json.loads((run / "embedding_diagnostics.json").read_text()) == recorded
 
 
 def test_embedding_map_refuses_a_one_hot_run(store, tmp_path, capsys):
     from srtd_torchrl.evaluation.embedding_map import main
 
-    run_training(train_cfg(store.root), tmp_path, progress=False)
+    assert run_training(train_cfg(store.root), tmp_path, progress=False)["embedding_diagnostics"] is None
     with pytest.raises(SystemExit) as exit_:
         main([str(tmp_path)])
     assert exit_.value.code == 2 and "has no task embeddings" in capsys.readouterr().err

@@ -4,7 +4,9 @@ For each run folder of an embedding method (``te``, ``srtd``, ...), the task enc
 finished embedding stage embeds a seeded sample of the run's training mix; t-SNE
 (scikit-learn) maps ``z`` to 2-D, coloured by task. Each run gets ``embedding_map.png`` in
 its folder; with ``--output`` all runs are also drawn side by side in one figure (pass a TE
-run and an SRTD run to get Figure 2's comparison).
+run and an SRTD run to get Figure 2's comparison). ``--diagnostics`` also writes each run's
+``embedding_diagnostics.json`` (:mod:`srtd_torchrl.embedding.diagnostics`: what ``z`` tells of
+the task, measured on held-out transitions; ``srtd-train`` records the same in ``results.json``).
 
 Example::
 
@@ -22,18 +24,36 @@ import numpy as np
 import torch
 from omegaconf import OmegaConf
 
-from srtd_torchrl.data import DatasetStore, MixSpec, load_mix
+from srtd_torchrl.data import DatasetStore, MixData, MixSpec, load_mix
+from srtd_torchrl.data.metadata import write_json_atomic
 from srtd_torchrl.embedding import EmbeddingConditioning, EmbeddingLearner
+from srtd_torchrl.embedding.diagnostics import embedding_diagnostics
 from srtd_torchrl.errors import SrtdError, exit_on_bad_input
+from srtd_torchrl.modules import TASK_CONTEXT
 from srtd_torchrl.threads import add_threads_argument, set_threads
 from srtd_torchrl.trainers import load_checkpoint
 
 MAP_FILE = "embedding_map.png"
+DIAGNOSTICS_FILE = "embedding_diagnostics.json"
 
 
 def run_embeddings(run_dir: Path, *, samples: int, seed: int, data_root: str | None = None
                    ) -> tuple[np.ndarray, np.ndarray, list[str], str]:
     """``(z [S, latent], task_id [S], task names, title)`` for a sample of the run's mix."""
+    mix, z, title = _embedded_mix(run_dir, data_root)
+    pick = torch.randperm(len(z), generator=torch.Generator().manual_seed(seed))[:samples].sort().values
+    return z[pick].numpy(), mix.data["task_id"][pick].numpy(), list(mix.suite.tasks), title
+
+
+def run_diagnostics(run_dir: Path, *, seed: int, data_root: str | None = None) -> dict:
+    """The embedding diagnostics (:mod:`srtd_torchrl.embedding.diagnostics`) of a finished run's task encoder."""
+    mix, z, _ = _embedded_mix(run_dir, data_root)
+    mix.data.set(TASK_CONTEXT, z)
+    return embedding_diagnostics(mix.data, seed=seed)
+
+
+def _embedded_mix(run_dir: Path, data_root: str | None) -> tuple[MixData, torch.Tensor, str]:
+    """The run's training mix, ``z`` of its every transition from the run's embedding stage, and a title."""
     results_file = run_dir / "results.json"
     if not results_file.is_file():
         raise SrtdError(results_file, None, "missing (is this a finished srtd-train run folder?)")
@@ -46,9 +66,7 @@ def run_embeddings(run_dir: Path, *, samples: int, seed: int, data_root: str | N
                                **cfg.method.embedding)
     learner.load_state_dict(load_checkpoint(run_dir / "embedding" / "checkpoint.pt")["method"])
     z, _ = EmbeddingConditioning(learner).embed(mix.data)
-    pick = torch.randperm(len(z), generator=torch.Generator().manual_seed(seed))[:samples].sort().values
-    title = f"{cfg.method.name} on {spec.name} ({spec.label})"
-    return z[pick].numpy(), mix.data["task_id"][pick].numpy(), list(mix.suite.tasks), title
+    return mix, z, f"{cfg.method.name} on {spec.name} ({spec.label})"
 
 
 def draw_maps(panels: list[tuple[np.ndarray, np.ndarray, list[str], str]], output: Path, *, seed: int) -> None:
@@ -90,9 +108,17 @@ def _main(argv: list[str]) -> None:
     parser.add_argument("--samples", type=int, default=2000, help="transitions per map (default 2000)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--data-root", help="the store, when it moved since training")
+    parser.add_argument("--diagnostics", action="store_true",
+                        help=f"also write {DIAGNOSTICS_FILE}: task probes from z, s and s ++ z, and the copycat check")
     add_threads_argument(parser)
     args = parser.parse_args(argv)
     set_threads(args.threads, where="srtd-embed-map", key="--threads")
+    for run in args.runs if args.diagnostics else []:
+        report = run_diagnostics(run, seed=args.seed, data_root=args.data_root)
+        write_json_atomic(run / DIAGNOSTICS_FILE, report)
+        probes = ", ".join(f"{k} {v:.2f}" for k, v in report["task_probe_accuracy"].items())
+        print(f"{run}: task probe accuracy {probes} (chance {report['chance']:.2f}); copycat R^2 "
+              f"{report['copycat_r2']:.2f}; wrote {run / DIAGNOSTICS_FILE}")
     panels = [run_embeddings(run, samples=args.samples, seed=args.seed, data_root=args.data_root) for run in args.runs]
     for run, panel in zip(args.runs, panels, strict=True):
         draw_maps([panel], run / MAP_FILE, seed=args.seed)
