@@ -18,10 +18,18 @@ import numpy as np
 
 from srtd_torchrl.errors import EnvError
 
-# Meta-World's scripted controllers warn at every step whose proportional response exceeds [-1, 1], which the
-# env clips by design; the warning said nothing to a user and broke the progress bars' lines.
-warnings.filterwarnings("ignore", message=r"Constant\(s\) may be too high", category=UserWarning,
-                        module="metaworld.policies.policy")
+CLIPPING_WARNING = r"Constant\(s\) may be too high"  # Meta-World's, at every step whose response leaves [-1, 1]
+
+
+def _without_clipping_warning(get_action):
+    """Meta-World's controller, silent about the clipping the env does by design (the warning said nothing to a
+    user and broke the progress bars' lines)."""
+    def act(observation):
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message=CLIPPING_WARNING, category=UserWarning)
+            return get_action(observation)
+
+    return act
 
 
 def scripted_expert(task: str):
@@ -32,7 +40,7 @@ def scripted_expert(task: str):
     from srtd_torchrl.envs.drone.heuristic import goal_seeking_action
 
     if task in ENV_POLICY_MAP:
-        return ENV_POLICY_MAP[task]().get_action
+        return _without_clipping_warning(ENV_POLICY_MAP[task]().get_action)
     if task in DRONE_TASKS:
         return goal_seeking_action
     raise EnvError("behavior=scripted", "task", f"no scripted policy for {task!r}")

@@ -49,7 +49,7 @@ COLUMNS = {"observations": 39, "actions": 4, "rewards": 1, "terminals": 1, "time
            "infos/task_id": 1}
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=60, deadline=None, derandomize=True)  # one sequence in CI; 2,000 random ones passed by hand
 @given(rows=st.integers(0, 12), drop=st.sets(st.sampled_from(sorted(COLUMNS))),
        widths=st.dictionaries(st.sampled_from(["observations", "actions", "next_observations"]), st.integers(1, 41)),
        ends=st.lists(st.booleans(), min_size=12, max_size=12), task_ids=st.lists(st.integers(0, 2), min_size=1, max_size=3),

@@ -46,10 +46,13 @@ def check_import(data: TensorDictBase, *, source: str | Path, suite: Suite, task
     if task_ids and task_ids[0] != suite.task_id(task):
         raise DatasetError(source, "infos/task_id", f"{task_ids[0]}, but --task {task} is id {suite.task_id(task)} "
                            f"in {suite.name}")
-    for key, got, expected in (("observations", data["observation"].shape[-1], suite.observation_dim),
-                               ("actions", data["action"].shape[-1], suite.action_dim)):
-        if got != expected:
-            raise DatasetError(source, key, f"{got} wide, but {suite.name}'s are {expected}")
+    for key, field, width in (("observations", "observation", suite.observation_dim),
+                              ("next_observations", ("next", "observation"), suite.observation_dim),
+                              ("actions", "action", suite.action_dim)):
+        shape = tuple(data.get(field).shape)
+        if len(shape) != 2 or shape[1] != width:
+            got = f"{shape[1]} wide" if len(shape) == 2 else f"of shape {list(shape)}"
+            raise DatasetError(source, key, f"{got}, but {suite.name}'s are {width} wide")
     for key, field in FLOATS:
         bad = ~torch.isfinite(data.get(field))
         if bad.any():

@@ -158,7 +158,7 @@ def test_hdf5_import_refuses_what_it_would_have_to_guess(two, tmp_path):
         import_hdf5(narrow, task="reach-v3", **where)
     with h5py.File(narrow, "a") as f:
         f["next_observations"] = torch.zeros(4, 5).numpy()
-    with pytest.raises(DatasetError, match="narrow.hdf5: observations: 5 wide, but mt10's are 39"):
+    with pytest.raises(DatasetError, match="narrow.hdf5: observations: 5 wide, but mt10's are 39 wide"):
         import_hdf5(narrow, task="reach-v3", **where)
     assert into.entries() == []  # nothing was written by any refused import
 
