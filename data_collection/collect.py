@@ -75,7 +75,7 @@ def collect_task(task: str, *, qualities: list[str], seed: int, suite: Suite, st
         return
     behavior = cfg.behavior
     work_dir = store.root / ".collect" / suite.name / task / f"{behavior}-seed{seed}"
-    env_kwargs = {k: cfg.env[k] for k in ("max_episode_steps", "reward_transform", "benchmark_seed")}
+    env_kwargs = {k: cfg.env[k] for k in ENV_SETTINGS}
     make_env: Callable[[], gym.Env] = partial(suite.make_env, task, **env_kwargs)
     with TaskLock(work_dir):
         state_path, settings = work_dir / "state.json", collection_settings(cfg)

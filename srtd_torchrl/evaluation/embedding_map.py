@@ -37,22 +37,14 @@ MAP_FILE = "embedding_map.png"
 DIAGNOSTICS_FILE = "embedding_diagnostics.json"
 
 
-def run_embeddings(run_dir: Path, *, samples: int, seed: int, data_root: str | None = None
-                   ) -> tuple[np.ndarray, np.ndarray, list[str], str]:
-    """``(z [S, latent], task_id [S], task names, title)`` for a sample of the run's mix."""
-    mix, z, title = _embedded_mix(run_dir, data_root)
+def map_panel(mix: MixData, z: torch.Tensor, title: str, *, samples: int, seed: int
+              ) -> tuple[np.ndarray, np.ndarray, list[str], str]:
+    """``(z [S, latent], task_id [S], task names, title)`` for a seeded sample of an embedded mix."""
     pick = torch.randperm(len(z), generator=torch.Generator().manual_seed(seed))[:samples].sort().values
     return z[pick].numpy(), mix.data["task_id"][pick].numpy(), list(mix.suite.tasks), title
 
 
-def run_diagnostics(run_dir: Path, *, seed: int, data_root: str | None = None) -> dict:
-    """The embedding diagnostics (:mod:`srtd_torchrl.embedding.diagnostics`) of a finished run's task encoder."""
-    mix, z, _ = _embedded_mix(run_dir, data_root)
-    mix.data.set(TASK_CONTEXT, z)
-    return embedding_diagnostics(mix.data, seed=seed)
-
-
-def _embedded_mix(run_dir: Path, data_root: str | None) -> tuple[MixData, torch.Tensor, str]:
+def embedded_mix(run_dir: Path, data_root: str | None) -> tuple[MixData, torch.Tensor, str]:
     """The run's training mix, ``z`` of its every transition from the run's embedding stage, and a title."""
     results_file = run_dir / "results.json"
     if not results_file.is_file():
@@ -113,13 +105,17 @@ def _main(argv: list[str]) -> None:
     add_threads_argument(parser)
     args = parser.parse_args(argv)
     set_threads(args.threads, where="srtd-embed-map", key="--threads")
-    for run in args.runs if args.diagnostics else []:
-        report = run_diagnostics(run, seed=args.seed, data_root=args.data_root)
-        write_json_atomic(run / DIAGNOSTICS_FILE, report)
-        probes = ", ".join(f"{k} {v:.2f}" for k, v in report["task_probe_accuracy"].items())
-        print(f"{run}: task probe accuracy {probes} (chance {report['chance']:.2f}); copycat R^2 "
-              f"{report['copycat_r2']:.2f}; wrote {run / DIAGNOSTICS_FILE}")
-    panels = [run_embeddings(run, samples=args.samples, seed=args.seed, data_root=args.data_root) for run in args.runs]
+    panels = []
+    for run in args.runs:  # each run's mix embedded once, for its map and its diagnostics
+        mix, z, title = embedded_mix(run, args.data_root)
+        panels.append(map_panel(mix, z, title, samples=args.samples, seed=args.seed))
+        if args.diagnostics:
+            mix.data.set(TASK_CONTEXT, z)
+            report = embedding_diagnostics(mix.data, seed=args.seed)
+            write_json_atomic(run / DIAGNOSTICS_FILE, report)
+            probes = ", ".join(f"{k} {v:.2f}" for k, v in report["task_probe_accuracy"].items())
+            print(f"{run}: task probe accuracy {probes} (chance {report['chance']:.2f}); copycat R^2 "
+                  f"{report['copycat_r2']:.2f}; wrote {run / DIAGNOSTICS_FILE}")
     for run, panel in zip(args.runs, panels, strict=True):
         draw_maps([panel], run / MAP_FILE, seed=args.seed)
         print(f"wrote {run / MAP_FILE}")

@@ -5,8 +5,8 @@ terminations vs truncations, and per-step ``infos`` (``success``, ``env_reward``
 ``task_id``, ``behavior_id``); the dataset metadata names the suite, task(s), quality and
 behaviour policies (as JSON in ``description``). Needs ``pip install -e ".[export]"``
 (``minari`` and ``h5py``; Minari's ``create`` extra, which pulls JAX, is not needed). The
-result loads with ``minari.load_dataset`` and with TorchRL's
-``MinariExperienceReplay(..., load_from_local_minari=True)``.
+result loads with ``minari.load_dataset``; :func:`minari_replay_buffer` reads it into a TorchRL
+buffer (TorchRL 0.14.1's ``MinariExperienceReplay(..., load_from_local_minari=True)`` reads zeros).
 
 Example:
     >>> export_minari([dataset], "srtd/mt10-reach-v3-mr-v0", root="minari_datasets")  # doctest: +SKIP
@@ -125,15 +125,10 @@ def import_minari(dataset_id: str, *, store: DatasetStore, suite: str, task: str
     (``infos/task_id``), the suite's sizes, sound values, and the reward transform that an export of this
     package's records in the dataset's ``description``.
     """
-    import minari
 
     from srtd_torchrl.envs import get_suite
 
-    _root(root)
-    try:
-        source = minari.load_dataset(dataset_id)
-    except Exception as err:  # minari raises several types for a missing or unreadable dataset
-        raise DatasetError(dataset_id, None, f"cannot be loaded by Minari ({err})") from None
+    source = _load(dataset_id, root)
     episodes = [_episode(e) for e in source.iterate_episodes()]
     if not episodes:
         raise DatasetError(dataset_id, None, "holds no episodes")
@@ -163,13 +158,8 @@ def minari_replay_buffer(dataset_id: str, *, root: str | Path | None = None, bat
     ``MinariExperienceReplay(..., load_from_local_minari=True)`` fills its storage in memory, then makes a memmap
     copy with ``memmap_like``, which copies no contents: every sample is zeros.
     """
-    import minari
 
-    _root(root)
-    try:
-        source = minari.load_dataset(dataset_id)
-    except Exception as err:  # minari raises several types for a missing or unreadable dataset
-        raise DatasetError(dataset_id, None, f"cannot be loaded by Minari ({err})") from None
+    source = _load(dataset_id, root)
     episodes = [_episode(e).set("episode", torch.full((len(e.actions),), i)) for i, e in
                 enumerate(source.iterate_episodes())]
     if not episodes:
@@ -179,6 +169,16 @@ def minari_replay_buffer(dataset_id: str, *, root: str | Path | None = None, bat
     buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(data.batch_size[0]), batch_size=batch_size)
     buffer.extend(data)
     return buffer
+
+
+def _load(dataset_id: str, root: str | Path | None):
+    import minari
+
+    _root(root)
+    try:
+        return minari.load_dataset(dataset_id)
+    except Exception as err:  # minari raises several types for a missing or unreadable dataset
+        raise DatasetError(dataset_id, None, f"cannot be loaded by Minari ({err})") from None
 
 
 def _recorded_datasets(source) -> list[dict]:
