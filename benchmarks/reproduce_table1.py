@@ -49,6 +49,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 from hydra import compose, initialize_config_module  # noqa: E402
 from hydra.errors import HydraException  # noqa: E402
 
+from srtd_torchrl.atomic import write_text_atomic  # noqa: E402
 from srtd_torchrl.config import CONFIG_MODULE, named_mix  # noqa: E402
 from srtd_torchrl.config_checks import COLLECT_SETTINGS, TRAIN_SETTINGS, check_settings  # noqa: E402
 from srtd_torchrl.errors import SrtdError  # noqa: E402
@@ -200,12 +201,6 @@ def bar_chart(report: dict, path: Path) -> None:
     tmp.replace(path)
 
 
-def write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
-
-
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=Path, required=True, help="folder of the sweep and the table")
@@ -243,8 +238,8 @@ def main(argv: list[str] | None = None) -> None:
     report = table(sweep, args, time.perf_counter() - began)
     text = markdown(report)
     print("\n" + text)
-    write_atomic(args.out / "table1.md", text)
-    write_atomic(args.out / "table1.json", json.dumps(report, indent=2))
+    write_text_atomic(args.out / "table1.md", text)
+    write_text_atomic(args.out / "table1.json", json.dumps(report, indent=2))
     bar_chart(report, args.out / "table1.png")
     results = args.results_dir
     results.mkdir(parents=True, exist_ok=True)

@@ -13,7 +13,8 @@ from pathlib import Path
 from typing import Any
 
 from data_collection.evaluation import PolicyScore
-from srtd_torchrl.data.metadata import BehaviorPolicy, write_json_atomic
+from srtd_torchrl.atomic import write_json_atomic
+from srtd_torchrl.data.metadata import BehaviorPolicy
 from srtd_torchrl.errors import DatasetError
 
 

@@ -24,7 +24,7 @@ from pathlib import Path
 import torch
 from tensordict import TensorDict
 
-from srtd_torchrl.data.metadata import temporary_sibling
+from srtd_torchrl.atomic import temporary_sibling
 from srtd_torchrl.errors import DatasetError
 
 

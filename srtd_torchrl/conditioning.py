@@ -1,10 +1,19 @@
 """How the agent is told the task: the ``task_context`` key, in training and in evaluation.
 
-A conditioning does two things with one rule: it annotates the training data with
-``task_context`` for ``t`` and ``("next", "task_context")`` for ``t + 1`` (once, before the
-replay buffer is built), and it gives the evaluator a :class:`TaskContext` that produces the
-same vector online. One-hot baselines use :class:`OneHotConditioning`; the embedding methods
-(SRTD, TE) add their own, computing ``z`` from the agent's last ``n`` steps.
+A conditioning does two things with one rule: it gives every transition of the training data
+its ``task_context`` for ``t`` and ``("next", "task_context")`` for ``t + 1`` (written once,
+before the replay buffer is built), and it gives the evaluator a :class:`TaskContext` that
+produces the same vector online. ``conf/method/<name>.yaml``'s ``conditioning`` names one:
+
+- ``one_hot``: the task's one-hot id (the one-hot baselines);
+- ``embedding``: SRTD/TE's ``z = q_theta(tau)`` of the agent's own last ``n`` steps
+  (:class:`~srtd_torchrl.embedding.EmbeddingConditioning`);
+- ``one_hot_embedding``: the one-hot id followed by ``z`` (an ablation: what ``z`` adds to a
+  perfect task id);
+- ``task_mean_embedding``: each task's mean training ``z``, a constant code per task, the same
+  in training and evaluation (an ablation: ``z``'s task identity without its variation).
+
+The last three need the method's embedding stage.
 
 Example:
     >>> import torch
@@ -24,7 +33,8 @@ from tensordict import TensorDictBase
 
 from srtd_torchrl.modules import TASK_CONTEXT
 
-CONDITIONINGS = ("one_hot", "embedding")  # a method config's ``conditioning``: one-hot ids, or SRTD/TE's z
+CONDITIONINGS = ("one_hot", "embedding", "one_hot_embedding", "task_mean_embedding")
+EMBEDDING_CONDITIONINGS = CONDITIONINGS[1:]  # the ones built from the embedding stage's z
 
 
 class TaskContext(Protocol):
@@ -40,45 +50,102 @@ class TaskContext(Protocol):
         """The step each row just took."""
 
 
-class Conditioning(Protocol):
+class Conditioning:
+    """The rule a conditioning follows: ``contexts`` for the data, ``online`` for evaluation."""
+
     dim: int
 
-    def annotate(self, data: TensorDictBase) -> None:
-        """Write ``task_context`` and ``("next", "task_context")`` into ``data`` in place."""
+    def contexts(self, data: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(task_context at t, task_context at t + 1)``, ``[N, dim]`` each, for every transition of ``data``."""
+        raise NotImplementedError
 
     def online(self) -> TaskContext:
         """A fresh online context for evaluation."""
+        raise NotImplementedError
+
+    def annotate(self, data: TensorDictBase) -> None:
+        """Write ``task_context`` and ``("next", "task_context")`` into ``data`` in place."""
+        current, following = self.contexts(data)
+        data.set(TASK_CONTEXT, current)
+        data.set(("next", TASK_CONTEXT), following)
 
 
-class OneHotConditioning:
+class TaskCodeConditioning(Conditioning):
+    """``task_context = codes[task_id]``: a fixed code per task, the same at ``t`` and ``t + 1``.
+
+    Args:
+        codes: ``[num_tasks, dim]``, one row per task.
+    """
+
+    def __init__(self, codes: torch.Tensor) -> None:
+        self.codes = codes.detach().to(torch.float32)
+        self.dim = self.codes.shape[1]
+
+    def encode(self, task_id: torch.Tensor) -> torch.Tensor:
+        return self.codes[task_id.long()]
+
+    def contexts(self, data: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
+        code = self.encode(data.get("task_id"))
+        return code, code.clone()
+
+    def online(self) -> TaskContext:
+        return _TaskCodeContext(self)
+
+
+class OneHotConditioning(TaskCodeConditioning):
     """``task_context = one_hot(task_id)`` (the one-hot baselines)."""
 
     def __init__(self, *, num_tasks: int) -> None:
-        self.dim = num_tasks
+        super().__init__(torch.eye(num_tasks))
 
-    def encode(self, task_id: torch.Tensor) -> torch.Tensor:
-        return torch.nn.functional.one_hot(task_id.long(), self.dim).to(torch.float32)
 
-    def annotate(self, data: TensorDictBase) -> None:
-        one_hot = self.encode(data.get("task_id"))
-        data.set(TASK_CONTEXT, one_hot)
-        data.set(("next", TASK_CONTEXT), one_hot.clone())
+class ConcatConditioning(Conditioning):
+    """Several conditionings' contexts side by side, in the order given."""
+
+    def __init__(self, *parts: Conditioning) -> None:
+        self.parts = parts
+        self.dim = sum(part.dim for part in parts)
+
+    def contexts(self, data: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
+        pairs = [part.contexts(data) for part in self.parts]
+        return torch.cat([c for c, _ in pairs], dim=-1), torch.cat([f for _, f in pairs], dim=-1)
 
     def online(self) -> TaskContext:
-        return _OneHotContext(self)
+        return _ConcatContext([part.online() for part in self.parts])
 
 
-def make_conditioning(name: str, *, num_tasks: int) -> Conditioning:
-    """The conditioning a method's config names (``conditioning: one_hot``)."""
+def task_means(conditioning: Conditioning, data: TensorDictBase, *, num_tasks: int) -> torch.Tensor:
+    """``[num_tasks, dim]``: the mean of ``conditioning``'s context over each task's transitions in ``data``."""
+    current, _ = conditioning.contexts(data)
+    task_id = data.get("task_id").long()
+    counts = torch.bincount(task_id, minlength=num_tasks)
+    if (counts == 0).any():
+        raise ValueError(f"task_mean_embedding: tasks {counts.eq(0).nonzero().flatten().tolist()} have no data")
+    sums = torch.zeros(num_tasks, current.shape[1]).index_add_(0, task_id, current)
+    return sums / counts.unsqueeze(1)
+
+
+def make_conditioning(name: str, *, num_tasks: int, embedding: Conditioning | None = None,
+                      data: TensorDictBase | None = None) -> Conditioning:
+    """The conditioning a method's config names; ``embedding`` (and, for task means, ``data``) where it needs them."""
     from srtd_torchrl.errors import SrtdError
 
+    if name not in CONDITIONINGS:
+        raise SrtdError("conf/method", "conditioning", f"got {name!r}, expected one of {CONDITIONINGS}")
     if name == "one_hot":
         return OneHotConditioning(num_tasks=num_tasks)
-    raise SrtdError("conf/method", "conditioning", f"got {name!r}, expected 'one_hot'")
+    if embedding is None:
+        raise SrtdError("conf/method", "conditioning", f"{name!r} needs the method's embedding stage (te, srtd, "
+                        "srtd_id, srtd_hca); a one-hot method takes 'one_hot'")
+    if name == "embedding":
+        return embedding
+    if name == "one_hot_embedding":
+        return ConcatConditioning(OneHotConditioning(num_tasks=num_tasks), embedding)
+    return TaskCodeConditioning(task_means(embedding, data, num_tasks=num_tasks))
 
 
-class _OneHotContext:
-    def __init__(self, conditioning: OneHotConditioning) -> None:
+class _TaskCodeContext:
+    def __init__(self, conditioning: TaskCodeConditioning) -> None:
         self.conditioning = conditioning
         self.value: torch.Tensor | None = None
 
@@ -90,3 +157,19 @@ class _OneHotContext:
 
     def observe(self, action: torch.Tensor, reward: torch.Tensor, next_observation: torch.Tensor) -> None:
         pass
+
+
+class _ConcatContext:
+    def __init__(self, parts: list[TaskContext]) -> None:
+        self.parts = parts
+
+    def reset(self, task_ids: torch.Tensor, observation: torch.Tensor) -> None:
+        for part in self.parts:
+            part.reset(task_ids, observation)
+
+    def current(self) -> torch.Tensor:
+        return torch.cat([part.current() for part in self.parts], dim=-1)
+
+    def observe(self, action: torch.Tensor, reward: torch.Tensor, next_observation: torch.Tensor) -> None:
+        for part in self.parts:
+            part.observe(action, reward, next_observation)

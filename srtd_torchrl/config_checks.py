@@ -32,6 +32,7 @@ from srtd_torchrl.embedding.stage import QUALITY_ESTIMATES
 from srtd_torchrl.envs.rewards import REWARD_TRANSFORMS
 from srtd_torchrl.errors import SrtdError
 from srtd_torchrl.methods.pcgrad import TD3BC_GRADIENT_MODES
+from srtd_torchrl.modules.normalization import NORMALIZATIONS
 from srtd_torchrl.objectives.ensemble_critic import PRECISIONS
 from srtd_torchrl.objectives.mmd import KERNELS
 
@@ -173,7 +174,7 @@ TRAIN_SETTINGS: tuple[Setting, ...] = (
     _positive("scale.train.eval_episodes", int),
     _positive("scale.train.checkpoint_every", int),
     _positive("scale.train.log_every", int),
-    Setting("scale.train.normalize_observations", bool),
+    Setting("scale.train.normalize_observations", str, choices=NORMALIZATIONS),
     _positive("scale.embedding.epochs", int),
     _positive("scale.embedding.batch_size", int),
     _positive("scale.embedding.checkpoint_every", int),

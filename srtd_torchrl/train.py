@@ -25,12 +25,12 @@ from omegaconf import DictConfig, OmegaConf
 from torchrl.data import TensorDictReplayBuffer
 from torchrl.record.loggers import get_logger
 
-from srtd_torchrl.conditioning import Conditioning, make_conditioning
+from srtd_torchrl.atomic import write_json_atomic
+from srtd_torchrl.conditioning import EMBEDDING_CONDITIONINGS, Conditioning, make_conditioning
 from srtd_torchrl.config import HYDRA_CONFIG_PATH
 from srtd_torchrl.config_checks import TRAIN_SETTINGS, check_settings
 from srtd_torchrl.data import DatasetStore, MixData, MixSpec, load_mix
 from srtd_torchrl.data.buffer import memmap_buffer
-from srtd_torchrl.data.metadata import write_json_atomic
 from srtd_torchrl.data.task_rewards import TASK_REWARDS_KEY, task_rewards
 from srtd_torchrl.device import check_network_precision, resolve_device, set_flush_denormal, set_matmul_precision
 from srtd_torchrl.embedding.diagnostics import embedding_diagnostics
@@ -46,13 +46,14 @@ from srtd_torchrl.errors import MixError, SrtdError, exit_on_bad_input
 from srtd_torchrl.evaluation import SuiteEvaluator
 from srtd_torchrl.folder_lock import FolderLock
 from srtd_torchrl.methods import OfflineMethod
-from srtd_torchrl.modules import ObservationNormalizer
+from srtd_torchrl.modules import TASK_CONTEXT, ObservationNormalizer, make_normalizer
 from srtd_torchrl.threads import set_threads
 from srtd_torchrl.trainers import OfflineTrainer
 from srtd_torchrl.trainers.run_identity import claim_run
 from srtd_torchrl.versions import package_versions
 
 RESULTS = "results.json"
+ONE_HOT_LED = ("one_hot", "one_hot_embedding")  # conditionings whose context starts with the one-hot id
 PIPELINE_KEYS = ("name", "conditioning", "n", "embedding", "quality", "imaginary", "hca", "relabel")
 
 
@@ -95,6 +96,25 @@ def build_method(cfg: DictConfig, *, observation_dim: int, context_dim: int, act
         raise
 
 
+def check_conditioning(cfg: DictConfig) -> None:
+    """The method's conditioning fits its stages and the normalization asked for."""
+    where, conditioning = f"conf/method/{cfg.method.name}.yaml", cfg.method.conditioning
+    if conditioning in EMBEDDING_CONDITIONINGS and "embedding" not in cfg.method:
+        raise SrtdError(where, "conditioning", f"got {conditioning!r}, which needs an embedding stage this method "
+                        "lacks; expected 'one_hot' (or use te, srtd, srtd_id, srtd_hca)")
+    if cfg.method.get("relabel") and conditioning != "one_hot":
+        raise SrtdError(where, "conditioning", f"got {conditioning!r}, expected 'one_hot' (relabelled transitions "
+                        "take the one-hot context of their new task)")
+    if cfg.method.get("imaginary") and conditioning != "embedding":
+        raise SrtdError(where, "conditioning", f"got {conditioning!r}, expected 'embedding' (imaginary "
+                        "demonstrations carry the z they were imagined from as their context)")
+    if cfg.scale.train.normalize_observations == "per_task" and conditioning not in ONE_HOT_LED:
+        raise SrtdError(f"conf/scale/{cfg.scale.name}.yaml", "train.normalize_observations",
+                        f"'per_task' picks each task's statistics by the one-hot id, which conditioning "
+                        f"{conditioning!r} does not give the agent; expected 'none' or 'global', or a conditioning "
+                        f"in {ONE_HOT_LED}")
+
+
 def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> TrainingSetup:
     """Load and check everything (and run an embedding method's embedding stage) before the agent."""
     check_settings(cfg, TRAIN_SETTINGS, root="conf/train.yaml")
@@ -116,39 +136,37 @@ def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> Trainin
         raise SrtdError("conf/train.yaml", "zero_shot",
                         f"got {cfg.zero_shot!r}, expected null or one of {list(available_suites())}")
     if cfg.zero_shot and cfg.method.conditioning != "embedding":
-        raise SrtdError("conf/train.yaml", "zero_shot", f"{cfg.method.name} conditions on one-hot task ids, which do "
-                        "not exist for unseen tasks; use an embedding method (te, srtd, srtd_id, srtd_hca)")
+        raise SrtdError("conf/train.yaml", "zero_shot", f"{cfg.method.name} conditions on {cfg.method.conditioning}, "
+                        "which needs task ids that unseen tasks do not have; use conditioning 'embedding' (te, srtd, "
+                        "srtd_id, srtd_hca)")
+    check_conditioning(cfg)
     batch_size = int(cfg.scale.train.batch_size)
     if batch_size > mix.data.batch_size[0]:
         raise MixError(spec.source, "batch_size", f"got {batch_size}, expected 1..{mix.data.batch_size[0]} "
                        "(the number of transitions in the mix)")
     claim_run(cfg, run_dir, updates=updates_for(cfg))  # the last check: every stage after it writes into run_dir
-    if cfg.method.conditioning == "embedding":
-        conditioning = run_embedding_stage(cfg, mix, run_dir / "embedding", progress=progress, device=device)
-    else:
-        conditioning = make_conditioning(cfg.method.conditioning, num_tasks=mix.suite.num_tasks)
+    embedding, diagnostics = None, None
+    if cfg.method.conditioning in EMBEDDING_CONDITIONINGS:
+        embedding = run_embedding_stage(cfg, mix, run_dir / "embedding", progress=progress, device=device)
+    conditioning = make_conditioning(cfg.method.conditioning, num_tasks=mix.suite.num_tasks, embedding=embedding,
+                                     data=mix.data)
     conditioning.annotate(mix.data)
-    diagnostics = None
-    if cfg.method.conditioning == "embedding":  # what z carries, before the agent relies on it
-        diagnostics = embedding_diagnostics(mix.data, seed=int(cfg.seed))
+    if embedding is not None:  # what z carries, before the agent relies on it
+        z = mix.data.get(TASK_CONTEXT) if conditioning is embedding else embedding.contexts(mix.data)[0]
+        diagnostics = embedding_diagnostics(mix.data, z=z, seed=int(cfg.seed))
     if cfg.method.get("relabel"):
-        if cfg.method.conditioning != "one_hot":
-            raise SrtdError(f"conf/method/{cfg.method.name}.yaml", "conditioning",
-                            f"got {cfg.method.conditioning!r}, expected 'one_hot' (relabelled transitions "
-                            "take the one-hot context of their new task)")
         mix.data.set(TASK_REWARDS_KEY, task_rewards(mix, benchmark_seed=int(cfg.env.benchmark_seed),
                                                     progress=progress))
     data, imagined, imagination = mix.data, None, None
     if cfg.method.get("imaginary"):
-        imagined = imaginary_demonstrations(data, conditioning.learner, seed=int(cfg.seed), **cfg.method.imaginary)
-        imagination = imagination_quality(data, conditioning.learner, seed=int(cfg.seed))
+        imagined = imaginary_demonstrations(data, embedding.learner, seed=int(cfg.seed), **cfg.method.imaginary)
+        imagination = imagination_quality(data, embedding.learner, seed=int(cfg.seed))
         warn_of_poor_imagination(imagination, embedding_epochs=int(cfg.scale.embedding.epochs),
                                  sr_weight=float(cfg.method.embedding.sr_weight))
         data = with_imagined(data, imagined)
     buffer = memmap_buffer(data, batch_size=batch_size, seed=int(cfg.seed))
-    normalizer = None
-    if cfg.scale.train.normalize_observations:
-        normalizer = ObservationNormalizer.from_data(mix.data["observation"])
+    normalizer = make_normalizer(str(cfg.scale.train.normalize_observations), observation=mix.data["observation"],
+                                 task_id=mix.data["task_id"], num_tasks=mix.suite.num_tasks)
     method = build_method(cfg, observation_dim=mix.observation_dim, context_dim=conditioning.dim,
                           action_dim=mix.action_dim, normalizer=normalizer).to(device)
     env_kwargs = {k: cfg.env[k] for k in ("max_episode_steps", "reward_transform", "benchmark_seed")}

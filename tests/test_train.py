@@ -13,7 +13,7 @@ import srtd_torchrl.device as device_module
 from srtd_torchrl.device import FlushDenormalWarning, ReducedPrecisionWarning
 from srtd_torchrl.embedding.imagination_quality import ImaginationQualityWarning
 from srtd_torchrl.errors import DatasetError, MixError, SrtdError
-from srtd_torchrl.modules import BodyEnsemble
+from srtd_torchrl.modules import BodyEnsemble, ObservationNormalizer
 from srtd_torchrl.train import build_method, prepare, run_training
 from tests.train_fixtures import recorded_mt10_store, synthetic_mt10_store, train_cfg
 
@@ -142,6 +142,34 @@ def test_embedding_methods_run_end_to_end(store, tmp_path, method):
     assert all(0.0 <= v <= 1.0 for v in report["task_probe_accuracy"].values()) and report["rows"] == 400
 
 
+@pytest.mark.parametrize(("conditioning", "normalize", "context_dim"),
+                         [("one_hot_embedding", "per_task", 10 + 4), ("task_mean_embedding", "global", 4)])
+def test_the_conditioning_ablations_train_with_their_normalization(store, tmp_path, conditioning, normalize,
+                                                                   context_dim):
+    cfg = train_cfg(store.root, "method=srtd", f"method.conditioning={conditioning}",
+                    f"scale.train.normalize_observations={normalize}", "method.embedding.skill_hidden=[32]",
+                    "method.embedding.task_hidden=[32]")
+    setup = prepare(cfg, tmp_path / "prepared")
+    assert setup.conditioning.dim == context_dim and setup.mix.data["task_context"].shape[1] == context_dim
+    normalizers = [m for m in setup.method.modules() if isinstance(m, ObservationNormalizer)]
+    assert normalizers and all(m.per_task == (normalize == "per_task") for m in normalizers)
+    results = run_training(cfg, tmp_path / "run", progress=False)
+    assert results["updates"] == 30 and results["embedding_diagnostics"]["rows"] == 400
+    assert results["config"]["scale"]["train"]["normalize_observations"] == normalize
+
+
+@pytest.mark.parametrize(("overrides", "problem"), [
+    (["method=td3bc", "method.conditioning=embedding"], "needs an embedding stage this method lacks"),
+    (["method=srtd", "scale.train.normalize_observations=per_task"], "'per_task' picks each task's statistics"),
+    (["method=srtd_id", "method.conditioning=one_hot_embedding"], "expected 'embedding' \\(imaginary"),
+    (["scale.train.normalize_observations=true"], "normalize_observations: got True, expected one of"),
+])
+def test_a_conditioning_that_does_not_fit_the_method_is_refused_before_any_work(store, tmp_path, overrides, problem):
+    with pytest.raises(SrtdError, match=problem):
+        prepare(train_cfg(store.root, *overrides), tmp_path)
+    assert not (tmp_path / "embedding").exists() and not (tmp_path / "run.json").exists()
+
+
 def test_the_agent_does_not_move_the_frozen_task_encoder(store, tmp_path):
     import torch
 
@@ -163,8 +191,11 @@ def test_zero_shot_evaluation_needs_an_embedding_method(store, tmp_path):
     results = run_training(train_cfg(store.root, "method=te", "zero_shot=mt10", "method.embedding.task_hidden=[32]"),
                            tmp_path, progress=False)
     assert results["zero_shot"]["suite"] == "mt10" and len(results["zero_shot"]["per_task"]) == 10
-    with pytest.raises(SrtdError, match="zero_shot: td3bc conditions on one-hot"):
+    with pytest.raises(SrtdError, match="zero_shot: td3bc conditions on one_hot, which needs task ids"):
         prepare(train_cfg(store.root, "zero_shot=mt50"), tmp_path / "x")
+    with pytest.raises(SrtdError, match="zero_shot: srtd conditions on task_mean_embedding"):
+        prepare(train_cfg(store.root, "method=srtd", "method.conditioning=task_mean_embedding", "zero_shot=mt10"),
+                tmp_path / "y")
 
 
 @pytest.mark.parametrize("value", ["mt51", "[]"])

@@ -38,7 +38,7 @@ train:                           # offline agents
   eval_episodes: 50              # every configuration once, per task
   checkpoint_every: 10000
   log_every: 1000
-  normalize_observations: false  # TD3_BC normalizes states; the paper does not say; opt in
+  normalize_observations: none   # none | global (authors' SRTD agent) | per_task (authors' one-hot baselines)
 
 embedding:                       # SRTD / TE pre-training
   epochs: 300  # Table 3: 300 epochs at batch 2048

@@ -37,7 +37,7 @@ train:
   eval_episodes: 10
   checkpoint_every: 2000
   log_every: 200
-  normalize_observations: false
+  normalize_observations: none   # none | global | per_task (see conf/scale/paper.yaml)
 
 embedding:                       # SRTD / TE pre-training
   epochs: 10

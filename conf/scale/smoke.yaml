@@ -37,7 +37,7 @@ train:
   eval_episodes: 1
   checkpoint_every: 10
   log_every: 5
-  normalize_observations: false
+  normalize_observations: none   # none | global | per_task (see conf/scale/paper.yaml)
 
 embedding:                       # SRTD / TE pre-training
   epochs: 1

@@ -39,15 +39,10 @@ from pathlib import Path
 import torch
 from tensordict import TensorDict, TensorDictBase
 
+from srtd_torchrl.atomic import write_json_atomic, written_by_a_running_process
 from srtd_torchrl.data.checksum import tensor_checksum
 from srtd_torchrl.data.format import DATA_DIR, DATASET_JSON, FIELDS, OPTIONAL_FIELDS
-from srtd_torchrl.data.metadata import (
-    BehaviorPolicy,
-    DatasetMetadata,
-    read_metadata,
-    write_json_atomic,
-    written_by_a_running_process,
-)
+from srtd_torchrl.data.metadata import BehaviorPolicy, DatasetMetadata, read_metadata
 from srtd_torchrl.data.validation import check_files, validate_tensors
 from srtd_torchrl.errors import DatasetError
 from srtd_torchrl.versions import package_versions

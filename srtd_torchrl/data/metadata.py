@@ -14,8 +14,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
-import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -156,49 +154,3 @@ def read_metadata(path: Path) -> DatasetMetadata:
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise DatasetError(path, None, f"not valid JSON ({err})") from None
     return DatasetMetadata.from_dict(raw, source=path)
-
-
-def temporary_sibling(path: Path) -> Path:
-    """A fresh temporary name next to ``path`` (``.<name>.tmp-<pid>``), after deleting those that writers no
-    longer running left; a running writer's temporary file is its own and stays."""
-    for stale in path.parent.glob(f".{path.name}.tmp-*"):
-        if not written_by_a_running_process(stale):
-            stale.unlink(missing_ok=True)
-    return path.with_name(f".{path.name}.tmp-{os.getpid()}")
-
-
-def remove_writers_leftovers(folder: Path) -> list[Path]:
-    """Delete, anywhere under ``folder``, the ``.<name>.tmp-<pid>`` files (:func:`temporary_sibling`) and the
-    ``.srtd-export.tmp-<pid>`` folders (a Minari export's staging) of writers that no longer run."""
-    removed = []
-    for path in sorted(Path(folder).rglob(".*.tmp-*")):
-        if not path.name.rpartition(".tmp-")[2].isdigit() or written_by_a_running_process(path):
-            continue  # a dataset's own unfinished folder (store layout) or a live writer's
-        shutil.rmtree(path, ignore_errors=True) if path.is_dir() else path.unlink(missing_ok=True)
-        removed.append(path)
-    return removed
-
-
-def written_by_a_running_process(temporary: Path) -> bool:
-    """Whether another process of this machine that runs now wrote ``temporary`` (its name ends ``.tmp-<pid>``)."""
-    pid = temporary.name.rpartition(".tmp-")[2]
-    if not pid.isdigit() or int(pid) == os.getpid():
-        return False
-    try:
-        os.kill(int(pid), 0)  # signal 0: only asks whether the process exists
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # it exists, under another user
-        return True
-    return True
-
-
-def write_json_atomic(path: Path, payload: Any) -> None:
-    """Write ``payload`` as JSON to ``path`` through a temporary file and a rename."""
-    tmp = temporary_sibling(path)
-    with open(tmp, "w") as handle:
-        json.dump(payload, handle, indent=2, sort_keys=False)
-        handle.write("\n")
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(tmp, path)

@@ -22,8 +22,8 @@ from pathlib import Path
 import torch
 from tqdm import tqdm
 
+from srtd_torchrl.atomic import temporary_sibling
 from srtd_torchrl.data.dataset import Dataset
-from srtd_torchrl.data.metadata import temporary_sibling
 from srtd_torchrl.data.mix_data import MixData
 from srtd_torchrl.envs.relabel import MetaWorldRelabeller
 from srtd_torchrl.envs.rewards import make_reward_transform

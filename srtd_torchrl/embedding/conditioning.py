@@ -20,9 +20,9 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDictBase
 
+from srtd_torchrl.conditioning import Conditioning
 from srtd_torchrl.data.samplers import episode_bounds, window_index
 from srtd_torchrl.embedding.learner import EmbeddingLearner
-from srtd_torchrl.modules import TASK_CONTEXT
 from srtd_torchrl.modules.embeddings import TaskEncoder
 
 EPISODE_KEY = "global_episode"
@@ -34,7 +34,7 @@ def transition_episode_bounds(data: TensorDictBase) -> tuple[torch.Tensor, torch
     return episode_bounds(episode)
 
 
-class EmbeddingConditioning:
+class EmbeddingConditioning(Conditioning):
     """``task_context = z`` from the frozen task encoder of a trained :class:`EmbeddingLearner`.
 
     Keyword Args:
@@ -64,10 +64,8 @@ class EmbeddingConditioning:
             following.append(self.encoder(o[:, 1:], a[:, 1:], r[:, 1:], mask[:, 1:], next_obs[centre]))
         return torch.cat(current), torch.cat(following)
 
-    def annotate(self, data: TensorDictBase) -> None:
-        z, z_next = self.embed(data)
-        data.set(TASK_CONTEXT, z)
-        data.set(("next", TASK_CONTEXT), z_next)
+    def contexts(self, data: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.embed(data)
 
     def online(self) -> RollingWindowContext:
         return RollingWindowContext(self.encoder)

@@ -14,9 +14,8 @@ Example:
     >>> g = torch.Generator().manual_seed(0)
     >>> task = torch.arange(400) // 100
     >>> data = TensorDict({"observation": torch.randn(400, 3, generator=g), "action": torch.rand(400, 2) * 2 - 1,
-    ...                    "task_id": task, "step_count": torch.arange(400) % 10,
-    ...                    "task_context": torch.nn.functional.one_hot(task).float()}, [400])
-    >>> report = embedding_diagnostics(data, seed=0)
+    ...                    "task_id": task, "step_count": torch.arange(400) % 10}, [400])
+    >>> report = embedding_diagnostics(data, z=torch.nn.functional.one_hot(task).float(), seed=0)
     >>> report["task_probe_accuracy"]["z"], report["chance"]
     (1.0, 0.25)
 """
@@ -29,17 +28,15 @@ import numpy as np
 import torch
 from tensordict import TensorDictBase
 
-from srtd_torchrl.modules import TASK_CONTEXT
 
-
-def embedding_diagnostics(data: TensorDictBase, *, seed: int, holdout: float = 0.25, max_rows: int = 20_000
-                          ) -> dict[str, Any]:
-    """Task probes and the copycat check of ``data``'s ``task_context`` (``z``), on at most ``max_rows``
-    seeded transitions."""
+def embedding_diagnostics(data: TensorDictBase, *, z: torch.Tensor, seed: int, holdout: float = 0.25,
+                          max_rows: int = 20_000) -> dict[str, Any]:
+    """Task probes and the copycat check of ``z`` ``[N, latent]`` (one row per transition of ``data``), on
+    at most ``max_rows`` seeded transitions."""
     from threadpoolctl import threadpool_limits
 
     picked = torch.randperm(data.batch_size[0], generator=torch.Generator().manual_seed(seed))[:max_rows]
-    z, observation = data.get(TASK_CONTEXT)[picked].numpy(), data.get("observation")[picked].numpy()
+    z, observation = z[picked].numpy(), data.get("observation")[picked].numpy()
     task = data.get("task_id")[picked].numpy()
     previous, has_previous = _previous_action(data)
     rng = np.random.default_rng(seed)

@@ -101,7 +101,7 @@ def _write(path: Path, task: str, benchmark_seed: int, configurations: tuple) ->
     datas = [configuration.data for configuration in configurations]
     payload = {"task": task, "benchmark_seed": benchmark_seed, "sha256": _checksum(datas),
                "configurations": [base64.b64encode(data).decode() for data in datas]}
-    # a name of its own and an age-based cleanup, not data.metadata's temporary_sibling, whose pid test
+    # a name of its own and an age-based cleanup, not srtd_torchrl.atomic's temporary_sibling, whose pid test
     # knows only this machine's processes: machines that share a cache folder may draw one task at once
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{secrets.token_hex(4)}")
     try:

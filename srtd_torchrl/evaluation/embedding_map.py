@@ -24,12 +24,12 @@ import numpy as np
 import torch
 from omegaconf import OmegaConf
 
+from srtd_torchrl.atomic import write_json_atomic
+from srtd_torchrl.conditioning import EMBEDDING_CONDITIONINGS
 from srtd_torchrl.data import DatasetStore, MixData, MixSpec, load_mix
-from srtd_torchrl.data.metadata import write_json_atomic
 from srtd_torchrl.embedding import EmbeddingConditioning, EmbeddingLearner
 from srtd_torchrl.embedding.diagnostics import embedding_diagnostics
 from srtd_torchrl.errors import SrtdError, exit_on_bad_input
-from srtd_torchrl.modules import TASK_CONTEXT
 from srtd_torchrl.threads import add_threads_argument, set_threads
 from srtd_torchrl.trainers import load_checkpoint
 
@@ -50,7 +50,7 @@ def embedded_mix(run_dir: Path, data_root: str | None) -> tuple[MixData, torch.T
     if not results_file.is_file():
         raise SrtdError(results_file, None, "missing (is this a finished srtd-train run folder?)")
     cfg = OmegaConf.create(json.loads(results_file.read_text())["config"])
-    if cfg.method.conditioning != "embedding":
+    if cfg.method.conditioning not in EMBEDDING_CONDITIONINGS:
         raise SrtdError(results_file, "method", f"{cfg.method.name} has no task embeddings (one-hot method)")
     spec = MixSpec.from_config(cfg.dataset, source=str(results_file))
     mix = load_mix(DatasetStore(data_root or cfg.data_root), spec, suite=cfg.env.name)
@@ -110,8 +110,7 @@ def _main(argv: list[str]) -> None:
         mix, z, title = embedded_mix(run, args.data_root)
         panels.append(map_panel(mix, z, title, samples=args.samples, seed=args.seed))
         if args.diagnostics:
-            mix.data.set(TASK_CONTEXT, z)
-            report = embedding_diagnostics(mix.data, seed=args.seed)
+            report = embedding_diagnostics(mix.data, z=z, seed=args.seed)
             write_json_atomic(run / DIAGNOSTICS_FILE, report)
             probes = ", ".join(f"{k} {v:.2f}" for k, v in report["task_probe_accuracy"].items())
             print(f"{run}: task probe accuracy {probes} (chance {report['chance']:.2f}); copycat R^2 "

@@ -9,10 +9,12 @@ from srtd_torchrl.modules.agents import (
 )
 from srtd_torchrl.modules.body_ensemble import BodyEnsemble
 from srtd_torchrl.modules.ensemble import EnsembleMLP
-from srtd_torchrl.modules.mlp import ConcatMLP, ObservationNormalizer, he_init, make_mlp, mlp_body
+from srtd_torchrl.modules.mlp import ConcatMLP, he_init, make_mlp, mlp_body
+from srtd_torchrl.modules.normalization import NORMALIZATIONS, ObservationNormalizer, make_normalizer
 from srtd_torchrl.modules.softmod import SoftModularBody
 
 __all__ = [
+    "NORMALIZATIONS",
     "TASK_CONTEXT",
     "BodyEnsemble",
     "ConcatMLP",
@@ -23,6 +25,7 @@ __all__ = [
     "make_deterministic_actor",
     "make_ensemble_qvalue",
     "make_mlp",
+    "make_normalizer",
     "make_qvalue",
     "mlp_body",
     "make_tanh_gaussian_actor",

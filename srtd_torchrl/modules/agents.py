@@ -27,7 +27,8 @@ from torchrl.modules import ProbabilisticActor, TanhNormal
 
 from srtd_torchrl.modules.body_ensemble import BodyEnsemble
 from srtd_torchrl.modules.ensemble import EnsembleMLP
-from srtd_torchrl.modules.mlp import BodyFactory, ObservationNormalizer, mlp_body
+from srtd_torchrl.modules.mlp import BodyFactory, mlp_body
+from srtd_torchrl.modules.normalization import ObservationNormalizer
 
 TASK_CONTEXT = "task_context"
 

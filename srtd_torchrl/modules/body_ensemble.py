@@ -28,7 +28,8 @@ from torch import nn
 from torch.func import functional_call, stack_module_state
 
 from srtd_torchrl.modules.ensemble import first_members
-from srtd_torchrl.modules.mlp import BodyFactory, ObservationNormalizer
+from srtd_torchrl.modules.mlp import BodyFactory
+from srtd_torchrl.modules.normalization import ObservationNormalizer
 
 
 def _attribute(name: str) -> str:
@@ -80,7 +81,7 @@ class BodyEnsemble(nn.Module):
             raise ValueError(f"members: got {members}, expected 1 to {self.members}")
         first, *rest = inputs
         if self.normalizer is not None:
-            first = self.normalizer(first)
+            first = self.normalizer(first, rest[0])
         batch_shape = first.shape[:-1]
         flat = tuple(x.reshape(-1, x.shape[-1]) for x in (first, *rest))
         params = {name: first_members(getattr(self, _attribute(name)), k) for name in self._param_names}

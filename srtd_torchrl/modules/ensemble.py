@@ -24,7 +24,7 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
-from srtd_torchrl.modules.mlp import ObservationNormalizer
+from srtd_torchrl.modules.normalization import ObservationNormalizer
 
 
 def ensemble_linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
@@ -79,7 +79,7 @@ class EnsembleMLP(nn.Module):
         """
         first, *rest = inputs
         if self.normalizer is not None:
-            first = self.normalizer(first)
+            first = self.normalizer(first, rest[0])
         x = torch.cat([first, *rest], dim=-1)
         batch_shape = x.shape[:-1]
         k = self.members if members is None else members

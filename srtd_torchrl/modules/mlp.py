@@ -15,6 +15,8 @@ import torch
 from torch import nn
 from torchrl.modules import MLP
 
+from srtd_torchrl.modules.normalization import ObservationNormalizer
+
 
 def he_init(module: nn.Module) -> nn.Module:
     """He (Kaiming) normal weights and zero biases on every linear layer (paper: "He initialize")."""
@@ -35,28 +37,6 @@ def make_mlp(in_features: int, out_features: int, *, hidden: Sequence[int]) -> M
                        activation_class=nn.ReLU, activation_kwargs={"inplace": True}))
 
 
-class ObservationNormalizer(nn.Module):
-    """``(obs - loc) / scale`` with statistics kept as buffers, so they travel with the checkpoint.
-
-    Args:
-        loc: per-dimension mean.
-        scale: per-dimension standard deviation (clamped at ``eps``).
-    """
-
-    def __init__(self, loc: torch.Tensor, scale: torch.Tensor, *, eps: float = 1e-3) -> None:
-        super().__init__()
-        self.register_buffer("loc", loc.detach().clone().float())
-        self.register_buffer("scale", scale.detach().clone().float().clamp_min(eps))
-
-    @classmethod
-    def from_data(cls, observation: torch.Tensor) -> ObservationNormalizer:
-        """Statistics of an ``[N, obs_dim]`` observation tensor."""
-        return cls(observation.mean(0), observation.std(0))
-
-    def forward(self, observation: torch.Tensor) -> torch.Tensor:
-        return (observation - self.loc) / self.scale
-
-
 class ConcatMLP(nn.Module):
     """Concatenates its inputs on the last dimension and applies ``net``.
 
@@ -64,7 +44,8 @@ class ConcatMLP(nn.Module):
         net: the network over the concatenation.
 
     Keyword Args:
-        normalizer: applied to the first input (the observation) first, when given.
+        normalizer: applied to the first input (the observation, given the second: the task context)
+            first, when given.
     """
 
     def __init__(self, net: nn.Module, *, normalizer: ObservationNormalizer | None = None) -> None:
@@ -75,7 +56,7 @@ class ConcatMLP(nn.Module):
     def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
         first, *rest = inputs
         if self.normalizer is not None:
-            first = self.normalizer(first)
+            first = self.normalizer(first, rest[0])
         return self.net(torch.cat([first, *rest], dim=-1))
 
 

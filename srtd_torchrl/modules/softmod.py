@@ -24,7 +24,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from srtd_torchrl.modules.mlp import ObservationNormalizer, he_init
+from srtd_torchrl.modules.mlp import he_init
+from srtd_torchrl.modules.normalization import ObservationNormalizer
 
 
 class SoftModularBody(nn.Module):
@@ -63,21 +64,22 @@ class SoftModularBody(nn.Module):
                 nn.init.kaiming_normal_(self.module_weight[layer, module].T, nonlinearity="relu")
         he_init(self)
 
-    def _inputs(self, observation: torch.Tensor, rest: tuple[torch.Tensor, ...]) -> torch.Tensor:
+    def _inputs(self, observation: torch.Tensor, task_context: torch.Tensor, rest: tuple[torch.Tensor, ...]
+                ) -> torch.Tensor:
         if self.normalizer is not None:
-            observation = self.normalizer(observation)
+            observation = self.normalizer(observation, task_context)
         return torch.cat([observation, *rest], dim=-1)
 
     def routing(self, observation: torch.Tensor, task_context: torch.Tensor, *rest: torch.Tensor
                 ) -> list[torch.Tensor]:
         """The ``layers - 1`` routing matrices ``[B, modules, modules]`` (rows sum to 1)."""
-        x = self._inputs(observation, rest)
+        x = self._inputs(observation, task_context, rest)
         mixed = self.state_embedding(x) * self.task_embedding(task_context)
         m = self.modules_per_layer
         return [router(mixed).view(-1, m, m).softmax(-1) for router in self.routers]
 
     def forward(self, observation: torch.Tensor, task_context: torch.Tensor, *rest: torch.Tensor) -> torch.Tensor:
-        x = self._inputs(observation, rest)
+        x = self._inputs(observation, task_context, rest)
         routes = self.routing(observation, task_context, *rest)
         base = self.base_input(x)
         # unbind, not indexing: indexing's backward zero-fills a whole [layers, ...] gradient per layer

@@ -15,7 +15,7 @@ from typing import Any
 
 import torch
 
-from srtd_torchrl.data.metadata import temporary_sibling
+from srtd_torchrl.atomic import temporary_sibling
 from srtd_torchrl.errors import SrtdError
 
 REQUIRED = ("method", "optimizers", "updates", "torch_rng", "sampler_rng")

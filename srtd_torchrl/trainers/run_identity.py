@@ -28,7 +28,7 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-from srtd_torchrl.data.metadata import temporary_sibling, write_json_atomic
+from srtd_torchrl.atomic import temporary_sibling, write_json_atomic
 from srtd_torchrl.errors import SrtdError
 
 RUN_FILE = "run.json"

@@ -56,7 +56,7 @@ def test_a_temporary_file_of_a_running_writer_is_left_alone(tmp_path):
     import subprocess
     import sys
 
-    from srtd_torchrl.data.metadata import temporary_sibling
+    from srtd_torchrl.atomic import temporary_sibling
 
     target = tmp_path / "results.json"
     gone = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)

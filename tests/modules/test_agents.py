@@ -50,4 +50,4 @@ def test_normalizer_statistics_travel_in_the_state_dict():
     actor = make_deterministic_actor(observation_dim=3, context_dim=2, action_dim=1, hidden=(4,), normalizer=norm)
     state = actor.state_dict()
     assert any(k.endswith("normalizer.loc") for k in state)
-    assert norm(data).mean(0).abs().max() < 1e-4
+    assert norm(data, torch.zeros(100, 2)).mean(0).abs().max() < 1e-4

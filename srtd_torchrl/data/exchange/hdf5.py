@@ -23,13 +23,14 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
+from srtd_torchrl.atomic import temporary_sibling
 from srtd_torchrl.data.dataset import Dataset
 from srtd_torchrl.data.exchange.import_checks import (
     check_import,
     recorded_behavior_policies,
     recorded_episode_limit,
 )
-from srtd_torchrl.data.metadata import DatasetMetadata, temporary_sibling
+from srtd_torchrl.data.metadata import DatasetMetadata
 from srtd_torchrl.data.store import DatasetStore
 from srtd_torchrl.errors import DatasetError
 from srtd_torchrl.versions import package_versions

@@ -26,6 +26,7 @@ import torch
 from tensordict import TensorDict
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
+from srtd_torchrl.atomic import written_by_a_running_process
 from srtd_torchrl.data.dataset import Dataset
 from srtd_torchrl.data.exchange.episodes import split_episodes
 from srtd_torchrl.data.exchange.import_checks import (
@@ -33,7 +34,7 @@ from srtd_torchrl.data.exchange.import_checks import (
     recorded_behavior_policies,
     recorded_episode_limit,
 )
-from srtd_torchrl.data.metadata import DatasetMetadata, written_by_a_running_process
+from srtd_torchrl.data.metadata import DatasetMetadata
 from srtd_torchrl.data.store import DatasetStore
 from srtd_torchrl.errors import DatasetError
 

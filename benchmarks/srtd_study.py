@@ -1,0 +1,217 @@
+"""The SRTD study (issue #35): SRTD against one-hot TD3+BC, one suspect per cell, on one agent budget.
+
+Each cell is a method plus the overrides that test one suspect (embedding budget, observation
+normalization, conditioning). Every (mix, cell, seed) is one ``srtd-train`` run in its own folder
+``OUT/<mix>/<cell>/seed<k>``: a rerun of this command skips finished runs and resumes unfinished
+ones from their checkpoints, so the study survives being stopped. ``--jobs`` runs go at once, each
+with its share of the cores (``OMP_NUM_THREADS``).
+
+The table gives, per mix and cell: the mean ± 95% t-interval over seeds (the paper's statistic),
+the IQM over (seed, task) scores with rliable's stratified-bootstrap interval, the probability
+that the cell improves on ``--baseline`` (rliable's P(X > Y) over tasks, with its interval), and
+the embedding diagnostics (task probe accuracy from ``z``; the copycat R² of ``a_{t-1}``).
+rliable comes with the ``study`` extra (``pip install -e ".[study]"``).
+
+    python benchmarks/srtd_study.py --out runs/study --data-root data --mixes me10 --seeds 0 1 2 3 4
+    python benchmarks/srtd_study.py --out runs/study --cells td3bc srtd_e30 --skip-train   # tabulate only
+
+The datasets must exist (``srtd-collect behavior=scripted scale=small 'qualities=[MR,RP,ME]'``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import subprocess
+import sys
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from srtd_torchrl.atomic import write_text_atomic
+from srtd_torchrl.evaluation.stats import mean_ci95
+from srtd_torchrl.threads import usable_cores
+
+HERE = Path(__file__).resolve().parent
+RESULTS = "results.json"
+
+CELLS: dict[str, list[str]] = {
+    # the baseline, and the authors' per-task z-scoring of its observations (std + 1e-3)
+    "td3bc": ["method=td3bc"],
+    "td3bc+norm_task": ["method=td3bc", "scale.train.normalize_observations=per_task"],
+    # suspect 1, the embedding budget: 3 epochs (the old Table 1 runs), 30, 300 (the paper's)
+    "srtd_e3": ["method=srtd", "scale.embedding.epochs=3"],
+    "srtd_e30": ["method=srtd", "scale.embedding.epochs=30"],
+    "srtd_e300": ["method=srtd", "scale.embedding.epochs=300"],
+    # suspect 2: the authors' SRTD agent z-scores observations with one mean and std over all tasks
+    "srtd_e30+norm_global": ["method=srtd", "scale.embedding.epochs=30", "scale.train.normalize_observations=global"],
+    "srtd_e300+norm_global": ["method=srtd", "scale.embedding.epochs=300",
+                              "scale.train.normalize_observations=global"],
+    "srtd_id_e30": ["method=srtd_id", "scale.embedding.epochs=30"],
+    # suspect 4, what z gives the agent: one-hot ++ z, and each task's mean z as a constant code
+    "srtd_e30+one_hot_z": ["method=srtd", "scale.embedding.epochs=30", "method.conditioning=one_hot_embedding"],
+    "srtd_e30+task_mean_z": ["method=srtd", "scale.embedding.epochs=30", "method.conditioning=task_mean_embedding"],
+}
+
+
+def run_dir(out: Path, mix: str, cell: str, seed: int) -> Path:
+    return out / mix / cell / f"seed{seed}"
+
+
+def train_command(args: argparse.Namespace, mix: str, cell: str, seed: int) -> list[str]:
+    budget = [f"scale.train.updates.default={args.updates}", f"scale.train.eval_every={args.eval_every}"]
+    return [sys.executable, "-m", "srtd_torchrl.train", f"dataset={mix}", *CELLS[cell], f"seed={seed}",
+            f"scale={args.scale}", f"method.loss.alpha={args.alpha}", *budget, f"data_root={args.data_root}",
+            "logger=csv", f"hydra.run.dir={run_dir(args.out, mix, cell, seed)}", *args.train_overrides]
+
+
+def train_all(args: argparse.Namespace, jobs: list[tuple[str, str, int]]) -> list[str]:
+    """Run every unfinished job, ``--jobs`` at once; return the failures' log paths."""
+    todo = [job for job in jobs if not (run_dir(args.out, *job) / RESULTS).exists()]
+    env = {**os.environ, "OMP_NUM_THREADS": str(max(1, usable_cores() // args.jobs))}
+    logs = args.out / "logs"
+    logs.mkdir(parents=True, exist_ok=True)
+    failures = []
+
+    def one(job: tuple[str, str, int]) -> None:
+        mix, cell, seed = job
+        log = logs / f"{mix}-{cell}-seed{seed}.log"
+        with log.open("a") as stream:
+            code = subprocess.call(train_command(args, mix, cell, seed), stdout=stream, stderr=subprocess.STDOUT,
+                                   env=env)
+        if code:
+            failures.append(str(log))
+
+    with ThreadPoolExecutor(args.jobs) as pool, tqdm(total=len(todo), desc="study runs", unit="run") as bar:
+        for _ in pool.map(one, todo):
+            bar.update()
+    return failures
+
+
+def scores(result: dict[str, Any]) -> list[float]:
+    """Per-task headline scores (success % at the last step on MT10), in task order."""
+    per_task = result["headline"]["per_task"]
+    return [per_task[task] for task in sorted(per_task)]
+
+
+def rliable_estimates(by_cell: dict[str, np.ndarray], baseline: str, reps: int) -> dict[str, dict[str, Any]]:
+    """IQM and P(cell > baseline), each with rliable's stratified-bootstrap 95% interval."""
+    try:
+        from rliable import library as rly
+        from rliable import metrics
+    except ImportError:
+        raise SystemExit('srtd_study: the table needs rliable: pip install -e ".[study]"') from None
+    iqm_point, iqm_interval = rly.get_interval_estimates(
+        by_cell, lambda s: np.array([metrics.aggregate_iqm(s)]), reps=reps)
+    out = {cell: {"iqm": float(iqm_point[cell][0]), "iqm_ci": [float(v) for v in iqm_interval[cell][:, 0]]}
+           for cell in by_cell}
+    pairs = {cell: (by_cell[cell], by_cell[baseline]) for cell in by_cell
+             if cell != baseline and len(by_cell[cell]) and len(by_cell[baseline])}
+    if pairs:
+        prob_point, prob_interval = rly.get_interval_estimates(pairs, metrics.probability_of_improvement, reps=reps)
+        for cell in pairs:
+            out[cell]["p_improvement"] = float(prob_point[cell])
+            out[cell]["p_improvement_ci"] = [float(v) for v in np.ravel(prob_interval[cell])]
+    return out
+
+
+def diagnostics_summary(results: list[dict[str, Any]]) -> dict[str, float] | None:
+    found = [r["embedding_diagnostics"] for r in results if r.get("embedding_diagnostics")]
+    if not found:
+        return None
+    copycat = [d["copycat_r2"] for d in found if d["copycat_r2"] is not None]
+    return {"probe_z": float(np.mean([d["task_probe_accuracy"]["z"] for d in found])),
+            "copycat_r2": float(np.mean(copycat)) if copycat else None}
+
+
+def table(args: argparse.Namespace, mix: str) -> dict[str, Any]:
+    results: dict[str, list[dict[str, Any]]] = {}
+    for cell in args.cells:
+        for seed in args.seeds:
+            path = run_dir(args.out, mix, cell, seed) / RESULTS
+            if path.exists():
+                results.setdefault(cell, []).append(json.loads(path.read_text()))
+    by_cell = {cell: np.array([scores(r) for r in rs]) / 100.0 for cell, rs in results.items()}
+    estimates = rliable_estimates(by_cell, args.baseline, args.reps) if args.baseline in by_cell else {}
+    cells = {}
+    for cell, rs in results.items():
+        mean, half = mean_ci95([r["headline"]["value"] for r in rs])
+        cells[cell] = {"seeds": [r["seed"] for r in rs], "mean": mean, "ci95": half,
+                       "values": [r["headline"]["value"] for r in rs],
+                       "embedding_epochs": rs[0]["config"]["scale"]["embedding"]["epochs"]
+                       if rs[0]["config"]["method"]["conditioning"] != "one_hot" else None,
+                       "train_wall_time_s": sum(r["train_wall_time_s"] for r in rs),
+                       **{k: v for k, v in estimates.get(cell, {}).items()},
+                       "diagnostics": diagnostics_summary(rs)}
+    return {"mix": mix, "cells": cells}
+
+
+def markdown(report: dict[str, Any]) -> str:
+    lines = [f"SRTD study: MT10 success rate (%) at the last step; {report['behavior']} data at "
+             f"scale={report['scale']}, {report['updates']} agent updates, alpha {report['alpha']}, "
+             f"seeds {report['seeds']}, {report['date']}. IQM and P(cell > {report['baseline']}) from rliable "
+             f"({report['reps']} stratified-bootstrap resamples, 95% intervals); probe z: held-out task accuracy "
+             "from z; copycat: R² of a_{t-1} from z.", "",
+             f"Command: `{report['command']}`", ""]
+    for row in report["rows"]:
+        lines += [f"**{row['mix']}**", "",
+                  "| cell | mean ± 95% CI | n | IQM [95% CI] | P(> baseline) [95% CI] | probe z | copycat |",
+                  "|---|---|---|---|---|---|---|"]
+        for cell, c in row["cells"].items():
+            iqm = f"{100 * c['iqm']:.1f} [{100 * c['iqm_ci'][0]:.1f}, {100 * c['iqm_ci'][1]:.1f}]" if "iqm" in c else ""
+            prob = (f"{c['p_improvement']:.2f} [{c['p_improvement_ci'][0]:.2f}, {c['p_improvement_ci'][1]:.2f}]"
+                    if "p_improvement" in c else "")
+            diag = c["diagnostics"]
+            probe = f"{100 * diag['probe_z']:.0f}%" if diag else ""
+            copycat = f"{diag['copycat_r2']:.2f}" if diag and diag["copycat_r2"] is not None else ""
+            lines.append(f"| {cell} | {c['mean']:.1f} ± {c['ci95']:.1f} | {len(c['seeds'])} | {iqm} | {prob} | "
+                         f"{probe} | {copycat} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--out", type=Path, required=True, help="folder of the study's runs and its table")
+    parser.add_argument("--data-root", type=Path, default=Path("data"), help="the dataset store")
+    parser.add_argument("--mixes", nargs="+", default=["me10"])
+    parser.add_argument("--cells", nargs="+", default=list(CELLS), choices=list(CELLS))
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    parser.add_argument("--baseline", default="td3bc", choices=list(CELLS))
+    parser.add_argument("--scale", default="small")
+    parser.add_argument("--behavior", default="scripted", help="the data's source, for the table's header")
+    parser.add_argument("--updates", type=int, default=10000, help="agent updates of every run")
+    parser.add_argument("--eval-every", type=int, default=5000)
+    parser.add_argument("--alpha", type=float, default=0.25, help="TD3+BC's alpha for every cell (README, Table 1)")
+    parser.add_argument("--jobs", type=int, default=2, help="runs at once")
+    parser.add_argument("--reps", type=int, default=2000, help="bootstrap resamples")
+    parser.add_argument("--train-overrides", nargs="*", default=[], help="extra srtd-train overrides")
+    parser.add_argument("--skip-train", action="store_true", help="only tabulate the finished runs")
+    parser.add_argument("--name", default=None, help="the table's file stem (default: srtd-study-<date>)")
+    args = parser.parse_args(argv)
+    args.out, args.data_root = args.out.resolve(), args.data_root.resolve()
+    jobs = [(mix, cell, seed) for seed in args.seeds for mix in args.mixes for cell in args.cells]
+    failures = [] if args.skip_train else train_all(args, jobs)
+    report = {"behavior": args.behavior, "scale": args.scale, "updates": args.updates, "alpha": args.alpha,
+              "seeds": args.seeds, "baseline": args.baseline, "reps": args.reps,
+              "date": datetime.date.today().isoformat(),
+              "command": "python benchmarks/srtd_study.py " + " ".join(sys.argv[1:] if argv is None else argv),
+              "rows": [table(args, mix) for mix in args.mixes], "failed_runs": failures}
+    text = markdown(report)
+    print("\n" + text)
+    name = args.name or f"srtd-study-{report['date']}"
+    write_text_atomic(args.out / f"{name}.md", text)
+    write_text_atomic(args.out / f"{name}.json", json.dumps(report, indent=2))
+    print(f"wrote {args.out / name}.md and .json")
+    if failures:
+        raise SystemExit(f"srtd_study: {len(failures)} runs failed; see {failures}")
+
+
+if __name__ == "__main__":
+    main()

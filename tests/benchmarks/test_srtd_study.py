@@ -1,0 +1,81 @@
+"""srtd_study.py: the study's table from finished runs (fast), and a tiny study end to end (slow)."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.train_fixtures import synthetic_mt10_store
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+import srtd_study  # noqa: E402
+
+TASKS = [f"task-{i}" for i in range(10)]
+
+
+def fake_run(out: Path, mix: str, cell: str, seed: int, per_task: list[float], conditioning: str = "one_hot") -> None:
+    folder = srtd_study.run_dir(out, mix, cell, seed)
+    folder.mkdir(parents=True)
+    diagnostics = None if conditioning == "one_hot" else {"task_probe_accuracy": {"z": 0.5}, "copycat_r2": 0.2}
+    (folder / "results.json").write_text(json.dumps({
+        "seed": seed, "train_wall_time_s": 30.0, "embedding_diagnostics": diagnostics,
+        "headline": {"metric": "success_last", "value": float(np.mean(per_task)),
+                     "per_task": dict(zip(TASKS, per_task, strict=True))},
+        "config": {"method": {"conditioning": conditioning}, "scale": {"embedding": {"epochs": 30}}}}))
+
+
+def test_the_table_gives_mean_iqm_and_the_probability_of_improvement(tmp_path, capsys):
+    for seed in range(3):
+        fake_run(tmp_path, "me10", "td3bc", seed, [10.0 * seed] * 10)
+        fake_run(tmp_path, "me10", "srtd_e30", seed, [90.0] * 10, conditioning="embedding")
+    fake_run(tmp_path, "me10", "srtd_e3", 0, [10.0] * 10, conditioning="embedding")  # one seed of three
+    srtd_study.main(["--out", str(tmp_path), "--cells", "td3bc", "srtd_e30", "srtd_e3", "--skip-train",
+                     "--reps", "200", "--name", "t"])
+    report = json.loads((tmp_path / "t.json").read_text())
+    cells = report["rows"][0]["cells"]
+    assert cells["td3bc"]["mean"] == pytest.approx(10.0) and cells["td3bc"]["seeds"] == [0, 1, 2]
+    assert cells["srtd_e30"]["iqm"] == pytest.approx(0.9) and cells["srtd_e30"]["p_improvement"] == 1.0
+    assert cells["srtd_e30"]["diagnostics"] == pytest.approx({"probe_z": 0.5, "copycat_r2": 0.2})
+    assert cells["srtd_e3"]["seeds"] == [0] and "p_improvement" in cells["srtd_e3"]
+    assert cells["td3bc"]["embedding_epochs"] is None and cells["srtd_e30"]["embedding_epochs"] == 30
+    text = (tmp_path / "t.md").read_text()
+    assert "| srtd_e30 | 90.0 ± 0.0 | 3 | 90.0 [90.0, 90.0] | 1.00 [1.00, 1.00] | 50% | 0.20 |" in text
+    assert "Command: `python benchmarks/srtd_study.py --out" in text
+
+
+def test_finished_runs_are_skipped_and_each_job_gets_its_share_of_the_cores(tmp_path, monkeypatch):
+    fake_run(tmp_path, "me10", "td3bc", 0, [0.0] * 10)
+    calls = []
+    monkeypatch.setattr(srtd_study.subprocess, "call", lambda cmd, **kw: calls.append((cmd, kw["env"])) or 0)
+    monkeypatch.setattr(srtd_study, "usable_cores", lambda: 4)
+    args = srtd_study.main.__globals__["argparse"].Namespace(
+        out=tmp_path, data_root=tmp_path / "data", jobs=2, updates=100, eval_every=50, scale="smoke", alpha=0.25,
+        train_overrides=[])
+    failures = srtd_study.train_all(args, [("me10", "td3bc", 0), ("me10", "td3bc", 1), ("me10", "srtd_e3", 0)])
+    assert failures == [] and len(calls) == 2
+    assert all(env["OMP_NUM_THREADS"] == "2" for _, env in calls)
+    assert any(f"hydra.run.dir={tmp_path / 'me10' / 'srtd_e3' / 'seed0'}" in cmd for cmd, _ in calls)
+    assert not any(f"hydra.run.dir={tmp_path / 'me10' / 'td3bc' / 'seed0'}" in cmd for cmd, _ in calls)
+
+
+@pytest.mark.slow
+def test_a_tiny_study_trains_then_tabulates(tmp_path):
+    store = synthetic_mt10_store(tmp_path / "data", mix="me10")
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "srtd_study.py"), "--out", str(tmp_path / "out"),
+         "--data-root", str(store.root), "--scale", "smoke", "--cells", "td3bc", "srtd_e3", "--seeds", "0", "1",
+         "--updates", "20", "--eval-every", "10", "--jobs", "2", "--reps", "100", "--name", "tiny",
+         "--train-overrides", "method.hidden=[16]", "scale.train.eval_episodes=1", "env.max_episode_steps=10"],
+        capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-3000:]
+    report = json.loads((tmp_path / "out" / "tiny.json").read_text())
+    cells = report["rows"][0]["cells"]
+    assert cells["td3bc"]["seeds"] == [0, 1] and cells["srtd_e3"]["seeds"] == [0, 1]
+    assert cells["srtd_e3"]["diagnostics"]["probe_z"] >= 0.0 and "p_improvement" in cells["srtd_e3"]
+    results = json.loads((tmp_path / "out" / "me10" / "srtd_e3" / "seed1" / "results.json").read_text())
+    assert results["updates"] == 20 and results["config"]["scale"]["embedding"]["epochs"] == 3

@@ -1,0 +1,84 @@
+"""Every conditioning gives the same context online as in the data, and the ablations are what they claim."""
+
+import numpy as np
+import pytest
+import torch
+
+from data_collection.episodes import record_episode
+from srtd_torchrl.conditioning import (
+    CONDITIONINGS,
+    ConcatConditioning,
+    OneHotConditioning,
+    TaskCodeConditioning,
+    make_conditioning,
+    task_means,
+)
+from srtd_torchrl.data import episodes_to_tensordict
+from srtd_torchrl.embedding import EmbeddingConditioning, EmbeddingLearner
+from srtd_torchrl.envs import get_suite
+from srtd_torchrl.errors import SrtdError
+from srtd_torchrl.modules import TASK_CONTEXT
+
+
+def two_task_data():
+    env = get_suite("mt10").make_env("push-v3", max_episode_steps=10)
+    rng = np.random.default_rng(0)
+    episodes = [record_episode(env, lambda o: rng.uniform(-1, 1, 4), behavior_id=0, seed=s) for s in (0, 1)]
+    data = torch.cat([episodes_to_tensordict(episodes[:1], task_id=0), episodes_to_tensordict(episodes[1:], task_id=1)])
+    data["global_episode"] = data["task_id"].clone()
+    torch.manual_seed(0)
+    embedding = EmbeddingConditioning(EmbeddingLearner(observation_dim=39, action_dim=4, n=2, sr_weight=0.0,
+                                                       task_hidden=(16,)))
+    return episodes, data, embedding
+
+
+@pytest.mark.parametrize("name", CONDITIONINGS)
+def test_online_context_equals_the_datas_at_every_step(name):
+    episodes, data, embedding = two_task_data()
+    conditioning = make_conditioning(name, num_tasks=2, embedding=embedding, data=data)
+    conditioning.annotate(data)
+    for task, episode in enumerate(episodes):
+        rows = data["task_id"] == task
+        online = conditioning.online()
+        online.reset(torch.tensor([task]), episode["observation"][:1])
+        for t in range(episode.batch_size[0]):
+            torch.testing.assert_close(online.current()[0], data[TASK_CONTEXT][rows][t])
+            online.observe(episode["action"][t:t + 1], episode["next", "reward"][t:t + 1],
+                           episode["next", "observation"][t:t + 1])
+            torch.testing.assert_close(online.current()[0], data["next", TASK_CONTEXT][rows][t])
+
+
+def test_one_hot_embedding_is_the_one_hot_followed_by_z():
+    _, data, embedding = two_task_data()
+    conditioning = make_conditioning("one_hot_embedding", num_tasks=2, embedding=embedding, data=data)
+    assert isinstance(conditioning, ConcatConditioning) and conditioning.dim == 2 + 4
+    current, _ = conditioning.contexts(data)
+    torch.testing.assert_close(current[:, :2], torch.nn.functional.one_hot(data["task_id"], 2).float())
+    torch.testing.assert_close(current[:, 2:], embedding.embed(data)[0])
+
+
+def test_task_mean_embedding_is_each_tasks_mean_training_z_and_constant():
+    _, data, embedding = two_task_data()
+    conditioning = make_conditioning("task_mean_embedding", num_tasks=2, embedding=embedding, data=data)
+    z = embedding.embed(data)[0]
+    assert isinstance(conditioning, TaskCodeConditioning) and conditioning.dim == 4
+    for task in (0, 1):
+        torch.testing.assert_close(conditioning.codes[task], z[data["task_id"] == task].mean(0))
+    current, following = conditioning.contexts(data)
+    torch.testing.assert_close(current, following)
+    torch.testing.assert_close(task_means(embedding, data, num_tasks=2), conditioning.codes)
+
+
+def test_one_hot_is_the_identity_code():
+    conditioning = OneHotConditioning(num_tasks=3)
+    torch.testing.assert_close(conditioning.codes, torch.eye(3))
+
+
+def test_an_embedding_conditioning_without_an_embedding_stage_is_refused():
+    with pytest.raises(SrtdError, match="needs the method's embedding stage"):
+        make_conditioning("one_hot_embedding", num_tasks=2)
+    with pytest.raises(SrtdError, match="expected one of"):
+        make_conditioning("onehot", num_tasks=2)
+    _, data, embedding = two_task_data()
+    with pytest.raises(ValueError, match=r"tasks \[2\] have no data"):
+        task_means(embedding, data, num_tasks=3)
