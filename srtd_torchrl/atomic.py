@@ -6,12 +6,11 @@ removes only what dead writers left and never a running one's file.
 Example:
     >>> import tempfile
     >>> from pathlib import Path
-    >>> folder = Path(tempfile.mkdtemp())
-    >>> write_json_atomic(folder / "results.json", {"value": 1})
-    >>> (folder / "results.json").read_text()
-    '{\\n  "value": 1\\n}\\n'
-    >>> sorted(p.name for p in folder.iterdir())
-    ['results.json']
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     path = Path(folder) / "results.json"
+    ...     write_json_atomic(path, {"value": 1})
+    ...     print(sorted(p.name for p in Path(folder).iterdir()), json.loads(path.read_text()))
+    ['results.json'] {'value': 1}
 """
 
 from __future__ import annotations

@@ -33,6 +33,7 @@ from srtd_torchrl.data import DatasetStore, MixData, MixSpec, load_mix
 from srtd_torchrl.data.buffer import memmap_buffer
 from srtd_torchrl.data.task_rewards import TASK_REWARDS_KEY, task_rewards
 from srtd_torchrl.device import check_network_precision, resolve_device, set_flush_denormal, set_matmul_precision
+from srtd_torchrl.embedding import EmbeddingConditioning
 from srtd_torchrl.embedding.diagnostics import embedding_diagnostics
 from srtd_torchrl.embedding.imaginary import imaginary_demonstrations, with_imagined
 from srtd_torchrl.embedding.imagination_quality import (
@@ -40,6 +41,7 @@ from srtd_torchrl.embedding.imagination_quality import (
     imagination_quality,
     warn_of_poor_imagination,
 )
+from srtd_torchrl.embedding.online_diagnostics import RecordingContext, online_embedding_report
 from srtd_torchrl.embedding.stage import run_embedding_stage
 from srtd_torchrl.envs import available_suites
 from srtd_torchrl.errors import MixError, SrtdError, exit_on_bad_input
@@ -73,6 +75,7 @@ class TrainingSetup:
     imagined: int = 0
     imagination: ImaginationQuality | None = None
     embedding_diagnostics: dict[str, Any] | None = None
+    embedding_stage: dict[str, Any] | None = None
 
 
 def updates_for(cfg: DictConfig) -> int:
@@ -145,9 +148,10 @@ def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> Trainin
         raise MixError(spec.source, "batch_size", f"got {batch_size}, expected 1..{mix.data.batch_size[0]} "
                        "(the number of transitions in the mix)")
     claim_run(cfg, run_dir, updates=updates_for(cfg))  # the last check: every stage after it writes into run_dir
-    embedding, diagnostics = None, None
+    embedding, stage, diagnostics = None, None, None
     if cfg.method.conditioning in EMBEDDING_CONDITIONINGS:
-        embedding = run_embedding_stage(cfg, mix, run_dir / "embedding", progress=progress, device=device)
+        stage = run_embedding_stage(cfg, mix, run_dir / "embedding", progress=progress, device=device)
+        embedding = stage.conditioning
     conditioning = make_conditioning(cfg.method.conditioning, num_tasks=mix.suite.num_tasks, embedding=embedding,
                                      data=mix.data)
     conditioning.annotate(mix.data)
@@ -177,7 +181,8 @@ def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> Trainin
         zero_shot = SuiteEvaluator(cfg.zero_shot, env_kwargs=env_kwargs, seed=int(cfg.seed),
                                    episodes_per_task=int(cfg.scale.train.eval_episodes), progress=progress)
     return TrainingSetup(mix, conditioning, buffer, method, evaluator, updates_for(cfg), device, threads, zero_shot,
-                         0 if imagined is None else imagined.batch_size[0], imagination, diagnostics)
+                         0 if imagined is None else imagined.batch_size[0], imagination, diagnostics,
+                         None if stage is None else stage.summary)
 
 
 def method_label(cfg: DictConfig, overrides: list[str]) -> str:
@@ -235,7 +240,14 @@ def _train_and_evaluate(cfg: DictConfig, run_dir: Path, *, progress: bool, label
                              progress=progress, device=setup.device)
     began = time.perf_counter()
     outcome = trainer.train()
-    final = evaluate(setup.method)
+    context = setup.conditioning.online()
+    recorder = RecordingContext(context) if isinstance(setup.conditioning, EmbeddingConditioning) else None
+    final = setup.evaluator.evaluate(setup.method.policy, recorder or context)
+    online_embedding = None
+    if recorder is not None:  # where the agent's own z lands, against its task's training z
+        online_embedding = online_embedding_report(recorder, train_z=setup.mix.data.get(TASK_CONTEXT),
+                                                   train_task=setup.mix.data.get("task_id"),
+                                                   names=list(setup.mix.suite.tasks))
     results = {
         "method": cfg.method.name,
         "method_label": label or str(cfg.method.name),
@@ -251,6 +263,8 @@ def _train_and_evaluate(cfg: DictConfig, run_dir: Path, *, progress: bool, label
         "imagined_transitions": setup.imagined,
         "imagination_quality": None if setup.imagination is None else setup.imagination.as_dict(),
         "embedding_diagnostics": setup.embedding_diagnostics,
+        "embedding_stage": setup.embedding_stage,
+        "online_embedding": online_embedding,
         "updates": outcome.updates,
         "resumed_from": outcome.resumed_from,
         "train_wall_time_s": outcome.wall_time_s,  # the whole run's, over every session that trained it

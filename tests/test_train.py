@@ -137,6 +137,13 @@ def test_embedding_methods_run_end_to_end(store, tmp_path, method):
     assert results["imagined_transitions"] == (200 if method == "srtd_id" else 0)  # half of 400 real ones
     assert (results["imagination_quality"] is None) == (method != "srtd_id")
     assert results["config"]["method"]["conditioning"] == "embedding"
+    stage = results["embedding_stage"]  # the stage's budget and its losses over training
+    assert stage["epochs"] == 1 and stage["batch_size"] == 32 and stage["updates"] > 0
+    assert stage["loss_history"][-1]["updates"] == stage["updates"]
+    assert json.loads((tmp_path / "embedding" / "stage.json").read_text())["learner"]["task_hidden"] == [32]
+    online = results["online_embedding"]  # where the agent's own z lands: every task, every evaluation step
+    assert set(online["per_task"]) == set(results["per_task"]) and 0.0 <= online["mean_nearest_is_own"] <= 1.0
+    assert all(v["steps"] == 10 and v["distance"] >= 0 for v in online["per_task"].values())
     report = results["embedding_diagnostics"]  # what z carries of the task, on held-out transitions
     assert set(report["task_probe_accuracy"]) == {"z", "observation", "observation_and_z"} and report["chance"] == 0.1
     assert all(0.0 <= v <= 1.0 for v in report["task_probe_accuracy"].values()) and report["rows"] == 400
@@ -220,17 +227,24 @@ def test_embedding_maps_are_drawn_for_te_beside_srtd(store, tmp_path):
                                "method.embedding.task_hidden=[32]"), run, progress=False)
         runs.append(run)
     main([str(r) for r in runs] + ["--output", str(tmp_path / "both.png"), "--samples", "200", "--diagnostics"])
-    for path in (runs[0] / "embedding_map.png", runs[1] / "embedding_map.png", tmp_path / "both.png"):
+    for path in (runs[0] / "embedding_map.png", runs[1] / "embedding_map.png", tmp_path / "both.png",
+                 runs[0] / "embedding_losses.png", runs[1] / "embedding_losses.png"):
         assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     for run in runs:  # the command on a finished run gives what the run recorded
         recorded = json.loads((run / "results.json").read_text())["embedding_diagnostics"]
         assert json.loads((run / "embedding_diagnostics.json").read_text()) == recorded
+    (runs[1] / "embedding" / "stage.json").unlink()  # a run from before stage.json: rebuilt from its config
+    (runs[1] / "embedding_diagnostics.json").unlink()
+    main([str(runs[1]), "--samples", "200", "--diagnostics"])
+    recorded = json.loads((runs[1] / "results.json").read_text())["embedding_diagnostics"]
+    assert json.loads((runs[1] / "embedding_diagnostics.json").read_text()) == recorded
 
 
 def test_embedding_map_refuses_a_one_hot_run(store, tmp_path, capsys):
     from srtd_torchrl.evaluation.embedding_map import main
 
-    assert run_training(train_cfg(store.root), tmp_path, progress=False)["embedding_diagnostics"] is None
+    results = run_training(train_cfg(store.root), tmp_path, progress=False)
+    assert results["embedding_diagnostics"] is results["online_embedding"] is results["embedding_stage"] is None
     with pytest.raises(SystemExit) as exit_:
         main([str(tmp_path)])
     assert exit_.value.code == 2 and "has no task embeddings" in capsys.readouterr().err

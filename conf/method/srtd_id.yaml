@@ -5,7 +5,7 @@ defaults:
 
 name: srtd_id
 imaginary:
-  mode: paper                    # paper: one step from amount * N real transitions | authors: noisy z, rollouts
+  mode: paper                    # paper: one step from amount * N real transitions | authors: rollouts, noisy skill latent
   amount: 0.5                    # appendix B.4: "half size to the offline dataset"
-  noise_std: 0.1                 # authors mode: z noise
-  rollout_steps: 4               # authors mode: imagined steps from every real transition
+  noise_std: 0.1                 # authors mode: std of the noise on the skill decoder's latent
+  rollout_steps: 4               # authors mode: imagined steps from every real transition but episode ends

@@ -78,6 +78,16 @@ class RollingWindowContext:
         self.encoder = encoder
         self.n = encoder.n
 
+    @classmethod
+    def resume(cls, encoder: TaskEncoder, *, observation: torch.Tensor, action: torch.Tensor, reward: torch.Tensor,
+               mask: torch.Tensor, current_observation: torch.Tensor) -> RollingWindowContext:
+        """A window that goes on from given past steps ``[B, n, ...]`` (``mask`` ``[B, n]``) and current ``s``."""
+        window = cls(encoder)
+        window.observation, window.action = observation.clone(), action.clone()
+        window.reward, window.mask = reward.reshape(*mask.shape, 1).clone(), mask.clone()
+        window.current_observation = current_observation.clone()
+        return window
+
     def reset(self, task_ids: torch.Tensor, observation: torch.Tensor) -> None:
         batch = observation.shape[0]
         self.observation = torch.zeros(batch, self.n, self.encoder.observation_dim)

@@ -2,9 +2,11 @@
 
 ``A(s, a) = (1 - pi(a | s) / pi_z(a | s, R)) * R`` with ``R`` the discounted return-to-go of the
 transition, ``pi`` a behaviour-cloned policy and ``pi_z`` a return-conditioned one, both Gaussian
-MLPs over ``observation ++ task one-hot`` fitted by maximum likelihood on the mix. Where the
-return made the action more likely (``pi_z > pi``) with a positive return, the advantage is
-negative, and vice versa, as in Harutyunyan et al. (2019). The density ratio is clipped at
+MLPs over ``observation ++ task one-hot`` fitted by maximum likelihood on the mix. Where
+knowing the return makes the action more likely (``pi_z > pi``: the action helped bring that
+return about), the ratio is below 1 and the advantage has the return's sign; where it makes the
+action less likely (``pi_z < pi``), the advantage has the opposite sign, as in Harutyunyan et
+al. (2019). The density ratio is clipped at
 ``ratio_clip`` for stability. Unlike the episodic return, this varies inside an episode, which is
 what MIX-EPI data needs.
 

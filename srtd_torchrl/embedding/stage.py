@@ -2,27 +2,43 @@
 
 Pre-training is resumable like any training run: it checkpoints into its own folder
 (``<run>/embedding/``), so a rerun of a killed SRTD run skips a finished embedding stage and
-goes on with the agent.
+goes on with the agent. Beside ``checkpoint.pt`` the folder holds ``stage.json``: the
+arguments that rebuild the learner (:func:`load_embedding_learner`) and the stage's budget.
 """
 
 from __future__ import annotations
 
+import json
 import math
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import torch
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 from torchrl.record.loggers import get_logger
 
+from srtd_torchrl.atomic import write_json_atomic
 from srtd_torchrl.data import MixData, make_mix_buffer
 from srtd_torchrl.data.mix_data import QUALITY_KEY
 from srtd_torchrl.embedding.conditioning import EmbeddingConditioning
 from srtd_torchrl.embedding.hca import hindsight_quality
 from srtd_torchrl.embedding.learner import EmbeddingLearner
 from srtd_torchrl.errors import SrtdError
-from srtd_torchrl.trainers import OfflineTrainer
+from srtd_torchrl.trainers import OfflineTrainer, load_checkpoint
+from srtd_torchrl.trainers.offline import CHECKPOINT
 
 QUALITY_ESTIMATES = ("episode_return", "hca")
+STAGE_FILE = "stage.json"
+
+
+@dataclass
+class EmbeddingStage:
+    """What the embedding stage gives the run: the agent's conditioning and a summary for ``results.json``
+    (epochs, batch size, updates, wall time and every logged loss)."""
+
+    conditioning: EmbeddingConditioning
+    summary: dict[str, Any]
 
 
 def estimate_quality(cfg: DictConfig, mix: MixData) -> None:
@@ -44,23 +60,39 @@ def estimate_quality(cfg: DictConfig, mix: MixData) -> None:
 
 
 def run_embedding_stage(cfg: DictConfig, mix: MixData, folder: Path, *, progress: bool = True,
-                        device: torch.device | str = "cpu") -> EmbeddingConditioning:
+                        device: torch.device | str = "cpu") -> EmbeddingStage:
     """Pre-train (or reload) the embeddings of ``cfg.method`` on ``mix``; returns the agent's conditioning.
 
     Pre-training runs on ``device``; the trained learner comes back on the CPU, where the data it
     annotates and the evaluation context it encodes live.
     """
     estimate_quality(cfg, mix)
+    arguments = {"observation_dim": mix.observation_dim, "action_dim": mix.action_dim, "n": int(cfg.method.n),
+                 **OmegaConf.to_container(cfg.method.embedding, resolve=True)}
     with torch.random.fork_rng():
         torch.manual_seed(int(cfg.seed))
-        learner = EmbeddingLearner(observation_dim=mix.observation_dim, action_dim=mix.action_dim,
-                                   n=int(cfg.method.n), **cfg.method.embedding).to(device)
+        learner = EmbeddingLearner(**arguments).to(device)
     stage = cfg.scale.embedding
     buffer = make_mix_buffer(mix, batch_size=int(stage.batch_size), sampling="window", past=int(cfg.method.n),
                              future=int(cfg.method.n), seed=int(cfg.seed))
     updates = int(stage.epochs) * math.ceil(mix.data.batch_size[0] / int(stage.batch_size))
+    folder.mkdir(parents=True, exist_ok=True)
+    budget = {"epochs": int(stage.epochs), "batch_size": int(stage.batch_size), "updates": updates}
+    write_json_atomic(folder / STAGE_FILE, {"learner": arguments, **budget})
     logger = get_logger("csv", logger_name=str(folder), experiment_name="logs") if cfg.logger.backend else None
-    OfflineTrainer(method=learner, buffer=buffer, total_updates=updates, run_dir=folder, logger=logger,
-                   checkpoint_every=int(stage.checkpoint_every), log_every=int(stage.log_every), progress=progress,
-                   description="embedding", device=device).train()
-    return EmbeddingConditioning(learner.cpu())
+    outcome = OfflineTrainer(method=learner, buffer=buffer, total_updates=updates, run_dir=folder, logger=logger,
+                             checkpoint_every=int(stage.checkpoint_every), log_every=int(stage.log_every),
+                             progress=progress, description="embedding", device=device).train()
+    summary = {**budget, "train_wall_time_s": outcome.wall_time_s, "loss_history": outcome.loss_history}
+    return EmbeddingStage(EmbeddingConditioning(learner.cpu()), summary)
+
+
+def load_embedding_learner(folder: Path) -> EmbeddingLearner:
+    """The trained learner of a finished embedding stage, rebuilt from its ``stage.json`` and ``checkpoint.pt``."""
+    stage_file = Path(folder) / STAGE_FILE
+    if not stage_file.is_file():
+        raise SrtdError(stage_file, None, "missing (not an embedding stage's folder, or one written before "
+                        "stage.json existed)")
+    learner = EmbeddingLearner(**json.loads(stage_file.read_text())["learner"])
+    learner.load_state_dict(load_checkpoint(Path(folder) / CHECKPOINT)["method"])
+    return learner

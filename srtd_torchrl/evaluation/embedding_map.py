@@ -7,6 +7,9 @@ its folder; with ``--output`` all runs are also drawn side by side in one figure
 run and an SRTD run to get Figure 2's comparison). ``--diagnostics`` also writes each run's
 ``embedding_diagnostics.json`` (:mod:`srtd_torchrl.embedding.diagnostics`: what ``z`` tells of
 the task, measured on held-out transitions; ``srtd-train`` records the same in ``results.json``).
+Where ``results.json`` holds the embedding stage's logged losses, each run also gets
+``embedding_losses.png``: every loss over the stage's updates. The task encoder is rebuilt from
+the stage's own ``embedding/stage.json`` (runs from before it existed: from ``results.json``'s config).
 
 Example::
 
@@ -29,12 +32,14 @@ from srtd_torchrl.conditioning import EMBEDDING_CONDITIONINGS
 from srtd_torchrl.data import DatasetStore, MixData, MixSpec, load_mix
 from srtd_torchrl.embedding import EmbeddingConditioning, EmbeddingLearner
 from srtd_torchrl.embedding.diagnostics import embedding_diagnostics
+from srtd_torchrl.embedding.stage import STAGE_FILE, load_embedding_learner
 from srtd_torchrl.errors import SrtdError, exit_on_bad_input
 from srtd_torchrl.threads import add_threads_argument, set_threads
 from srtd_torchrl.trainers import load_checkpoint
 
 MAP_FILE = "embedding_map.png"
 DIAGNOSTICS_FILE = "embedding_diagnostics.json"
+LOSSES_FILE = "embedding_losses.png"
 
 
 def map_panel(mix: MixData, z: torch.Tensor, title: str, *, samples: int, seed: int
@@ -44,21 +49,50 @@ def map_panel(mix: MixData, z: torch.Tensor, title: str, *, samples: int, seed: 
     return z[pick].numpy(), mix.data["task_id"][pick].numpy(), list(mix.suite.tasks), title
 
 
-def embedded_mix(run_dir: Path, data_root: str | None) -> tuple[MixData, torch.Tensor, str]:
-    """The run's training mix, ``z`` of its every transition from the run's embedding stage, and a title."""
+def embedded_mix(run_dir: Path, data_root: str | None) -> tuple[MixData, torch.Tensor, str, dict]:
+    """The run's training mix, ``z`` of its every transition from the run's embedding stage, a title, and
+    the run's ``results.json``."""
     results_file = run_dir / "results.json"
     if not results_file.is_file():
         raise SrtdError(results_file, None, "missing (is this a finished srtd-train run folder?)")
-    cfg = OmegaConf.create(json.loads(results_file.read_text())["config"])
+    results = json.loads(results_file.read_text())
+    cfg = OmegaConf.create(results["config"])
     if cfg.method.conditioning not in EMBEDDING_CONDITIONINGS:
         raise SrtdError(results_file, "method", f"{cfg.method.name} has no task embeddings (one-hot method)")
     spec = MixSpec.from_config(cfg.dataset, source=str(results_file))
     mix = load_mix(DatasetStore(data_root or cfg.data_root), spec, suite=cfg.env.name)
-    learner = EmbeddingLearner(observation_dim=mix.observation_dim, action_dim=mix.action_dim, n=int(cfg.method.n),
-                               **cfg.method.embedding)
-    learner.load_state_dict(load_checkpoint(run_dir / "embedding" / "checkpoint.pt")["method"])
+    stage = run_dir / "embedding"
+    if (stage / STAGE_FILE).is_file():
+        learner = load_embedding_learner(stage)
+    else:  # a run from before stage.json: its config has the same arguments
+        learner = EmbeddingLearner(observation_dim=mix.observation_dim, action_dim=mix.action_dim,
+                                   n=int(cfg.method.n), **cfg.method.embedding)
+        learner.load_state_dict(load_checkpoint(stage / "checkpoint.pt")["method"])
     z, _ = EmbeddingConditioning(learner).embed(mix.data)
-    return mix, z, f"{cfg.method.name} on {spec.name} ({spec.label})"
+    return mix, z, f"{cfg.method.name} on {spec.name} ({spec.label})", results
+
+
+def draw_losses(history: list[dict[str, float]], output: Path, *, title: str) -> None:
+    """Each logged loss of the embedding stage over its updates, one panel per loss, written to ``output``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = [k for k in history[0] if k != "updates"]
+    fig, axes = plt.subplots(1, len(names), figsize=(3.2 * len(names), 3.0), squeeze=False)
+    steps = [row["updates"] for row in history]
+    for axis, name in zip(axes[0], names, strict=True):
+        axis.plot(steps, [row[name] for row in history])
+        axis.set_title(name.removeprefix("loss_"), fontsize=9)
+        axis.set_xlabel("update", fontsize=8)
+        axis.tick_params(labelsize=7)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    tmp = output.with_name(f".{output.name}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(output)
 
 
 def draw_maps(panels: list[tuple[np.ndarray, np.ndarray, list[str], str]], output: Path, *, seed: int) -> None:
@@ -107,8 +141,12 @@ def _main(argv: list[str]) -> None:
     set_threads(args.threads, where="srtd-embed-map", key="--threads")
     panels = []
     for run in args.runs:  # each run's mix embedded once, for its map and its diagnostics
-        mix, z, title = embedded_mix(run, args.data_root)
+        mix, z, title, results = embedded_mix(run, args.data_root)
         panels.append(map_panel(mix, z, title, samples=args.samples, seed=args.seed))
+        history = (results.get("embedding_stage") or {}).get("loss_history")
+        if history:
+            draw_losses(history, run / LOSSES_FILE, title=f"embedding stage of {title}")
+            print(f"wrote {run / LOSSES_FILE}")
         if args.diagnostics:
             report = embedding_diagnostics(mix.data, z=z, seed=args.seed)
             write_json_atomic(run / DIAGNOSTICS_FILE, report)

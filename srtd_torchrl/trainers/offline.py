@@ -35,7 +35,7 @@ class NonFiniteLossError(SrtdError):
 
 @dataclass
 class TrainingOutcome:
-    """What a run did: updates, time, the last logged losses and every evaluation.
+    """What a run did: updates, time, the last logged losses, every logged loss and every evaluation.
 
     ``wall_time_s`` is the training time of the whole run: a resumed run adds the time its earlier
     sessions spent up to the checkpoint it resumed from (the updates after it are redone and timed again).
@@ -46,6 +46,7 @@ class TrainingOutcome:
     resumed_from: int
     last_losses: dict[str, float]
     evaluations: list[dict[str, Any]] = field(default_factory=list)
+    loss_history: list[dict[str, float]] = field(default_factory=list)  # {"updates": u, loss: value...} per log
 
 
 class OfflineTrainer:
@@ -80,6 +81,7 @@ class OfflineTrainer:
         self.device = torch.device(device)
         self.evaluations: list[dict[str, Any]] = []
         self._last_losses: dict[str, float] = {}  # the last logged losses, kept by the checkpoint
+        self.loss_history: list[dict[str, float]] = []  # every logged step's losses, kept by the checkpoint
         self._earlier_time_s = 0.0  # training time of the sessions before the checkpoint resumed from
         self._began = 0.0
 
@@ -104,13 +106,15 @@ class OfflineTrainer:
                     self._stop_if_not_finite(values, updates)
                 if logged:
                     self._last_losses = values
+                    self.loss_history.append({"updates": updates, **values})
                     self._log(self._last_losses, updates)
                     bar.set_postfix({k.removeprefix("loss_"): f"{v:.3g}" for k, v in self._last_losses.items()})
                 if self._evaluation_due(updates):
                     self._evaluate(updates)
                 if checkpointed:
                     self._checkpoint(updates)
-        return TrainingOutcome(updates, self._train_time_s(), start, dict(self._last_losses), self.evaluations)
+        return TrainingOutcome(updates, self._train_time_s(), start, dict(self._last_losses), self.evaluations,
+                               list(self.loss_history))
 
     def _stop_if_not_finite(self, losses: dict[str, float], updates: int) -> None:
         bad = {k: v for k, v in losses.items() if not math.isfinite(v)}
@@ -155,6 +159,7 @@ class OfflineTrainer:
             "sampler_rng": self.buffer._rng.get_state(),
             "evaluations": self.evaluations,
             "last_losses": self._last_losses,
+            "loss_history": self.loss_history,
             "train_time_s": self._train_time_s(),
         })
 
@@ -173,6 +178,7 @@ class OfflineTrainer:
         self.buffer._rng.set_state(payload["sampler_rng"])
         self.evaluations = list(payload.get("evaluations", []))
         self._last_losses = dict(payload.get("last_losses", {}))  # a run killed after its last update reports them
+        self.loss_history = list(payload.get("loss_history", []))  # absent from checkpoints before it was kept
         self._earlier_time_s = float(payload.get("train_time_s", 0.0))  # absent from checkpoints before it was kept
         updates = int(payload["updates"])
         log_dir = getattr(getattr(self.logger, "experiment", None), "log_dir", None)

@@ -1,13 +1,8 @@
 """The agent sees the same z in training (from dataset windows) and in evaluation (rolling window)."""
 
-import numpy as np
 import torch
 
-from data_collection.episodes import record_episode
-from srtd_torchrl.data import episodes_to_tensordict
 from srtd_torchrl.embedding import EmbeddingConditioning, EmbeddingLearner
-from srtd_torchrl.envs import get_suite
-from srtd_torchrl.modules import TASK_CONTEXT
 
 
 def test_z_at_an_episode_start_sees_only_the_current_state():

@@ -27,11 +27,28 @@ def test_imagined_transitions_have_the_format_keys_and_shapes_and_are_flagged(an
     assert joined.batch_size == (45,) and int(joined[IMAGINED].sum()) == 15
 
 
-def test_authors_mode_rolls_from_every_transition(annotated):
+def test_authors_mode_rolls_from_every_transition_that_does_not_end_its_episode(annotated):
     data, learner = annotated
     fake = imaginary_demonstrations(data, learner, mode="authors", rollout_steps=4, noise_std=0.1, seed=0)
-    assert fake.batch_size == (4 * 30,)
-    torch.testing.assert_close(fake["next", "observation"][:30], fake["observation"][30:60])  # a rollout
+    starts = ~data["next", "done"].reshape(-1)
+    assert int(starts.sum()) == 27 and fake.batch_size == (4 * 27,)  # 3 episodes of 10: their last steps left out
+    torch.testing.assert_close(fake["next", "observation"][:27], fake["observation"][27:54])  # a rollout
+    torch.testing.assert_close(fake[TASK_CONTEXT][:27], data[TASK_CONTEXT][starts])  # the clean z of the data
+    torch.testing.assert_close(fake["next", TASK_CONTEXT][:27], fake[TASK_CONTEXT][27:54])  # z re-encoded on
+
+
+def test_authors_mode_perturbs_only_the_skill_latent(annotated):
+    data, learner = annotated
+    fake = imaginary_demonstrations(data, learner, mode="authors", rollout_steps=2, noise_std=0.5, seed=0)
+    observation, action, z = fake["observation"], fake["action"], fake[TASK_CONTEXT]
+    next_observation, reward = learner.task_decoder(observation, action, z)  # the task decoder read the clean z
+    torch.testing.assert_close(fake["next", "observation"], next_observation)
+    torch.testing.assert_close(fake["next", "reward"], reward)
+    clean = learner.skill_decoder(observation, z).clamp(-1.0, 1.0)
+    assert (action - clean).abs().max() > 1e-3  # the actions came from a perturbed skill latent
+    exact = imaginary_demonstrations(data, learner, mode="authors", rollout_steps=2, noise_std=0.0, seed=0)
+    torch.testing.assert_close(exact["action"], learner.skill_decoder(exact["observation"], exact[TASK_CONTEXT])
+                               .clamp(-1.0, 1.0))
 
 
 def test_imagination_is_seeded_and_needs_skill_networks(annotated):

@@ -104,19 +104,19 @@ def test_each_batch_goes_to_the_trainers_device(tmp_path):
     assert buffer.sample()["observation"].device == torch.device("cpu")  # the storage stays on the CPU
 
 
-class SlowLearner(Learner):
-    """A learner whose every update takes at least 10 ms; raises at update ``fail_at``."""
+class ScriptedLearner(Learner):
+    """A learner whose loss is its update count and whose every update takes ``delay`` s; raises at ``fail_at``."""
 
-    def __init__(self, fail_at: int | None = None):
+    def __init__(self, fail_at: int | None = None, delay: float = 0.0):
         super().__init__()
         self.loss_module = nn.Identity()
-        self.fail_at = fail_at
+        self.fail_at, self.delay = fail_at, delay
 
     def _update(self, batch):
         if self.updates_done == self.fail_at:
             raise KeyboardInterrupt("killed")
-        time.sleep(0.01)
-        return {"loss": torch.zeros(())}
+        time.sleep(self.delay)
+        return {"loss": torch.tensor(float(self.updates_done + 1))}
 
 
 def test_a_resumed_run_counts_the_training_time_of_its_earlier_sessions(tmp_path):
@@ -127,12 +127,26 @@ def test_a_resumed_run_counts_the_training_time_of_its_earlier_sessions(tmp_path
                               checkpoint_every=10)
 
     with pytest.raises(KeyboardInterrupt):
-        trainer(SlowLearner(fail_at=25)).train()  # 25 updates done, checkpoint at 20
-    resumed = trainer(SlowLearner()).train()  # updates 21-30
+        trainer(ScriptedLearner(fail_at=25, delay=0.01)).train()  # 25 updates done, checkpoint at 20
+    resumed = trainer(ScriptedLearner(delay=0.01)).train()  # updates 21-30
     assert resumed.resumed_from == 20
     assert resumed.wall_time_s >= 0.30  # 20 updates before the checkpoint, 10 after it, 10 ms each
-    finished = trainer(SlowLearner()).train()  # nothing left to do: the whole run's time, not this call's
+    finished = trainer(ScriptedLearner(delay=0.01)).train()  # nothing left to do: the whole run's time, not this call's
     assert finished.resumed_from == 30 and finished.wall_time_s >= resumed.wall_time_s - 0.05
+
+
+def test_the_loss_history_survives_a_kill_and_holds_each_logged_step_once(tmp_path):
+    buffer = memmap_buffer(TensorDict({"observation": torch.randn(8, 3)}, [8]), batch_size=4, seed=0)
+
+    def trainer(learner):
+        return OfflineTrainer(method=learner, buffer=buffer, total_updates=30, run_dir=tmp_path, progress=False,
+                              checkpoint_every=10, log_every=5)
+
+    with pytest.raises(KeyboardInterrupt):
+        trainer(ScriptedLearner(fail_at=27)).train()  # logged 5..25, checkpoint at 20
+    resumed = trainer(ScriptedLearner()).train()
+    assert [row["updates"] for row in resumed.loss_history] == [5, 10, 15, 20, 25, 30]
+    assert [row["loss"] for row in resumed.loss_history] == [5.0, 10.0, 15.0, 20.0, 25.0, 30.0]
 
 
 class DivergingLearner(Learner):
