@@ -50,8 +50,9 @@ from hydra import compose, initialize_config_module  # noqa: E402
 from hydra.errors import HydraException  # noqa: E402
 
 from srtd_torchrl.atomic import write_text_atomic  # noqa: E402
-from srtd_torchrl.config import CONFIG_MODULE, named_mix  # noqa: E402
+from srtd_torchrl.config import CONFIG_MODULE  # noqa: E402
 from srtd_torchrl.config_checks import COLLECT_SETTINGS, TRAIN_SETTINGS, check_settings  # noqa: E402
+from srtd_torchrl.data.named_mixes import named_mix  # noqa: E402
 from srtd_torchrl.errors import SrtdError  # noqa: E402
 from srtd_torchrl.evaluation.summarize import find_results, summary_cells  # noqa: E402
 

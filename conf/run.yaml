@@ -1,4 +1,4 @@
-# srtd-run: collect what the mix needs, train, evaluate (see srtd_torchrl/run.py).
+# srtd-run: collect what the mix needs, train, evaluate (see data_collection/pipeline.py).
 # Every key of train.yaml (env, dataset, method, scale, logger, seed, device, ...) is composed in
 # from there, so the two commands take the same overrides; this file adds the collection's keys.
 defaults:

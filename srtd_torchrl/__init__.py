@@ -29,55 +29,43 @@ from srtd_torchrl.threads import wait_passively
 
 wait_passively()  # before anything below imports torch, whose OpenMP runtime reads the policy once (threads.py)
 
-from srtd_torchrl.conditioning import OneHotConditioning
-from srtd_torchrl.config import named_mix
-from srtd_torchrl.data import DatasetStore, MixSpec, load_dataset, load_mix, make_mix_buffer, write_dataset
-from srtd_torchrl.embedding import EmbeddingConditioning, EmbeddingLearner
-from srtd_torchrl.envs import get_suite, make_suite_env, make_torchrl_env
-from srtd_torchrl.evaluation import SuiteEvaluator
-from srtd_torchrl.methods import CDS, CQL, TD3BC, FusedCQL, FusedTD3BC, OfflineMethod, PCGradTD3BC
-from srtd_torchrl.modules import EnsembleMLP, SoftModularBody, make_deterministic_actor, make_qvalue
-from srtd_torchrl.objectives import (
-    FusedCQLLoss,
-    FusedTD3BCLoss,
-    SkillEmbeddingLoss,
-    SkillRegularizedTaskLoss,
-    TaskEmbeddingLoss,
-)
-from srtd_torchrl.trainers import OfflineTrainer
+from srtd_torchrl.lazy import lazy_exports  # noqa: E402
+
+_EXPORTS = {  # name: the module it comes from, imported on first use (srtd_torchrl/lazy.py)
+    "OneHotConditioning": "srtd_torchrl.conditioning",
+    "named_mix": "srtd_torchrl.data.named_mixes",
+    "DatasetStore": "srtd_torchrl.data",
+    "MixSpec": "srtd_torchrl.data",
+    "load_dataset": "srtd_torchrl.data",
+    "load_mix": "srtd_torchrl.data",
+    "make_mix_buffer": "srtd_torchrl.data",
+    "write_dataset": "srtd_torchrl.data",
+    "EmbeddingConditioning": "srtd_torchrl.embedding",
+    "EmbeddingLearner": "srtd_torchrl.embedding",
+    "get_suite": "srtd_torchrl.envs",
+    "make_suite_env": "srtd_torchrl.envs",
+    "make_torchrl_env": "srtd_torchrl.envs",
+    "SuiteEvaluator": "srtd_torchrl.evaluation",
+    "CDS": "srtd_torchrl.methods",
+    "CQL": "srtd_torchrl.methods",
+    "FusedCQL": "srtd_torchrl.methods",
+    "FusedTD3BC": "srtd_torchrl.methods",
+    "OfflineMethod": "srtd_torchrl.methods",
+    "PCGradTD3BC": "srtd_torchrl.methods",
+    "TD3BC": "srtd_torchrl.methods",
+    "EnsembleMLP": "srtd_torchrl.modules",
+    "SoftModularBody": "srtd_torchrl.modules",
+    "make_deterministic_actor": "srtd_torchrl.modules",
+    "make_qvalue": "srtd_torchrl.modules",
+    "FusedCQLLoss": "srtd_torchrl.objectives",
+    "FusedTD3BCLoss": "srtd_torchrl.objectives",
+    "SkillEmbeddingLoss": "srtd_torchrl.objectives",
+    "SkillRegularizedTaskLoss": "srtd_torchrl.objectives",
+    "TaskEmbeddingLoss": "srtd_torchrl.objectives",
+    "OfflineTrainer": "srtd_torchrl.trainers",
+}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "CDS",
-    "CQL",
-    "EnsembleMLP",
-    "FusedCQL",
-    "FusedCQLLoss",
-    "FusedTD3BC",
-    "FusedTD3BCLoss",
-    "TD3BC",
-    "DatasetStore",
-    "EmbeddingConditioning",
-    "EmbeddingLearner",
-    "MixSpec",
-    "OfflineMethod",
-    "OfflineTrainer",
-    "OneHotConditioning",
-    "PCGradTD3BC",
-    "SkillEmbeddingLoss",
-    "SkillRegularizedTaskLoss",
-    "SoftModularBody",
-    "SuiteEvaluator",
-    "TaskEmbeddingLoss",
-    "get_suite",
-    "load_dataset",
-    "load_mix",
-    "make_deterministic_actor",
-    "make_mix_buffer",
-    "make_qvalue",
-    "make_suite_env",
-    "make_torchrl_env",
-    "named_mix",
-    "write_dataset",
-]
+__all__ = sorted(_EXPORTS)

@@ -65,7 +65,7 @@ def test_every_command_waits_passively_from_before_torch_loads():
     modules = entry_point_modules()
     assert "srtd_torchrl.train" in modules and "data_collection.collect" in modules
     assert all(m.split(".")[0] in ("srtd_torchrl", "data_collection") for m in modules), modules
-    assert policy_at_torch_import("srtd_torchrl") == "at torch import: PASSIVE"
+    assert policy_at_torch_import("srtd_torchrl.train") == "at torch import: PASSIVE"
     assert policy_at_torch_import("data_collection.collect") == "at torch import: PASSIVE"
 
 

@@ -6,8 +6,9 @@ import numpy as np
 from hydra import compose, initialize_config_module
 
 from data_collection.episodes import record_episode
-from srtd_torchrl.config import CONFIG_MODULE, named_mix
+from srtd_torchrl.config import CONFIG_MODULE
 from srtd_torchrl.data import DatasetStore
+from srtd_torchrl.data.named_mixes import named_mix
 from srtd_torchrl.envs import get_suite
 from tests.conftest import metadata_for, write_synthetic
 

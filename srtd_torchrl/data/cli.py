@@ -16,9 +16,9 @@ import argparse
 import sys
 
 from srtd_torchrl.atomic import remove_writers_leftovers
-from srtd_torchrl.config import named_mix
 from srtd_torchrl.data.dataset import remove_stale_temporaries
 from srtd_torchrl.data.mix import MixSpec
+from srtd_torchrl.data.named_mixes import named_mix
 from srtd_torchrl.data.store import DatasetStore, format_listing, stores_under
 from srtd_torchrl.envs.suites import get_suite
 from srtd_torchrl.errors import exit_on_bad_input

@@ -12,7 +12,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import torch
 from tensordict import TensorDictBase
@@ -21,12 +21,26 @@ from torchrl.record.loggers import Logger
 from tqdm import tqdm
 
 from srtd_torchrl.errors import SrtdError
-from srtd_torchrl.evaluation import EvaluationResult
 from srtd_torchrl.methods.base import Learner
 from srtd_torchrl.trainers.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from srtd_torchrl.trainers.csv_logs import trim_csv_scalars
 
 CHECKPOINT = "checkpoint.pt"
+
+
+class Evaluation(Protocol):
+    """What the trainer reads of an evaluation (:class:`~srtd_torchrl.evaluation.EvaluationResult` is one)."""
+
+    @property
+    def mean_success_last(self) -> float: ...
+
+    @property
+    def mean_success_any(self) -> float: ...
+
+    @property
+    def mean_return(self) -> float: ...
+
+    def as_dict(self) -> dict[str, Any]: ...
 
 
 class NonFiniteLossError(SrtdError):
@@ -70,7 +84,7 @@ class OfflineTrainer:
 
     def __init__(
         self, *, method: Learner, buffer: ReplayBuffer, total_updates: int, run_dir: Path,
-        logger: Logger | None = None, evaluate: Callable[[Learner], EvaluationResult] | None = None,
+        logger: Logger | None = None, evaluate: Callable[[Learner], Evaluation] | None = None,
         eval_every: int = 0, checkpoint_every: int = 10_000, log_every: int = 100, progress: bool = True,
         description: str = "train", device: torch.device | str = "cpu",
     ) -> None:
@@ -136,7 +150,7 @@ class OfflineTrainer:
         batch = self.buffer.sample()
         return batch if self.device.type == "cpu" else batch.to(self.device, non_blocking=True)
 
-    def _evaluate(self, updates: int) -> EvaluationResult:
+    def _evaluate(self, updates: int) -> Evaluation:
         result = self.evaluate(self.method)
         self.evaluations.append({"updates": updates, **result.as_dict()})
         self._log({"eval/success_last": result.mean_success_last, "eval/success_any": result.mean_success_any,

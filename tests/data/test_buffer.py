@@ -2,8 +2,8 @@ import pytest
 import torch
 from torchrl.data import TensorDictReplayBuffer
 
-from srtd_torchrl.config import named_mix
 from srtd_torchrl.data import WINDOW_MASK, load_mix, make_mix_buffer
+from srtd_torchrl.data.named_mixes import named_mix
 from srtd_torchrl.envs import get_suite
 from srtd_torchrl.errors import MixError
 from tests.conftest import write_synthetic

@@ -3,8 +3,9 @@ import dataclasses
 import pytest
 from hydra import compose, initialize_config_module
 
-from srtd_torchrl.config import CONFIG_MODULE, available_mixes, named_mix
+from srtd_torchrl.config import CONFIG_MODULE
 from srtd_torchrl.data import MixSpec, load_mix
+from srtd_torchrl.data.named_mixes import available_mixes, named_mix
 from srtd_torchrl.envs import get_suite
 from srtd_torchrl.errors import MixError
 from tests.conftest import write_synthetic

@@ -1,8 +1,8 @@
 import pytest
 import torch
 
-from srtd_torchrl.config import named_mix
 from srtd_torchrl.data import load_mix
+from srtd_torchrl.data.named_mixes import named_mix
 from srtd_torchrl.data.task_rewards import task_rewards
 from srtd_torchrl.errors import DatasetError
 from tests.train_fixtures import recorded_mt10_store, synthetic_mt10_store

@@ -3,8 +3,8 @@
 import pytest
 import torch
 
-from srtd_torchrl.config import named_mix
 from srtd_torchrl.data import DatasetStore, load_mix, make_mix_buffer
+from srtd_torchrl.data.named_mixes import named_mix
 from srtd_torchrl.embedding import EmbeddingLearner
 from tests.train_fixtures import synthetic_mt10_store
 

@@ -16,11 +16,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-from srtd_torchrl.config import named_mix
 from srtd_torchrl.data.exchange.hdf5 import export_hdf5, import_hdf5
 from srtd_torchrl.data.exchange.minari_io import export_minari, import_minari
 from srtd_torchrl.data.exchange.replay_dump import export_replay_buffer
 from srtd_torchrl.data.mix_data import load_mix
+from srtd_torchrl.data.named_mixes import named_mix
 from srtd_torchrl.data.store import DatasetStore
 from srtd_torchrl.errors import SrtdError, exit_on_bad_input
 from srtd_torchrl.threads import add_threads_argument, set_threads

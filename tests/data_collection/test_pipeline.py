@@ -5,10 +5,10 @@ import json
 import pytest
 from hydra import compose, initialize_config_module
 
+from data_collection.pipeline import run_pipeline
 from srtd_torchrl.config import CONFIG_MODULE
 from srtd_torchrl.data import DatasetStore
 from srtd_torchrl.errors import SrtdError
-from srtd_torchrl.run import run_pipeline
 
 
 def test_pipeline_collects_only_the_mix_and_reuses_it(tmp_path, capsys):

@@ -2,7 +2,9 @@
 
 Collects exactly the datasets the mix needs (skipping those already in the store), trains the
 method on them and prints the per-task table. ``+experiment=quickstart`` is the README's
-CPU-sized run; ``scale=paper behavior=sac`` is the paper's.
+CPU-sized run; ``scale=paper behavior=sac`` is the paper's. It lives here, beside the
+collection, because it joins both packages: the library (``srtd_torchrl``) never imports
+Stable-Baselines3.
 
 Examples::
 

@@ -1,0 +1,28 @@
+"""The mixes of ``conf/dataset/``, read outside Hydra (by name, as ``dataset=<name>`` picks them).
+
+Example:
+    >>> named_mix("mr5_rp3_me2").label
+    'MR 5, RP 3, ME 2'
+"""
+
+from __future__ import annotations
+
+from omegaconf import OmegaConf
+
+from srtd_torchrl.config import config_dir
+from srtd_torchrl.data.mix import MixSpec
+from srtd_torchrl.errors import MixError
+
+
+def available_mixes() -> tuple[str, ...]:
+    """Names of the mixes in ``conf/dataset/``."""
+    return tuple(sorted(p.stem for p in (config_dir() / "dataset").glob("*.yaml")))
+
+
+def named_mix(name: str) -> MixSpec:
+    """The mix ``conf/dataset/<name>.yaml``."""
+    path = config_dir() / "dataset" / f"{name}.yaml"
+    if not path.is_file():
+        raise MixError("conf/dataset", "name", f"no mix {name!r}, expected one of {list(available_mixes())}")
+    cfg = OmegaConf.to_container(OmegaConf.load(path), resolve=True)
+    return MixSpec.from_config(cfg, source=f"conf/dataset/{name}.yaml")
