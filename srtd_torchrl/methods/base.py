@@ -9,6 +9,7 @@ method (or a custom loss in ``method.loss``) plugs in without touching the train
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from typing import Any
 
 import torch
@@ -72,6 +73,34 @@ class OfflineMethod(Learner):
     @abstractmethod
     def policy(self) -> TensorDictModuleBase:
         """The acting policy (reads ``observation`` and ``task_context``, writes ``action``)."""
+
+
+class DelayedActorMethod(OfflineMethod):
+    """TD3's update rule: a critic step every update; an actor step and a target update every ``policy_delay``.
+
+    A subclass sets ``policy_delay``, the ``"actor"`` and ``"critic"`` optimizers and
+    ``_qvalue_loss`` / ``_actor_loss`` (``batch -> (loss, metadata)``, as TorchRL's TD3 losses
+    give them), and implements :meth:`_update_targets`.
+    """
+
+    policy_delay: int
+    _qvalue_loss: Callable[[TensorDictBase], tuple[torch.Tensor, Any]]
+    _actor_loss: Callable[[TensorDictBase], tuple[torch.Tensor, Any]]
+
+    def _update(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
+        loss_qvalue, _ = self._qvalue_loss(batch)
+        step(self.optimizers["critic"], loss_qvalue)
+        losses = {"loss_qvalue": loss_qvalue}
+        if (self.updates_done + 1) % self.policy_delay == 0:
+            loss_actor, _ = self._actor_loss(batch)
+            step(self.optimizers["actor"], loss_actor)
+            self._update_targets()
+            losses["loss_actor"] = loss_actor
+        return losses
+
+    @abstractmethod
+    def _update_targets(self) -> None:
+        """Move the target networks towards the online ones."""
 
 
 def step(optimizer: torch.optim.Optimizer, loss: torch.Tensor) -> None:

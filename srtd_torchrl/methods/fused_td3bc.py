@@ -26,16 +26,15 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 
 import torch
-from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule
 
-from srtd_torchrl.methods.base import OfflineMethod, step
+from srtd_torchrl.methods.base import DelayedActorMethod
 from srtd_torchrl.modules import ObservationNormalizer
 from srtd_torchrl.modules.agents import BodyFactory, make_deterministic_actor, make_ensemble_qvalue
 from srtd_torchrl.objectives.fused_td3bc import FusedTD3BCLoss
 
 
-class FusedTD3BC(OfflineMethod):
+class FusedTD3BC(DelayedActorMethod):
     """TD3+BC: a critic step every update; an actor step and target update every ``policy_delay``.
 
     Keyword Args:
@@ -90,17 +89,6 @@ class FusedTD3BC(OfflineMethod):
     @property
     def policy(self) -> TensorDictModule:
         return self.actor
-
-    def _update(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
-        loss_qvalue, _ = self._qvalue_loss(batch)
-        step(self.optimizers["critic"], loss_qvalue)
-        losses = {"loss_qvalue": loss_qvalue}
-        if (self.updates_done + 1) % self.policy_delay == 0:
-            loss_actor, _ = self._actor_loss(batch)
-            step(self.optimizers["actor"], loss_actor)
-            self._update_targets()
-            losses["loss_actor"] = loss_actor
-        return losses
 
     def _update_targets(self) -> None:
         self.loss_module.update_targets(self.tau)

@@ -26,11 +26,10 @@ from collections.abc import Callable, Sequence
 from functools import partial
 
 import torch
-from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule
 from torchrl.objectives import LossModule, SoftUpdate, TD3BCLoss
 
-from srtd_torchrl.methods.base import OfflineMethod, step
+from srtd_torchrl.methods.base import DelayedActorMethod
 from srtd_torchrl.modules import ObservationNormalizer
 from srtd_torchrl.modules.agents import BodyFactory, make_deterministic_actor, make_qvalue
 from srtd_torchrl.objectives.critic_copies import reinitialize_critic_copies
@@ -39,7 +38,7 @@ DEFAULT_TD3BC_LOSS = partial(TD3BCLoss, bounds=(-1.0, 1.0), alpha=2.5, policy_no
                              loss_function="l2")
 
 
-class TD3BC(OfflineMethod):
+class TD3BC(DelayedActorMethod):
     """TD3+BC: a critic step every update, an actor step and target update every ``policy_delay``.
 
     Keyword Args:
@@ -83,6 +82,7 @@ class TD3BC(OfflineMethod):
         self.loss_module.make_value_estimator(gamma=gamma)
         self.target_updater = SoftUpdate(self.loss_module, tau=tau)
         self.policy_delay = policy_delay
+        self._qvalue_loss, self._actor_loss = self.loss_module.qvalue_loss, self.loss_module.actor_loss
         self.optimizers = {
             "actor": torch.optim.Adam(self.loss_module.actor_network_params.values(True, True), lr=lr),
             "critic": torch.optim.Adam(self.loss_module.qvalue_network_params.values(True, True), lr=lr),
@@ -91,17 +91,6 @@ class TD3BC(OfflineMethod):
     @property
     def policy(self) -> TensorDictModule:
         return self.actor
-
-    def _update(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
-        loss_qvalue, _ = self.loss_module.qvalue_loss(batch)
-        step(self.optimizers["critic"], loss_qvalue)
-        losses = {"loss_qvalue": loss_qvalue}
-        if (self.updates_done + 1) % self.policy_delay == 0:
-            loss_actor, _ = self.loss_module.actor_loss(batch)
-            step(self.optimizers["actor"], loss_actor)
-            self._update_targets()
-            losses["loss_actor"] = loss_actor
-        return losses
 
     def _update_targets(self) -> None:
         self.target_updater.step()

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
+from torch import nn
 
 from srtd_torchrl.modules.body_ensemble import BodyEnsemble
 from srtd_torchrl.modules.ensemble import EnsembleMLP
@@ -74,3 +75,13 @@ class EnsembleCriticLoss(KeyedLoss):
     def _state(self, td: TensorDictBase, *prefix: str) -> tuple[torch.Tensor, torch.Tensor]:
         keys = self.tensor_keys
         return td.get((*prefix, keys.observation)), td.get((*prefix, keys.task_context))
+
+    def target_pairs(self) -> list[tuple[nn.Module, nn.Module]]:
+        """``(target, online)`` network pairs that :meth:`update_targets` averages: the critics here."""
+        return [(self.target_qvalue_network, self.qvalue_network)]
+
+    @torch.no_grad()
+    def update_targets(self, tau: float) -> None:
+        """Polyak-average the target networks towards the online ones: ``target += tau (online - target)``."""
+        for target, online in self.target_pairs():
+            torch._foreach_lerp_(list(target.parameters()), list(online.parameters()), tau)

@@ -207,9 +207,3 @@ class FusedCQLLoss(EnsembleCriticLoss):
         if not self.fixed_alpha:
             out["loss_alpha"] = self.alpha_loss(log_prob)
         return TensorDict(out, batch_size=[])
-
-    @torch.no_grad()
-    def update_targets(self, tau: float) -> None:
-        """Polyak-average the target critics towards the online ones: ``target += tau (online - target)``."""
-        torch._foreach_lerp_(list(self.target_qvalue_network.parameters()),
-                             list(self.qvalue_network.parameters()), tau)

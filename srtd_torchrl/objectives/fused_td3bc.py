@@ -42,6 +42,7 @@ import copy
 import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModule
+from torch import nn
 
 from srtd_torchrl.modules.body_ensemble import BodyEnsemble
 from srtd_torchrl.modules.ensemble import EnsembleMLP
@@ -141,9 +142,6 @@ class FusedTD3BCLoss(EnsembleCriticLoss):
         loss_actor, meta = self.actor_loss(td)
         return TensorDict({"loss_actor": loss_actor, "loss_qvalue": loss_qvalue, **meta}, batch_size=[])
 
-    @torch.no_grad()
-    def update_targets(self, tau: float) -> None:
-        """Polyak-average both target networks towards the online ones: ``target += tau (online - target)``."""
-        for target, online in ((self.target_actor_network, self.actor_network),
-                               (self.target_qvalue_network, self.qvalue_network)):
-            torch._foreach_lerp_(list(target.parameters()), list(online.parameters()), tau)
+    def target_pairs(self) -> list[tuple[nn.Module, nn.Module]]:
+        """The actor's target beside the critics'."""
+        return [(self.target_actor_network, self.actor_network), *super().target_pairs()]
