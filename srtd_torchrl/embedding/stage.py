@@ -25,11 +25,12 @@ from srtd_torchrl.embedding.conditioning import EmbeddingConditioning
 from srtd_torchrl.embedding.hca import hindsight_quality
 from srtd_torchrl.embedding.learner import EmbeddingLearner
 from srtd_torchrl.errors import SrtdError
-from srtd_torchrl.trainers import OfflineTrainer, load_checkpoint
+from srtd_torchrl.trainers import OfflineTrainer, load_checkpoint, save_checkpoint
 from srtd_torchrl.trainers.offline import CHECKPOINT
 
 QUALITY_ESTIMATES = ("episode_return", "hca")
 STAGE_FILE = "stage.json"
+HCA_FILE = "hca_quality.pt"
 
 
 @dataclass
@@ -41,22 +42,40 @@ class EmbeddingStage:
     summary: dict[str, Any]
 
 
-def estimate_quality(cfg: DictConfig, mix: MixData) -> None:
-    """Overwrite ``mix.data["quality"]`` as ``method.quality`` says (episode return is already there)."""
+def estimate_quality(cfg: DictConfig, mix: MixData, folder: Path) -> None:
+    """Overwrite ``mix.data["quality"]`` as ``method.quality`` says (episode return is already there).
+
+    The HCA fit is a resumable step of its own: its qualities go to ``folder/hca_quality.pt`` with
+    the arguments that produced them, and a rerun reads them back instead of fitting again.
+    """
     quality = cfg.method.quality
     if quality.estimate not in QUALITY_ESTIMATES:
         raise SrtdError("conf/method", "quality.estimate", f"got {quality.estimate!r}, expected {QUALITY_ESTIMATES}")
     if quality.estimate == "hca":
-        hca = cfg.method.hca
-        mix.data.set(QUALITY_KEY, hindsight_quality(mix.data, num_tasks=mix.suite.num_tasks, gamma=quality.gamma,
-                                                    hidden=tuple(hca.hidden), steps=int(hca.steps),
-                                                    batch_size=int(hca.batch_size), lr=hca.lr, seed=int(cfg.seed)))
+        mix.data.set(QUALITY_KEY, _hca_quality(cfg, mix, folder / HCA_FILE))
     if quality.normalize:  # per dataset (= per task in a mix): divide by the largest |R|
         values, task_id = mix.data.get(QUALITY_KEY), mix.data.get("task_id")
         for task in task_id.unique():
             rows = task_id == task
             values[rows] = values[rows] / values[rows].abs().max().clamp_min(1e-8)
         mix.data.set(QUALITY_KEY, values)
+
+
+def _hca_quality(cfg: DictConfig, mix: MixData, artifact: Path) -> torch.Tensor:
+    hca = cfg.method.hca
+    arguments = {"num_tasks": mix.suite.num_tasks, "gamma": float(cfg.method.quality.gamma),
+                 "hidden": list(hca.hidden), "steps": int(hca.steps), "batch_size": int(hca.batch_size),
+                 "lr": float(hca.lr), "seed": int(cfg.seed), "transitions": int(mix.data.batch_size[0])}
+    if artifact.exists():
+        payload = load_checkpoint(artifact, required=("arguments", "quality"))
+        if payload["arguments"] != arguments:
+            raise SrtdError(artifact, "arguments", f"{payload['arguments']}, but this run's are {arguments}; "
+                            "delete the file to fit again")
+        return payload["quality"]
+    fit = {k: v for k, v in arguments.items() if k != "transitions"}  # recorded only to catch another mix
+    fitted = hindsight_quality(mix.data, **fit | {"hidden": tuple(fit["hidden"])})
+    save_checkpoint(artifact, {"arguments": arguments, "quality": fitted})
+    return fitted
 
 
 def run_embedding_stage(cfg: DictConfig, mix: MixData, folder: Path, *, progress: bool = True,
@@ -66,7 +85,7 @@ def run_embedding_stage(cfg: DictConfig, mix: MixData, folder: Path, *, progress
     Pre-training runs on ``device``; the trained learner comes back on the CPU, where the data it
     annotates and the evaluation context it encodes live.
     """
-    estimate_quality(cfg, mix)
+    estimate_quality(cfg, mix, folder)
     arguments = {"observation_dim": mix.observation_dim, "action_dim": mix.action_dim, "n": int(cfg.method.n),
                  **OmegaConf.to_container(cfg.method.embedding, resolve=True)}
     with torch.random.fork_rng():

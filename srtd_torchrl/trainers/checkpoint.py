@@ -36,8 +36,8 @@ def save_checkpoint(path: Path, payload: dict[str, Any]) -> None:
     os.replace(tmp, path)
 
 
-def load_checkpoint(path: Path) -> dict[str, Any]:
-    """Read a checkpoint, checking it has every part a resume needs."""
+def load_checkpoint(path: Path, *, required: tuple[str, ...] = REQUIRED) -> dict[str, Any]:
+    """Read a checkpoint, checking it has every part in ``required`` (by default, what a resume needs)."""
     try:
         outer = torch.load(path, map_location="cpu", weights_only=False)
         blob = outer["payload"]
@@ -47,7 +47,7 @@ def load_checkpoint(path: Path) -> dict[str, Any]:
     except Exception as err:  # torch raises several types for damaged files
         problem = f"unreadable checkpoint ({type(err).__name__}: {err}); delete it to restart"
         raise CheckpointError(path, None, problem) from None
-    missing = [k for k in REQUIRED if k not in payload]
+    missing = [k for k in required if k not in payload]
     if missing:
         raise CheckpointError(path, missing[0], "missing from the checkpoint; delete it to restart")
     return payload
