@@ -26,6 +26,9 @@ QUALITIES = ("MR", "RP", "ME", "MIX-EPI")
 DATASET_JSON = "dataset.json"
 DATA_DIR = "data"
 
+TASK_CONTEXT = "task_context"
+"""Not stored: the key a conditioning writes into the loaded data (and the agent reads): the one-hot id or ``z``."""
+
 
 @dataclass(frozen=True)
 class Field:

@@ -24,13 +24,12 @@ from srtd_torchrl.data.dataset import Dataset
 from srtd_torchrl.data.format import FIELDS, OPTIONAL_FIELDS
 from srtd_torchrl.data.mix import MixSpec
 from srtd_torchrl.data.quality import episode_discounted_return
-from srtd_torchrl.data.samplers import episode_bounds
+from srtd_torchrl.data.samplers import GLOBAL_EPISODE_KEY, episode_bounds
 from srtd_torchrl.data.store import DatasetStore
 from srtd_torchrl.envs.suites import Suite, get_suite
 from srtd_torchrl.errors import MixError
 
 QUALITY_KEY = "quality"
-GLOBAL_EPISODE_KEY = "global_episode"
 
 
 @dataclass(frozen=True)

@@ -30,10 +30,12 @@ from __future__ import annotations
 from typing import Any
 
 import torch
+from tensordict import TensorDictBase
 from torchrl.data.replay_buffers.samplers import Sampler
 from torchrl.data.replay_buffers.storages import Storage
 
 WINDOW_MASK = "window_mask"
+GLOBAL_EPISODE_KEY = "global_episode"  # a mix's episode ids, unique across its datasets (data/mix_data.py)
 
 
 def episode_bounds(episode: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -42,6 +44,17 @@ def episode_bounds(episode: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     ends = torch.cumsum(counts, 0) - 1
     starts = ends - counts + 1
     return starts[inverse], ends[inverse]
+
+
+def episode_ids(data: TensorDictBase) -> torch.Tensor:
+    """Each transition's episode: the mix's ``global_episode`` where present (episodes numbered across
+    datasets), else the dataset's own ``episode``."""
+    return data.get(GLOBAL_EPISODE_KEY) if GLOBAL_EPISODE_KEY in data.keys() else data.get("episode")
+
+
+def transition_episode_bounds(data: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`episode_bounds` of :func:`episode_ids`: first and last index of each transition's episode."""
+    return episode_bounds(episode_ids(data))
 
 
 def window_index(

@@ -21,17 +21,9 @@ import torch
 from tensordict import TensorDictBase
 
 from srtd_torchrl.conditioning import Conditioning
-from srtd_torchrl.data.samplers import episode_bounds, window_index
+from srtd_torchrl.data.samplers import transition_episode_bounds, window_index
 from srtd_torchrl.embedding.learner import EmbeddingLearner
 from srtd_torchrl.modules.embeddings import TaskEncoder
-
-EPISODE_KEY = "global_episode"
-
-
-def transition_episode_bounds(data: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
-    """First and last index of each transition's episode, by the mix's global episode ids where present."""
-    episode = data.get(EPISODE_KEY) if EPISODE_KEY in data.keys() else data.get("episode")
-    return episode_bounds(episode)
 
 
 class EmbeddingConditioning(Conditioning):

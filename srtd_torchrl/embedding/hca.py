@@ -30,6 +30,7 @@ from tensordict import TensorDictBase
 from torch import nn
 
 from srtd_torchrl.data.quality import discounted_return_to_go
+from srtd_torchrl.data.samplers import episode_ids
 from srtd_torchrl.modules.mlp import make_mlp
 
 
@@ -50,8 +51,7 @@ def hindsight_quality(
 ) -> torch.Tensor:
     """``[N, 1]`` hindsight advantages of every transition of ``data``."""
     gen = torch.Generator().manual_seed(seed)
-    episode = data.get("global_episode") if "global_episode" in data.keys() else data.get("episode")
-    returns = discounted_return_to_go(data.get(("next", "reward")).squeeze(-1), episode, gamma=gamma)
+    returns = discounted_return_to_go(data.get(("next", "reward")).squeeze(-1), episode_ids(data), gamma=gamma)
     scaled = (returns / returns.abs().max().clamp_min(1e-6)).unsqueeze(-1)
     state = torch.cat([data.get("observation"), nn.functional.one_hot(data.get("task_id"), num_tasks).float()], -1)
     action = data.get("action")

@@ -37,8 +37,8 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDict, TensorDictBase
 
-from srtd_torchrl.data.samplers import window_index
-from srtd_torchrl.embedding.conditioning import RollingWindowContext, transition_episode_bounds
+from srtd_torchrl.data.samplers import transition_episode_bounds, window_index
+from srtd_torchrl.embedding.conditioning import RollingWindowContext
 from srtd_torchrl.embedding.learner import EmbeddingLearner
 from srtd_torchrl.errors import SrtdError
 from srtd_torchrl.modules import TASK_CONTEXT

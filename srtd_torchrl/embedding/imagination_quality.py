@@ -40,8 +40,7 @@ import warnings
 import torch
 from tensordict import TensorDictBase
 
-from srtd_torchrl.data.samplers import window_index
-from srtd_torchrl.embedding.conditioning import transition_episode_bounds
+from srtd_torchrl.data.samplers import transition_episode_bounds, window_index
 from srtd_torchrl.embedding.learner import EmbeddingLearner
 from srtd_torchrl.modules import TASK_CONTEXT
 

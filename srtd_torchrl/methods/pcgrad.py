@@ -35,7 +35,7 @@ from srtd_torchrl.methods.fused_td3bc import FusedTD3BC
 from srtd_torchrl.methods.td3bc import TD3BC
 from srtd_torchrl.objectives.fused_td3bc import FusedTD3BCLoss
 from srtd_torchrl.objectives.per_sample_td3bc import PerSampleTD3BCLoss
-from srtd_torchrl.objectives.td3bc_lambda import td3bc_lambda
+from srtd_torchrl.objectives.td3bc_lambda import TD3BC_ALPHA, td3bc_lambda
 
 GRADIENT_MODES = ("batched", "loop")
 TD3BC_GRADIENT_MODES = ("split", *GRADIENT_MODES)
@@ -139,8 +139,8 @@ class PCGrad:
         self.optimizer.step()
 
 
-DEFAULT_PCGRAD_LOSS = partial(PerSampleTD3BCLoss, bounds=(-1.0, 1.0), alpha=2.5, policy_noise=0.2, noise_clip=0.5,
-                              loss_function="l2", reduction="none")
+DEFAULT_PCGRAD_LOSS = partial(PerSampleTD3BCLoss, bounds=(-1.0, 1.0), alpha=TD3BC_ALPHA, policy_noise=0.2,
+                              noise_clip=0.5, loss_function="l2", reduction="none")
 DEFAULT_FUSED_PCGRAD_LOSS = partial(FusedTD3BCLoss, reduction="none")
 
 

@@ -33,8 +33,9 @@ from srtd_torchrl.methods.base import DelayedActorMethod
 from srtd_torchrl.modules import ObservationNormalizer
 from srtd_torchrl.modules.agents import BodyFactory, make_deterministic_actor, make_qvalue
 from srtd_torchrl.objectives.critic_copies import reinitialize_critic_copies
+from srtd_torchrl.objectives.td3bc_lambda import TD3BC_ALPHA
 
-DEFAULT_TD3BC_LOSS = partial(TD3BCLoss, bounds=(-1.0, 1.0), alpha=2.5, policy_noise=0.2, noise_clip=0.5,
+DEFAULT_TD3BC_LOSS = partial(TD3BCLoss, bounds=(-1.0, 1.0), alpha=TD3BC_ALPHA, policy_noise=0.2, noise_clip=0.5,
                              loss_function="l2")
 
 

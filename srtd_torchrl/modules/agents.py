@@ -25,12 +25,11 @@ from torch import nn
 from torchrl.data import Bounded
 from torchrl.modules import ProbabilisticActor, TanhNormal
 
+from srtd_torchrl.data.format import TASK_CONTEXT
 from srtd_torchrl.modules.body_ensemble import BodyEnsemble
 from srtd_torchrl.modules.ensemble import EnsembleMLP
 from srtd_torchrl.modules.mlp import BodyFactory, mlp_body
 from srtd_torchrl.modules.normalization import ObservationNormalizer
-
-TASK_CONTEXT = "task_context"
 
 
 def _action_spec(action_dim: int) -> Bounded:

@@ -47,7 +47,7 @@ from torch import nn
 from srtd_torchrl.modules.body_ensemble import BodyEnsemble
 from srtd_torchrl.modules.ensemble import EnsembleMLP
 from srtd_torchrl.objectives.ensemble_critic import EnsembleCriticLoss
-from srtd_torchrl.objectives.td3bc_lambda import td3bc_lambda
+from srtd_torchrl.objectives.td3bc_lambda import TD3BC_ALPHA, td3bc_lambda
 
 REDUCTIONS = ("mean", "none")
 
@@ -61,7 +61,7 @@ class FusedTD3BCLoss(EnsembleCriticLoss):
         qvalue_network: the critics over ``obs ++ context ++ action``: ``EnsembleMLP(members=2, ...)``, or
             a ``BodyEnsemble`` of another body (``make_ensemble_qvalue`` builds either).
         bounds: action bounds for the target policy's smoothed action.
-        alpha: TD3+BC's behaviour-cloning trade-off (2.5).
+        alpha: TD3+BC's behaviour-cloning trade-off (Table 1: 2.5).
         policy_noise: target policy smoothing noise std (0.2).
         noise_clip: clip of that noise (0.5).
         gamma: discount.
@@ -73,7 +73,7 @@ class FusedTD3BCLoss(EnsembleCriticLoss):
 
     def __init__(
         self, *, actor_network: TensorDictModule, qvalue_network: EnsembleMLP | BodyEnsemble,
-        bounds: tuple[float, float] = (-1.0, 1.0), alpha: float = 2.5, policy_noise: float = 0.2,
+        bounds: tuple[float, float] = (-1.0, 1.0), alpha: float = TD3BC_ALPHA, policy_noise: float = 0.2,
         noise_clip: float = 0.5, gamma: float = 0.99, precision: str = "fp32", reduction: str = "mean",
     ) -> None:
         super().__init__(precision=precision)

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import torch
 
+TD3BC_ALPHA = 2.5  # appendix Table 1 (and Fujimoto & Gu): the default of every TD3+BC loss here
+
 
 def td3bc_lambda(q: torch.Tensor, *, alpha: float) -> torch.Tensor:
     """``alpha / mean|q|`` over every element of ``q``, detached from the graph."""
