@@ -26,6 +26,7 @@ from srtd_torchrl.config_checks import COLLECT_SETTINGS, TRAIN_SETTINGS, check_s
 from srtd_torchrl.data import DatasetStore, MixSpec
 from srtd_torchrl.envs import get_suite
 from srtd_torchrl.errors import SrtdError, exit_on_bad_input
+from srtd_torchrl.evaluation.summarize import summarize
 from srtd_torchrl.threads import set_threads
 from srtd_torchrl.train import method_label, run_training
 
@@ -45,10 +46,14 @@ def collect_mix(cfg: DictConfig) -> DatasetStore:
 
 
 def run_pipeline(cfg: DictConfig, run_dir: Path, *, label: str | None = None) -> dict:
-    """Collect, then train and evaluate; returns the results written to ``run_dir``."""
+    """Collect, then train and evaluate, then summarize the run; returns the results written to ``run_dir``."""
     collect_mix(cfg)
     results = run_training(cfg, run_dir, label=label)
-    print(f"\nbehaviour source: {cfg.behavior}, scale: {cfg.scale.name}, data: {cfg.data_root}, results: {run_dir}")
+    summarize(run_dir)
+    print(f"\nbehaviour source: {cfg.behavior}, scale: {cfg.scale.name}\n"
+          f"data:    {Path(cfg.data_root).resolve()}  (srtd-data list {cfg.data_root})\n"
+          f"run:     {run_dir.resolve()}  (results.json, run.json, checkpoint.pt, logs/)\n"
+          f"summary: {(run_dir / 'summary.md').resolve()}  (srtd-summarize FOLDER tables every run below FOLDER)")
     if cfg.scale.name != "paper":
         print("the paper's scale: srtd-run behavior=sac scale=paper (days of CPU; see README, 'Paper tables')")
     return results

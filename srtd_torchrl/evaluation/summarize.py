@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from srtd_torchrl.atomic import write_text_atomic
 from srtd_torchrl.errors import SrtdError, exit_on_bad_input
 from srtd_torchrl.evaluation.stats import bootstrap_iqm_ci, mean_ci95
 from srtd_torchrl.trainers.run_identity import NOT_IDENTITY, RUN_FILE, flat_settings
@@ -215,8 +216,8 @@ def summarize(folder: Path) -> str:
     if missing:
         text += (f"\n{len(missing)} run folder(s) without {RESULTS} (failed or unfinished; not in the tables):\n"
                  + "".join(f"- {run.relative_to(folder)}\n" for run in missing))
-    (folder / "summary.md").write_text(text)
-    (folder / "summary.csv").write_text(summary_csv(groups))
+    write_text_atomic(folder / "summary.md", text)
+    write_text_atomic(folder / "summary.csv", summary_csv(groups))
     return text
 
 

@@ -23,6 +23,9 @@ def test_pipeline_collects_only_the_mix_and_reuses_it(tmp_path, capsys):
     assert results["updates"] == 30
     out = capsys.readouterr().out
     assert "mean" in out and "behaviour source: scripted, scale: smoke" in out
+    assert f"data:    {(tmp_path / 'data').resolve()}" in out and f"run:     {(tmp_path / 'run').resolve()}" in out
+    summary = tmp_path / "run" / "summary.md"
+    assert f"summary: {summary.resolve()}" in out and "at any step" in summary.read_text()
     stamp = [(e.path / "dataset.json").stat().st_mtime_ns for e in store.entries()]
     run_pipeline(cfg, tmp_path / "again")
     assert stamp == [(e.path / "dataset.json").stat().st_mtime_ns for e in store.entries()]
