@@ -36,6 +36,7 @@ from srtd_torchrl.data.exchange.import_checks import (
 )
 from srtd_torchrl.data.metadata import DatasetMetadata
 from srtd_torchrl.data.store import DatasetStore
+from srtd_torchrl.envs.gymnasium_ids import env_id, env_spec
 from srtd_torchrl.errors import DatasetError
 
 STAGING = ".srtd-export.tmp-"  # + the writer's pid: where an export's dataset is made before it is moved into place
@@ -102,15 +103,27 @@ def _create(datasets: Sequence[Dataset], dataset_id: str):
                        **({"config_index": _with_reset(episode["config_index"].numpy())}
                           if "config_index" in episode.keys() else {})},
             ))
-    description = json.dumps({"srtd_torchrl": [d.metadata.to_dict() for d in datasets]})
+    description = json.dumps({"srtd_torchrl": [d.metadata.to_dict() for d in datasets],
+                               "env_ids": [env_id(d.metadata.suite, d.metadata.task) for d in datasets]})
     return minari.create_dataset_from_buffers(
-        dataset_id, buffers,
+        dataset_id, buffers, env=_env_spec(datasets),
         observation_space=gym.spaces.Box(-np.inf, np.inf, (first.observation_dim,), np.float32),
         action_space=gym.spaces.Box(-1.0, 1.0, (first.action_dim,), np.float32),
         algorithm_name=f"{first.behavior_source} behaviour policies ({first.quality})",
         author="srtd-torchrl", author_email="srtd-torchrl@users.noreply", code_permalink="srtd-torchrl",
         description=description, data_format="hdf5",
     )
+
+
+def _env_spec(datasets: Sequence[Dataset]):
+    """The env spec of a one-task export (``minari.recover_environment`` rebuilds it); None for several tasks,
+    whose ids ``description["env_ids"]`` lists (``gym.make(spec)`` per task, see ``srtd_torchrl.envs.env_spec``)."""
+    tasks = {(d.metadata.suite, d.metadata.task) for d in datasets}
+    if len(tasks) != 1:
+        return None
+    meta = datasets[0].metadata
+    return env_spec(meta.suite, meta.task, max_episode_steps=meta.max_episode_steps,
+                    reward_transform=meta.reward_transform, benchmark_seed=int(meta.extra.get("benchmark_seed", 0)))
 
 
 def _with_reset(values: np.ndarray) -> np.ndarray:

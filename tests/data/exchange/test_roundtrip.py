@@ -73,6 +73,13 @@ def test_minari_round_trip_with_minari_and_torchrl(two, tmp_path):
     with pytest.raises(DatasetError, match=r"srtd/mt10-reach-v0: description: records reward_transform \['relative'\], "
                                            "expected 'scaled'"):
         import_minari("srtd/mt10-reach-v0", reward_transform="scaled", **into)
+    one_task = minari.load_dataset("srtd/mt10-reach-v0")  # a one-task export rebuilds its env from the dataset alone
+    env = one_task.recover_environment()
+    assert env.unwrapped.task == "reach-v3" and env.unwrapped.max_episode_steps == 20
+    assert env.observation_space.shape == (39,) and env.spec.id == "srtd/mt10-reach-v3"
+    env.close()
+    assert loaded.spec.env_spec is None  # two tasks: no one env; the description names each task's id
+    assert json.loads(loaded.storage.metadata["description"])["env_ids"] == ["srtd/mt10-reach-v3", "srtd/mt10-push-v3"]
     back = import_minari("srtd/mt10-reach-v0", **into)
     assert back.metadata.reward_transform == "relative" and back.metadata.max_episode_steps == 20
     assert back.metadata.behavior_policies == two[0].metadata.behavior_policies
