@@ -37,20 +37,21 @@ from srtd_torchrl.config_checks import COLLECT_SETTINGS, check_settings
 from srtd_torchrl.data import DatasetMetadata, DatasetStore, format_listing
 from srtd_torchrl.data.format import QUALITIES
 from srtd_torchrl.envs import Suite, get_suite
+from srtd_torchrl.envs.suites import env_settings
 from srtd_torchrl.errors import SrtdError, exit_on_bad_input
 from srtd_torchrl.threads import set_threads
 from srtd_torchrl.trainers.run_identity import differences, flat_settings
 
 log = logging.getLogger("srtd-collect")
 BEHAVIORS = ("sac", "scripted")
-ENV_SETTINGS = ("max_episode_steps", "reward_transform", "benchmark_seed")
 BUDGET_SETTINGS = ("total_steps", "checkpoint_every")  # a resumed source may change these: the data stays the same
+RECORDED_LATER = {"env.configurations": "mt1"}  # what a state.json written before the setting existed collected with
 
 
 def collection_settings(cfg: DictConfig) -> dict[str, Any]:
     """The settings a task's stream is recorded under: the env's and the behaviour source's, less its budget."""
     behavior = cfg.behavior
-    return flat_settings({"env": {k: cfg.env[k] for k in ENV_SETTINGS},
+    return flat_settings({"env": env_settings(cfg.env),
                           f"scale.{behavior}": OmegaConf.to_container(cfg.scale[behavior], resolve=True)},
                          skip=tuple(f"scale.{behavior}.{key}" for key in BUDGET_SETTINGS))
 
@@ -60,7 +61,8 @@ def _resumable(state: CollectionState, settings: dict[str, Any], path: Path) -> 
     if not state.settings:
         raise SrtdError(path, "settings", "none recorded (an earlier version's collection); finish it with that "
                         "version, or delete this work folder to collect the task again")
-    changed = differences(state.settings, settings)
+    later = {key: value for key, value in RECORDED_LATER.items() if key in settings}
+    changed = differences({**later, **state.settings}, settings)
     if changed:
         raise SrtdError(path, "settings", "this task's collection was recorded under other settings ("
                         + "; ".join(changed) + "); rerun with them, or use another data_root")
@@ -75,7 +77,7 @@ def collect_task(task: str, *, qualities: list[str], seed: int, suite: Suite, st
         return
     behavior = cfg.behavior
     work_dir = store.root / ".collect" / suite.name / task / f"{behavior}-seed{seed}"
-    env_kwargs = {k: cfg.env[k] for k in ENV_SETTINGS}
+    env_kwargs = env_settings(cfg.env)
     make_env: Callable[[], gym.Env] = partial(suite.make_env, task, **env_kwargs)
     with TaskLock(work_dir):
         state_path, settings = work_dir / "state.json", collection_settings(cfg)
@@ -107,6 +109,7 @@ def collect_task(task: str, *, qualities: list[str], seed: int, suite: Suite, st
                 behavior_source=behavior, seed=seed,
                 behavior_policies=tuple(state.entry(i).as_behavior_policy() for i in used),
                 extra={**builder.criteria(), "scale": cfg.scale.name, "benchmark_seed": int(cfg.env.benchmark_seed),
+                       **({"configurations": cfg.env.configurations} if "configurations" in cfg.env else {}),
                        "target_episodes": int(cfg.scale.episodes[quality]),
                        "dataset_rules": OmegaConf.to_container(cfg.scale.datasets)},
             )

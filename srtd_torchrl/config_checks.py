@@ -29,6 +29,7 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 from srtd_torchrl.conditioning import CONDITIONINGS
 from srtd_torchrl.embedding.imaginary import MODES as IMAGINARY_MODES
 from srtd_torchrl.embedding.stage import QUALITY_ESTIMATES
+from srtd_torchrl.envs.metaworld_configurations import CONFIGURATIONS
 from srtd_torchrl.envs.rewards import REWARD_TRANSFORMS
 from srtd_torchrl.errors import SrtdError
 from srtd_torchrl.methods.pcgrad import TD3BC_GRADIENT_MODES
@@ -165,6 +166,7 @@ TRAIN_SETTINGS: tuple[Setting, ...] = (
     Setting("flush_denormal", bool),
     Setting("env.max_episode_steps", int, low=1),
     Setting("env.benchmark_seed", int, low=0),
+    Setting("env.configurations", str, choices=CONFIGURATIONS),
     Setting("env.reward_transform", str, choices=REWARD_TRANSFORMS),
     Setting("dataset.seed", int, low=0),
     _positive("scale.max_episode_steps", int),
@@ -243,6 +245,7 @@ COLLECT_SETTINGS: tuple[Setting, ...] = (
     Setting("collect_seed", int, low=0),
     Setting("env.max_episode_steps", int, low=1),
     Setting("env.benchmark_seed", int, low=0),
+    Setting("env.configurations", str, choices=CONFIGURATIONS),
     Setting("env.reward_transform", str, choices=REWARD_TRANSFORMS),
     _positive("scale.max_episode_steps", int),
     _positive("scale.episodes.*", int),

@@ -31,6 +31,7 @@ from srtd_torchrl.config import HYDRA_CONFIG_PATH
 from srtd_torchrl.config_checks import TRAIN_SETTINGS, check_settings
 from srtd_torchrl.data import DatasetStore, MixData, MixSpec, load_mix
 from srtd_torchrl.data.buffer import memmap_buffer
+from srtd_torchrl.data.mix_data import configurations_of
 from srtd_torchrl.data.task_rewards import TASK_REWARDS_KEY, task_rewards
 from srtd_torchrl.device import check_network_precision, resolve_device, set_flush_denormal, set_matmul_precision
 from srtd_torchrl.embedding import EmbeddingConditioning
@@ -44,6 +45,7 @@ from srtd_torchrl.embedding.imagination_quality import (
 from srtd_torchrl.embedding.online_diagnostics import RecordingContext, online_embedding_report
 from srtd_torchrl.embedding.stage import run_embedding_stage
 from srtd_torchrl.envs import available_suites
+from srtd_torchrl.envs.suites import env_settings
 from srtd_torchrl.errors import MixError, SrtdError, exit_on_bad_input
 from srtd_torchrl.evaluation import SuiteEvaluator
 from srtd_torchrl.folder_lock import FolderLock
@@ -131,10 +133,15 @@ def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> Trainin
     spec = MixSpec.from_config(cfg.dataset, source=f"conf/dataset/{cfg.dataset.name}.yaml")
     gamma = cfg.method.quality.gamma if "quality" in cfg.method else 0.99
     mix = load_mix(DatasetStore(cfg.data_root), spec, suite=cfg.env.name, gamma=gamma)
-    if mix.datasets[0].metadata.max_episode_steps != cfg.env.max_episode_steps:
-        raise SrtdError(mix.datasets[0].path / "dataset.json", "max_episode_steps",
-                        f"{mix.datasets[0].metadata.max_episode_steps}, but env.max_episode_steps is "
+    first = mix.datasets[0]
+    if first.metadata.max_episode_steps != cfg.env.max_episode_steps:
+        raise SrtdError(first.path / "dataset.json", "max_episode_steps",
+                        f"{first.metadata.max_episode_steps}, but env.max_episode_steps is "
                         f"{cfg.env.max_episode_steps} (use the scale the data was collected at)")
+    if "configurations" in cfg.env and configurations_of(first.metadata) != cfg.env.configurations:
+        raise SrtdError(first.path / "dataset.json", "extra.configurations",
+                        f"{configurations_of(first.metadata)!r}, but env.configurations is "
+                        f"{cfg.env.configurations!r} (evaluate on the configurations the data was collected on)")
     if cfg.zero_shot is not None and cfg.zero_shot not in available_suites():  # before the embedding stage
         raise SrtdError("conf/train.yaml", "zero_shot",
                         f"got {cfg.zero_shot!r}, expected null or one of {list(available_suites())}")
@@ -160,6 +167,7 @@ def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> Trainin
         diagnostics = embedding_diagnostics(mix.data, z=z, seed=int(cfg.seed))
     if cfg.method.get("relabel"):
         mix.data.set(TASK_REWARDS_KEY, task_rewards(mix, benchmark_seed=int(cfg.env.benchmark_seed),
+                                                    configurations=str(cfg.env.get("configurations", "mt1")),
                                                     progress=progress))
     data, imagined, imagination = mix.data, None, None
     if cfg.method.get("imaginary"):
@@ -173,7 +181,7 @@ def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> Trainin
                                  task_id=mix.data["task_id"], num_tasks=mix.suite.num_tasks)
     method = build_method(cfg, observation_dim=mix.observation_dim, context_dim=conditioning.dim,
                           action_dim=mix.action_dim, normalizer=normalizer).to(device)
-    env_kwargs = {k: cfg.env[k] for k in ("max_episode_steps", "reward_transform", "benchmark_seed")}
+    env_kwargs = env_settings(cfg.env)
     evaluator = SuiteEvaluator(mix.suite, tasks=list(mix.assignment), env_kwargs=env_kwargs, seed=int(cfg.seed),
                                episodes_per_task=int(cfg.scale.train.eval_episodes), progress=progress)
     zero_shot = None

@@ -177,6 +177,13 @@ def test_a_conditioning_that_does_not_fit_the_method_is_refused_before_any_work(
     assert not (tmp_path / "embedding").exists() and not (tmp_path / "run.json").exists()
 
 
+def test_evaluating_on_other_configurations_than_the_datas_is_refused(store, tmp_path):
+    with pytest.raises(SrtdError, match=r"dataset.json: extra.configurations: 'mt1', but env.configurations is "
+                                        r"'benchmark' \(evaluate on the configurations the data was collected on\)"):
+        prepare(train_cfg(store.root, "env.configurations=benchmark"), tmp_path)
+    assert not (tmp_path / "run.json").exists()
+
+
 def test_the_agent_does_not_move_the_frozen_task_encoder(store, tmp_path):
     import torch
 

@@ -22,6 +22,7 @@ from tensordict import TensorDict
 
 from srtd_torchrl.data.dataset import Dataset
 from srtd_torchrl.data.format import FIELDS, OPTIONAL_FIELDS
+from srtd_torchrl.data.metadata import DatasetMetadata
 from srtd_torchrl.data.mix import MixSpec
 from srtd_torchrl.data.quality import episode_discounted_return
 from srtd_torchrl.data.samplers import GLOBAL_EPISODE_KEY, episode_bounds
@@ -30,6 +31,12 @@ from srtd_torchrl.envs.suites import Suite, get_suite
 from srtd_torchrl.errors import MixError
 
 QUALITY_KEY = "quality"
+
+
+def configurations_of(meta: DatasetMetadata) -> str:
+    """The env configurations a collected dataset's episodes use (``extra.configurations``; ``mt1`` before it
+    was recorded)."""
+    return str(meta.extra.get("configurations", "mt1"))
 
 
 @dataclass(frozen=True)
@@ -127,6 +134,7 @@ def _check_compatible(datasets: tuple[Dataset, ...], suite: Suite) -> None:
                   for key in ("reward_transform", "max_episode_steps", "behavior_source")]
         if "benchmark_seed" in meta.extra and "benchmark_seed" in first.extra:  # srtd-collect's env configurations
             checks.append(("extra.benchmark_seed", meta.extra["benchmark_seed"], first.extra["benchmark_seed"]))
+            checks.append(("extra.configurations", configurations_of(meta), configurations_of(first)))
         for key, got, want in checks:
             if got != want:
                 raise MixError(where, key, f"got {got!r}, expected {want!r} as {datasets[0].path / 'dataset.json'} "

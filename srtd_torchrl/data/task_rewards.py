@@ -32,11 +32,12 @@ from srtd_torchrl.errors import DatasetError
 TASK_REWARDS_KEY = ("next", "task_rewards")
 
 
-def task_rewards(mix: MixData, *, benchmark_seed: int = 0, progress: bool = True) -> torch.Tensor:
+def task_rewards(mix: MixData, *, benchmark_seed: int = 0, configurations: str = "mt1", progress: bool = True
+                 ) -> torch.Tensor:
     """``[N, num_tasks]`` float32 rewards of the mix's transitions (in ``mix.data`` order)."""
     meta = mix.datasets[0].metadata
     relabeller = MetaWorldRelabeller(mix.suite, max_episode_steps=meta.max_episode_steps,
-                                     benchmark_seed=benchmark_seed)
+                                     benchmark_seed=benchmark_seed, configurations=configurations)
     bar = tqdm(total=sum(d.metadata.num_episodes for d in mix.datasets), unit="ep", desc="relabel rewards",
                disable=not progress, dynamic_ncols=True)
     try:

@@ -1,12 +1,16 @@
 """The 50 fixed configurations of a Meta-World task, drawn once and kept on disk.
 
-Meta-World draws a task's configurations by building its env and resetting it 50 times
-(``metaworld.MT1(task, seed=benchmark_seed)``): about 1 s per task on a 2-core machine, paid by
-every process that builds the task, so 10 s for an MT10 evaluator and a minute for an MT50 one.
-The draw depends only on the task, the seed and Meta-World's version, so the first process that
-draws it writes it to ``$SRTD_TORCHRL_CACHE/metaworld-<version>/<task>-seed<k>.json`` (default
-folder ``~/.cache/srtd-torchrl``; an empty ``SRTD_TORCHRL_CACHE`` keeps nothing on disk) and the
-next ones read it. A file whose checksum, task, seed or count does not match is drawn again
+Two sources (``env.configurations``): ``mt1``, each task's own draw
+(``metaworld.MT1(task, seed=benchmark_seed)``), and Meta-World's benchmarks, ``mt10`` or
+``mt50`` (``metaworld.MT10(seed=benchmark_seed)``: the task's 50 configurations of that
+benchmark, as the authors' code and Meta-World's own MT10 results use; they differ from the
+task's MT1 draw for every task but the first). Meta-World draws configurations by building envs
+and resetting them: about 1 s per task on a 2-core machine for MT1, seconds for a whole benchmark,
+paid by every process that builds the task. The draw depends only on the task, the source, the
+seed and Meta-World's version, so the first process that draws it writes it to
+``$SRTD_TORCHRL_CACHE/metaworld-<version>/<task>[-<source>]-seed<k>.json`` (default folder
+``~/.cache/srtd-torchrl``; an empty ``SRTD_TORCHRL_CACHE`` keeps nothing on disk) and the next
+ones read it. A file whose checksum, task, seed or count does not match is drawn again
 and rewritten; it is never trusted.
 
 Example:
@@ -32,6 +36,8 @@ from pathlib import Path
 from srtd_torchrl.errors import EnvError
 
 NUM_CONFIGURATIONS = 50  # Meta-World's fixed goal/object positions per task
+SOURCES = ("mt1", "mt10", "mt50")  # each task's own draw, or a benchmark's (metaworld.MT10 / MT50)
+CONFIGURATIONS = ("mt1", "benchmark")  # env.configurations: each task's own draw, or its suite's benchmark's
 CACHE_VARIABLE = "SRTD_TORCHRL_CACHE"
 STALE_TEMPORARY_S = 600.0  # a temporary file this old belongs to a writer that was killed
 
@@ -49,40 +55,63 @@ def cache_folder() -> Path | None:
 
 
 @cache
-def task_configurations(task: str, benchmark_seed: int = 0) -> tuple:
-    """The 50 ``metaworld.Task`` configurations of ``task``: from disk when kept, else drawn and kept."""
+def task_configurations(task: str, benchmark_seed: int = 0, source: str = "mt1") -> tuple:
+    """The 50 ``metaworld.Task`` configurations of ``task`` from ``source``: kept on disk, or drawn and kept."""
     import metaworld
 
     if task not in metaworld.env_dict.ALL_V3_ENVIRONMENTS:
         raise EnvError("metaworld", "task", f"unknown Meta-World task {task!r} (expected a -v3 name)")
-    path = _kept_at(task, benchmark_seed)
-    kept = None if path is None else _read(path, task, benchmark_seed)
+    if source not in SOURCES:
+        raise EnvError("metaworld", "configurations", f"got {source!r}, expected one of {SOURCES}")
+    path = _kept_at(task, benchmark_seed, source)
+    kept = None if path is None else _read(path, task, benchmark_seed, source)
     if kept is not None:
         return kept
-    drawn = tuple(metaworld.MT1(task, seed=benchmark_seed).train_tasks)
+    drawn = _draw(task, benchmark_seed, source)
     if path is not None:
-        _write(path, task, benchmark_seed, drawn)
+        _write(path, task, benchmark_seed, source, drawn)
     return drawn
 
 
-def _kept_at(task: str, benchmark_seed: int) -> Path | None:
+def _draw(task: str, benchmark_seed: int, source: str) -> tuple:
+    import metaworld
+
+    if source == "mt1":
+        return tuple(metaworld.MT1(task, seed=benchmark_seed).train_tasks)
+    benchmark = _benchmark(source, benchmark_seed)
+    if task not in benchmark.train_classes:
+        raise EnvError("metaworld", "configurations", f"{task!r} is not a task of {source.upper()}; use 'mt1'")
+    return tuple(t for t in benchmark.train_tasks if t.env_name == task)
+
+
+@cache
+def _benchmark(source: str, benchmark_seed: int):
+    """``metaworld.MT10(seed=...)`` or ``MT50``, drawn once per process for all its tasks."""
+    import metaworld
+
+    return {"mt10": metaworld.MT10, "mt50": metaworld.MT50}[source](seed=benchmark_seed)
+
+
+def _kept_at(task: str, benchmark_seed: int, source: str) -> Path | None:
     folder = cache_folder()
     if folder is None:
         return None
-    return folder / f"metaworld-{metadata.version('metaworld')}" / f"{task}-seed{benchmark_seed}.json"
+    name = f"{task}-seed{benchmark_seed}.json" if source == "mt1" else f"{task}-{source}-seed{benchmark_seed}.json"
+    return folder / f"metaworld-{metadata.version('metaworld')}" / name
 
 
 def _checksum(datas: list[bytes]) -> str:
     return hashlib.sha256(b"".join(hashlib.sha256(data).digest() for data in datas)).hexdigest()
 
 
-def _read(path: Path, task: str, benchmark_seed: int) -> tuple | None:
+def _read(path: Path, task: str, benchmark_seed: int, source: str) -> tuple | None:
     from metaworld import Task
 
     try:
         kept = json.loads(path.read_text())
+        kept.setdefault("source", "mt1")  # files kept before sources existed were MT1 draws
         datas = [base64.b64decode(text, validate=True) for text in kept["configurations"]]
-        expected = {"task": task, "benchmark_seed": benchmark_seed, "sha256": _checksum(datas)}
+        expected = {"task": task, "source": source, "benchmark_seed": benchmark_seed, "sha256": _checksum(datas)}
         problem = next((f"{key}: got {kept[key]!r}, expected {want!r}" for key, want in expected.items()
                         if kept[key] != want), None)
         if problem is None and len(datas) != NUM_CONFIGURATIONS:
@@ -97,9 +126,9 @@ def _read(path: Path, task: str, benchmark_seed: int) -> tuple | None:
     return tuple(Task(env_name=task, data=data) for data in datas)
 
 
-def _write(path: Path, task: str, benchmark_seed: int, configurations: tuple) -> None:
+def _write(path: Path, task: str, benchmark_seed: int, source: str, configurations: tuple) -> None:
     datas = [configuration.data for configuration in configurations]
-    payload = {"task": task, "benchmark_seed": benchmark_seed, "sha256": _checksum(datas),
+    payload = {"task": task, "source": source, "benchmark_seed": benchmark_seed, "sha256": _checksum(datas),
                "configurations": [base64.b64encode(data).decode() for data in datas]}
     # a name of its own and an age-based cleanup, not srtd_torchrl.atomic's temporary_sibling, whose pid test
     # knows only this machine's processes: machines that share a cache folder may draw one task at once

@@ -31,7 +31,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from srtd_torchrl.envs.metaworld_configurations import NUM_CONFIGURATIONS, task_configurations
+from srtd_torchrl.envs.metaworld_configurations import CONFIGURATIONS, NUM_CONFIGURATIONS, task_configurations
 from srtd_torchrl.envs.metaworld_models import new_metaworld_env
 from srtd_torchrl.envs.rewards import make_reward_transform
 from srtd_torchrl.errors import EnvError
@@ -57,6 +57,9 @@ class MetaWorldTaskEnv(gym.Env):
         max_episode_steps: steps after which an episode is truncated.
         reward_transform: ``"raw"``, ``"scaled"`` or ``"relative"`` (paper default).
         benchmark_seed: seed of the 50 configurations (not of the episodes).
+        configurations: ``"mt1"``, the task's own draw, or ``"benchmark"``, the configurations of the
+            suite's Meta-World benchmark (``benchmark``: ``"mt10"`` or ``"mt50"``, set by the suite).
+        benchmark: the suite's benchmark.
     """
 
     metadata = {"render_modes": []}
@@ -70,6 +73,8 @@ class MetaWorldTaskEnv(gym.Env):
         max_episode_steps: int = DEFAULT_MAX_EPISODE_STEPS,
         reward_transform: str = "relative",
         benchmark_seed: int = 0,
+        configurations: str = "mt1",
+        benchmark: str = "mt10",
     ) -> None:
         if not 0 <= task_id < num_tasks:
             raise EnvError(task, "task_id", f"got {task_id}, expected 0 <= task_id < {num_tasks}")
@@ -80,7 +85,10 @@ class MetaWorldTaskEnv(gym.Env):
         self.num_tasks = num_tasks
         self.max_episode_steps = max_episode_steps
         self.reward_transform = make_reward_transform(reward_transform)
-        self.configurations = task_configurations(task, benchmark_seed)
+        if configurations not in CONFIGURATIONS:
+            raise EnvError(task, "configurations", f"got {configurations!r}, expected one of {CONFIGURATIONS}")
+        self.configurations = task_configurations(task, benchmark_seed,
+                                                  "mt1" if configurations == "mt1" else benchmark)
 
         self._inner = new_metaworld_env(task)
         self._inner.max_path_length = max(METAWORLD_PATH_LIMIT, max_episode_steps)

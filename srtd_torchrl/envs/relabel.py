@@ -44,14 +44,16 @@ class MetaWorldRelabeller:
     Keyword Args:
         max_episode_steps: the datasets' episode length.
         benchmark_seed: seed of the 50 configurations (as at collection).
+        configurations: their source (as at collection): ``"mt1"`` or ``"benchmark"``.
     """
 
-    def __init__(self, suite: Suite, *, max_episode_steps: int, benchmark_seed: int = 0) -> None:
-        if suite.env_factory is not MetaWorldTaskEnv:
+    def __init__(self, suite: Suite, *, max_episode_steps: int, benchmark_seed: int = 0,
+                 configurations: str = "mt1") -> None:
+        if getattr(suite.env_factory, "func", suite.env_factory) is not MetaWorldTaskEnv:
             raise EnvError(f"suite {suite.name}", "env", "reward relabelling needs a Meta-World suite (mt10, mt50)")
         self.suite = suite
         self._kwargs = {"max_episode_steps": max_episode_steps, "reward_transform": "raw",
-                        "benchmark_seed": benchmark_seed}
+                        "benchmark_seed": benchmark_seed, "configurations": configurations}
         self._envs: dict[str, MetaWorldTaskEnv] = {}
 
     def _env(self, task: str) -> MetaWorldTaskEnv:

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, partial
 from typing import Any
 
 import gymnasium as gym
@@ -76,6 +76,15 @@ class Suite:
         return torch.nn.functional.one_hot(task_id.long(), self.num_tasks).to(torch.float32)
 
 
+ENV_SETTINGS = ("max_episode_steps", "reward_transform", "benchmark_seed", "configurations")
+"""The keys of ``conf/env/<suite>.yaml`` that every env of the suite is built with (where the suite has them)."""
+
+
+def env_settings(env_cfg: Any) -> dict[str, Any]:
+    """The :data:`ENV_SETTINGS` an env config has (``configurations`` is Meta-World's only)."""
+    return {key: env_cfg[key] for key in ENV_SETTINGS if key in env_cfg}
+
+
 _BUILDERS: dict[str, Callable[[], Suite]] = {}
 
 
@@ -101,7 +110,8 @@ def get_suite(name: str) -> Suite:
 def _metaworld_suite(name: str, tasks: tuple[str, ...]) -> Suite:
     from srtd_torchrl.envs.metaworld_env import MetaWorldTaskEnv
 
-    return Suite(name=name, tasks=tasks, env_factory=MetaWorldTaskEnv, observation_dim=39, action_dim=4)
+    return Suite(name=name, tasks=tasks, env_factory=partial(MetaWorldTaskEnv, benchmark=name), observation_dim=39,
+                 action_dim=4)
 
 
 def _mt50_tasks() -> tuple[str, ...]:

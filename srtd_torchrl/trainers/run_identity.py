@@ -55,6 +55,20 @@ def flat_settings(settings: DictConfig | dict[str, Any], *, skip: tuple[str, ...
     return dict(sorted(flat.items()))
 
 
+ADDED_LATER = {"env.configurations": "mt1"}  # a setting that runs recorded before it existed ran with this value
+EARLIER_VALUES = {"scale.train.normalize_observations": {False: "none"}}  # a value an earlier version wrote, now
+
+
+def in_todays_terms(recorded: dict[str, Any], current: dict[str, Any]) -> dict[str, Any]:
+    """``recorded`` settings as this version writes them: :data:`EARLIER_VALUES` renamed, and the
+    :data:`ADDED_LATER` settings that ``current`` has filled in with what runs used before them."""
+    upgraded = {key: value for key, value in ADDED_LATER.items() if key in current and key not in recorded}
+    for key, value in recorded.items():
+        renamed = EARLIER_VALUES.get(key, {})
+        upgraded[key] = renamed.get(value, value) if isinstance(value, bool | str | int | float) else value
+    return upgraded
+
+
 def run_identity(cfg: DictConfig) -> dict[str, Any]:
     """The settings that define a training run: :func:`flat_settings` of ``cfg`` less :data:`NOT_IDENTITY`."""
     return flat_settings(cfg, skip=NOT_IDENTITY)
@@ -87,7 +101,7 @@ def claim_run(cfg: DictConfig, run_dir: Path, *, updates: int) -> None:
         write_json_atomic(path, {"identity": identity, "hydra": _hydra_files(run_dir), "sessions": [session]})
         return
     record = _read(path)
-    changed = differences(record["identity"], identity)
+    changed = differences(in_todays_terms(record["identity"], identity), identity)
     if changed:
         _restore_hydra_files(run_dir, record["hydra"])
         raise SrtdError(path, None, "this folder holds a run of other settings (" + "; ".join(changed) + "); "

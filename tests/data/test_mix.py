@@ -112,7 +112,8 @@ def test_load_mix_refuses_wrong_suite_and_mismatched_dims(store):
 
 @pytest.mark.parametrize("key, value, shown", [("max_episode_steps", 30, "30"), ("behavior_source", "sac", "'sac'"),
                                                ("reward_transform", "scaled", "'scaled'"),
-                                               ("extra.benchmark_seed", 1, "1")])
+                                               ("extra.benchmark_seed", 1, "1"),
+                                               ("extra.configurations", "benchmark", "'benchmark'")])
 def test_a_mix_whose_datasets_disagree_on_what_defines_them_is_refused(tmp_path, key, value, shown):
     from srtd_torchrl.data import DatasetStore
     from tests.conftest import metadata_for, synthetic_episode
@@ -124,7 +125,8 @@ def test_a_mix_whose_datasets_disagree_on_what_defines_them_is_refused(tmp_path,
         meta = dataclasses.replace(metadata_for(task, "MR", seed=i), extra={"benchmark_seed": 0})
         if i == 3:
             field = key.removeprefix("extra.")
-            meta = dataclasses.replace(meta, **({"extra": {field: value}} if key.startswith("extra.") else {key: value}))
+            meta = dataclasses.replace(meta, **({"extra": {**meta.extra, field: value}} if key.startswith("extra.")
+                                                else {key: value}))
         store.write([synthetic_episode(5, seed=i)], meta)
     with pytest.raises(MixError, match=rf"{tasks[3]}/MR/dataset.json: {key}: got {shown}, expected .* as "
                                        rf".*{tasks[0]}/MR/dataset.json has: a mix's datasets must agree on it"):

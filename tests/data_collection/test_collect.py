@@ -142,10 +142,20 @@ def test_a_resume_under_other_settings_is_refused_and_changes_nothing(collect_cf
     assert {p: p.read_bytes() for p in work.rglob("*") if p.is_file()} == before
     assert not list((tmp_path / "data").glob("mt10/reach-v3/*/dataset.json"))
     state = json.loads((work / "state.json").read_text())
+    assert state["settings"]["env.configurations"] == "mt1"
+    state["settings"].pop("env.configurations")  # a state written before the setting existed collected on mt1
+    (work / "state.json").write_text(json.dumps(state))
+    with pytest.raises(SrtdError, match=r"env.configurations: was 'mt1', now 'benchmark'"):
+        run_collection(collect_cfg("behavior=scripted", "tasks=[reach-v3]", "env.configurations=benchmark"))
+    without_configurations = work.joinpath("state.json").read_text()
+    state = json.loads(without_configurations)
     state.pop("settings")  # a state an earlier version wrote
     (work / "state.json").write_text(json.dumps(state))
     with pytest.raises(SrtdError, match=r"state.json: settings: none recorded \(an earlier version's collection\)"):
         run_collection(collect_cfg("behavior=scripted", "tasks=[reach-v3]"))
+    (work / "state.json").write_text(without_configurations)
+    store = run_collection(collect_cfg("behavior=scripted", "tasks=[reach-v3]"))  # resumes: it collected on mt1
+    assert store.load("mt10", "reach-v3", "MR").metadata.extra["configurations"] == "mt1"
 
 
 @pytest.mark.parametrize(

@@ -142,3 +142,39 @@ def test_a_killed_writers_temporary_file_is_removed_and_a_live_ones_kept(draws, 
     os.utime(killed, (old, old))
     task_configurations("reach-v3")
     assert not killed.exists() and live.exists() and kept_file(tmp_path).exists()
+
+
+def test_benchmark_configurations_are_metaworlds_mt10_and_kept_apart_from_mt1s(monkeypatch, tmp_path):
+    monkeypatch.setenv(CACHE_VARIABLE, str(tmp_path))
+    task_configurations.cache_clear()
+    module._benchmark.cache_clear()
+    try:
+        from srtd_torchrl.envs import get_suite
+
+        env = get_suite("mt10").make_env("push-v3", configurations="benchmark", max_episode_steps=10)
+        reference = [t for t in metaworld.MT10(seed=0).train_tasks if t.env_name == "push-v3"]
+        assert [c.data for c in env.configurations] == [t.data for t in reference]
+        own = task_configurations("push-v3", 0, "mt1")
+        assert [c.data for c in own] != [t.data for t in reference]  # only reach-v3 shares MT10's
+        version = module.metadata.version("metaworld")
+        kept = sorted(p.name for p in (tmp_path / f"metaworld-{version}").iterdir())
+        assert kept == ["push-v3-mt10-seed0.json", "push-v3-seed0.json"]
+        task_configurations.cache_clear()  # read back from disk, not drawn
+        monkeypatch.setattr(module, "_benchmark", lambda *a: pytest.fail("drawn again"))
+        assert [c.data for c in task_configurations("push-v3", 0, "mt10")] == [t.data for t in reference]
+        with pytest.raises(module.EnvError, match="configurations: got 'mt11'"):
+            task_configurations("push-v3", 0, "mt11")
+        with pytest.raises(module.EnvError, match="configurations: got 'both', expected one of"):
+            get_suite("mt10").make_env("push-v3", configurations="both")
+    finally:
+        task_configurations.cache_clear()
+
+
+def test_a_file_kept_before_sources_existed_reads_as_mt1(draws, tmp_path, drawn):
+    task_configurations("reach-v3", 0)
+    task_configurations.cache_clear()
+    (path,) = tmp_path.rglob("reach-v3-seed0.json")
+    kept = json.loads(path.read_text())
+    del kept["source"]
+    path.write_text(json.dumps(kept))
+    assert [c.data for c in task_configurations("reach-v3", 0)] == [t.data for t in drawn] and len(draws) == 1

@@ -78,3 +78,26 @@ def test_srtd_train_refuses_a_changed_rerun_and_puts_hydra_s_record_back(store, 
     assert done.stderr.strip().splitlines()[-1].startswith(f"srtd-train: error: {run / RUN_FILE}: this folder holds "
                                                            "a run of other settings (seed: was 0, now 1)")
     assert contents(run / ".hydra") == hydra_record
+
+
+@pytest.mark.parametrize(("recorded", "accepted"), [
+    ({"scale.train.normalize_observations": False}, True),  # what 'none' was written as before it had a name
+    ({"scale.train.normalize_observations": True}, False),  # not 'global': that divided by max(std, 1e-3)
+    ({"env.configurations": None}, True),  # a run from before the setting existed ran on mt1
+])
+def test_a_run_recorded_by_an_earlier_version_resumes_where_its_settings_mean_todays(store, tmp_path, recorded,
+                                                                                      accepted):
+    cfg = train_cfg(store.root, "scale.train.updates.default=4", "scale.train.eval_every=0")
+    run_training(cfg, tmp_path, progress=False)
+    record = json.loads((tmp_path / RUN_FILE).read_text())
+    for key, value in recorded.items():
+        if value is None:
+            del record["identity"][key]
+        else:
+            record["identity"][key] = value
+    (tmp_path / RUN_FILE).write_text(json.dumps(record))
+    if accepted:
+        assert run_training(cfg, tmp_path, progress=False)["updates"] == 4
+    else:
+        with pytest.raises(SrtdError, match="normalize_observations: was True, now 'none'"):
+            run_training(cfg, tmp_path, progress=False)

@@ -35,6 +35,7 @@ from srtd_torchrl.data.exchange.import_checks import (
     recorded_episode_limit,
 )
 from srtd_torchrl.data.metadata import DatasetMetadata
+from srtd_torchrl.data.mix_data import configurations_of
 from srtd_torchrl.data.store import DatasetStore
 from srtd_torchrl.envs.gymnasium_ids import env_id, env_spec
 from srtd_torchrl.errors import DatasetError
@@ -122,8 +123,11 @@ def _env_spec(datasets: Sequence[Dataset]):
     if len(tasks) != 1:
         return None
     meta = datasets[0].metadata
-    return env_spec(meta.suite, meta.task, max_episode_steps=meta.max_episode_steps,
-                    reward_transform=meta.reward_transform, benchmark_seed=int(meta.extra.get("benchmark_seed", 0)))
+    kwargs = {"max_episode_steps": meta.max_episode_steps, "reward_transform": meta.reward_transform,
+              "benchmark_seed": int(meta.extra.get("benchmark_seed", 0))}
+    if meta.suite.startswith("mt"):  # Meta-World's: which configurations its episodes used
+        kwargs["configurations"] = configurations_of(meta)
+    return env_spec(meta.suite, meta.task, **kwargs)
 
 
 def _with_reset(values: np.ndarray) -> np.ndarray:
