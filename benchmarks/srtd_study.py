@@ -45,6 +45,7 @@ CELLS: dict[str, list[str]] = {
     # the baseline, and the authors' per-task z-scoring of its observations (std + 1e-3)
     "td3bc": ["method=td3bc"],
     "td3bc+norm_task": ["method=td3bc", "scale.train.normalize_observations=per_task"],
+    "td3bc+norm_global": ["method=td3bc", "scale.train.normalize_observations=global"],
     # suspect 1, the embedding budget: 3 epochs (the old Table 1 runs), 30, 300 (the paper's)
     "srtd_e3": ["method=srtd", "scale.embedding.epochs=3"],
     "srtd_e30": ["method=srtd", "scale.embedding.epochs=30"],
