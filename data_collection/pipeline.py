@@ -23,7 +23,8 @@ from omegaconf import DictConfig
 from data_collection.collect import BEHAVIORS, collect_task
 from srtd_torchrl.config import HYDRA_CONFIG_PATH
 from srtd_torchrl.config_checks import COLLECT_SETTINGS, TRAIN_SETTINGS, check_settings
-from srtd_torchrl.data import DatasetStore, MixSpec
+from srtd_torchrl.data import DatasetStore
+from srtd_torchrl.data.named_mixes import composed_mix
 from srtd_torchrl.envs import get_suite
 from srtd_torchrl.errors import SrtdError, exit_on_bad_input
 from srtd_torchrl.evaluation.summarize import summarize
@@ -38,7 +39,7 @@ def collect_mix(cfg: DictConfig) -> DatasetStore:
     if cfg.behavior not in BEHAVIORS:
         raise SrtdError("conf/run.yaml", "behavior", f"got {cfg.behavior!r}, expected one of {BEHAVIORS}")
     suite = get_suite(cfg.env.name)
-    spec = MixSpec.from_config(cfg.dataset, source=f"conf/dataset/{cfg.dataset.name}.yaml")
+    spec = composed_mix(cfg.dataset)
     store = DatasetStore(cfg.data_root)
     for task, quality in spec.assign(suite.tasks).items():
         collect_task(task, qualities=[quality], seed=int(cfg.collect_seed), suite=suite, store=store, cfg=cfg)

@@ -29,9 +29,10 @@ from srtd_torchrl.atomic import write_json_atomic
 from srtd_torchrl.conditioning import EMBEDDING_CONDITIONINGS, Conditioning, make_conditioning
 from srtd_torchrl.config import HYDRA_CONFIG_PATH
 from srtd_torchrl.config_checks import TRAIN_SETTINGS, check_settings
-from srtd_torchrl.data import DatasetStore, MixData, MixSpec, load_mix
+from srtd_torchrl.data import DatasetStore, MixData, load_mix
 from srtd_torchrl.data.buffer import memmap_buffer
 from srtd_torchrl.data.mix_data import configurations_of
+from srtd_torchrl.data.named_mixes import composed_mix
 from srtd_torchrl.data.task_rewards import TASK_REWARDS_KEY, task_rewards
 from srtd_torchrl.device import check_network_precision, resolve_device, set_flush_denormal, set_matmul_precision
 from srtd_torchrl.embedding import EmbeddingConditioning
@@ -130,7 +131,7 @@ def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> Trainin
     check_network_precision(str(cfg.method.get("precision", "fp32")), device=device,
                             where=f"conf/method/{cfg.method.name}.yaml")
     torch.manual_seed(int(cfg.seed))
-    spec = MixSpec.from_config(cfg.dataset, source=f"conf/dataset/{cfg.dataset.name}.yaml")
+    spec = composed_mix(cfg.dataset)
     gamma = cfg.method.quality.gamma if "quality" in cfg.method else 0.99
     mix = load_mix(DatasetStore(cfg.data_root), spec, suite=cfg.env.name, gamma=gamma)
     first = mix.datasets[0]

@@ -7,6 +7,9 @@ Example:
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any
+
 from omegaconf import OmegaConf
 
 from srtd_torchrl.config import config_dir
@@ -19,10 +22,19 @@ def available_mixes() -> tuple[str, ...]:
     return tuple(sorted(p.stem for p in (config_dir() / "dataset").glob("*.yaml")))
 
 
+def mix_source(name: str) -> str:
+    """Where errors about the mix ``name`` point: ``conf/dataset/<name>.yaml``."""
+    return f"conf/dataset/{name}.yaml"
+
+
 def named_mix(name: str) -> MixSpec:
     """The mix ``conf/dataset/<name>.yaml``."""
     path = config_dir() / "dataset" / f"{name}.yaml"
     if not path.is_file():
         raise MixError("conf/dataset", "name", f"no mix {name!r}, expected one of {list(available_mixes())}")
-    cfg = OmegaConf.to_container(OmegaConf.load(path), resolve=True)
-    return MixSpec.from_config(cfg, source=f"conf/dataset/{name}.yaml")
+    return MixSpec.from_config(OmegaConf.to_container(OmegaConf.load(path), resolve=True), source=mix_source(name))
+
+
+def composed_mix(dataset: Mapping[str, Any]) -> MixSpec:
+    """The mix of a composed config's ``dataset`` group (``dataset=<name>`` with its overrides)."""
+    return MixSpec.from_config(dataset, source=mix_source(str(dataset.get("name"))))
