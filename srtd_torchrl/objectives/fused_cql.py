@@ -66,11 +66,14 @@ ALPHA_PRIME_MAX = 1e6  # clamp of alpha' = exp(log_alpha'), as in the reference 
 class FusedCQLLoss(EnsembleCriticLoss):
     """CQL(H) over ``observation ++ task_context`` with a tanh-Gaussian actor and an ensemble critic.
 
-    Keyword Args:
+    Args:
         actor_network: the tanh-Gaussian policy (``make_tanh_gaussian_actor``; reads ``observation``
             and ``task_context``).
         qvalue_network: the critics over ``obs ++ context ++ action``: ``EnsembleMLP(members=2, ...)``, or
-            a ``BodyEnsemble`` of another body (``make_ensemble_qvalue`` builds either).
+            a ``BodyEnsemble`` of another body (``make_ensemble_qvalue`` builds either). Both networks
+            may be given by position, as to TorchRL's ``CQLLoss(actor, critic)``.
+
+    Keyword Args:
         num_random: ``N``, actions of each kind sampled per state for the conservative term.
         temperature: ``T`` of the log-sum-exp.
         min_q_weight: ``w``, the conservative term's weight.
@@ -89,7 +92,7 @@ class FusedCQLLoss(EnsembleCriticLoss):
     """
 
     def __init__(
-        self, *, actor_network: ProbabilisticActor, qvalue_network: EnsembleMLP | BodyEnsemble, num_random: int = 10,
+        self, actor_network: ProbabilisticActor, qvalue_network: EnsembleMLP | BodyEnsemble, *, num_random: int = 10,
         temperature: float = 1.0, min_q_weight: float = 1.0, alpha_init: float = 1.0, fixed_alpha: bool = False,
         target_entropy: str | float = "auto", with_lagrange: bool = False, lagrange_thresh: float = 5.0,
         deterministic_backup: bool = True, loss_function: str = "l2", gamma: float = 0.99, precision: str = "fp32",

@@ -55,11 +55,14 @@ REDUCTIONS = ("mean", "none")
 class FusedTD3BCLoss(EnsembleCriticLoss):
     """TD3+BC over ``observation ++ task_context`` with an ensemble critic.
 
-    Keyword Args:
+    Args:
         actor_network: the deterministic actor (``in_keys`` observation and task context,
             ``out_keys`` ``["action"]``); called on its module directly.
         qvalue_network: the critics over ``obs ++ context ++ action``: ``EnsembleMLP(members=2, ...)``, or
-            a ``BodyEnsemble`` of another body (``make_ensemble_qvalue`` builds either).
+            a ``BodyEnsemble`` of another body (``make_ensemble_qvalue`` builds either). Both networks
+            may be given by position, as to TorchRL's ``TD3BCLoss(actor, critic)``.
+
+    Keyword Args:
         bounds: action bounds for the target policy's smoothed action.
         alpha: TD3+BC's behaviour-cloning trade-off (Table 1: 2.5).
         policy_noise: target policy smoothing noise std (0.2).
@@ -72,7 +75,7 @@ class FusedTD3BCLoss(EnsembleCriticLoss):
     out_keys = ["loss_actor", "loss_qvalue", "bc_loss", "lmbd"]
 
     def __init__(
-        self, *, actor_network: TensorDictModule, qvalue_network: EnsembleMLP | BodyEnsemble,
+        self, actor_network: TensorDictModule, qvalue_network: EnsembleMLP | BodyEnsemble, *,
         bounds: tuple[float, float] = (-1.0, 1.0), alpha: float = TD3BC_ALPHA, policy_noise: float = 0.2,
         noise_clip: float = 0.5, gamma: float = 0.99, precision: str = "fp32", reduction: str = "mean",
     ) -> None:

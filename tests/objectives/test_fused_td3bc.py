@@ -105,7 +105,7 @@ def test_per_sample_losses_equal_per_sample_td3bcloss():
     torch.testing.assert_close(-meta["lmbd"] * q + bc, actor)
     torch.testing.assert_close(bc.mean(), meta["bc_loss"])
     with pytest.raises(ValueError, match="reduction: got 'sum'"):
-        FusedTD3BCLoss(actor_network=fused.actor_network, qvalue_network=fused.qvalue_network, reduction="sum")
+        FusedTD3BCLoss(fused.actor_network, fused.qvalue_network, reduction="sum")  # positional, as TorchRL's
 
 
 def torchrl_key(name: str) -> str:
