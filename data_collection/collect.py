@@ -45,7 +45,8 @@ from srtd_torchrl.trainers.run_identity import differences, flat_settings
 log = logging.getLogger("srtd-collect")
 BEHAVIORS = ("sac", "scripted")
 BUDGET_SETTINGS = ("total_steps", "checkpoint_every")  # a resumed source may change these: the data stays the same
-RECORDED_LATER = {"env.configurations": "mt1"}  # what a state.json written before the setting existed collected with
+# what a state.json written before a setting existed collected with
+RECORDED_LATER = {"env.configurations": "mt1", "scale.scripted.noise_correlation": 0.0}
 
 
 def collection_settings(cfg: DictConfig) -> dict[str, Any]:
@@ -94,7 +95,8 @@ def collect_task(task: str, *, qualities: list[str], seed: int, suite: Suite, st
                    cfg=cfg.scale[behavior], save=lambda: state.save(state_path))
         builder = DatasetBuilder(
             state=state, stream=EpisodeStream(work_dir / "stream").episodes(), make_env=make_env,
-            policy_for=_policy_factory(behavior, task, work_dir, suite.action_dim),
+            policy_for=_policy_factory(behavior, task, work_dir, suite.action_dim,
+                                       correlation=float(cfg.scale.scripted.get("noise_correlation", 0.0))),
             sizes=dict(cfg.scale.episodes), cfg=cfg.scale.datasets,
         )
         for quality in qualities:
@@ -118,10 +120,11 @@ def collect_task(task: str, *, qualities: list[str], seed: int, suite: Suite, st
                      dataset.metadata.num_episodes, dataset.metadata.num_transitions)
 
 
-def _policy_factory(behavior: str, task: str, work_dir: Path, action_dim: int) -> Callable[[PoolEntry, int], Policy]:
+def _policy_factory(behavior: str, task: str, work_dir: Path, action_dim: int, *, correlation: float = 0.0
+                    ) -> Callable[[PoolEntry, int], Policy]:
     if behavior == "sac":
         return lambda entry, seed: sac_policy(work_dir, entry, seed=seed)
-    return lambda entry, seed: scripted_policy(task, entry, action_dim=action_dim, seed=seed)
+    return lambda entry, seed: scripted_policy(task, entry, action_dim=action_dim, seed=seed, correlation=correlation)
 
 
 def _names(cfg: DictConfig, key: str, expected: str) -> list[str]:

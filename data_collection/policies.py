@@ -49,23 +49,37 @@ def scripted_expert(task: str):
 class ScriptedPolicy:
     """A scripted controller for ``task`` plus ``N(0, noise^2)`` action noise, clipped to [-1, 1].
 
+    With ``correlation`` ``rho > 0`` the noise is an AR(1) process over the policy's steps,
+    ``n_t = rho n_{t-1} + sqrt(1 - rho^2) noise eps_t``: the same spread at every step, but a
+    deviation that persists for about ``1 / (1 - rho)`` steps, as a policy's own mistakes do,
+    where i.i.d. noise changes direction every step. The collection makes a policy per episode,
+    so the process starts afresh with each one (a level's scoring runs its episodes with one).
+
     Args:
         task: a Meta-World ``-v3`` task name.
 
     Keyword Args:
         noise: standard deviation of the added noise (0: the scripted expert itself).
         seed: seed of the noise.
+        correlation: ``rho`` in [0, 1): 0 gives i.i.d. noise.
     """
 
-    def __init__(self, task: str, *, noise: float, seed: int) -> None:
+    def __init__(self, task: str, *, noise: float, seed: int, correlation: float = 0.0) -> None:
+        if not 0.0 <= correlation < 1.0:
+            raise ValueError(f"correlation: got {correlation}, expected 0 <= correlation < 1")
         self.expert = scripted_expert(task)
-        self.noise = float(noise)
+        self.noise, self.correlation = float(noise), float(correlation)
         self.rng = np.random.default_rng(seed)
+        self._previous: np.ndarray | None = None
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         action = np.asarray(self.expert(obs), dtype=np.float32)
         if self.noise > 0:
-            action = action + self.noise * self.rng.standard_normal(action.shape).astype(np.float32)
+            draw = self.noise * self.rng.standard_normal(action.shape).astype(np.float32)
+            if self.correlation and self._previous is not None:
+                draw = self.correlation * self._previous + np.sqrt(1.0 - self.correlation ** 2) * draw
+            self._previous = draw.astype(np.float32)
+            action = action + self._previous
         return np.clip(action, -1.0, 1.0)
 
 

@@ -37,11 +37,11 @@ class RandomPolicy:
         return self.rng.uniform(-1.0, 1.0, self.action_dim).astype(np.float32)
 
 
-def scripted_policy(task: str, entry: PoolEntry, *, action_dim: int, seed: int) -> Policy:
-    """The policy of a scripted pool entry."""
+def scripted_policy(task: str, entry: PoolEntry, *, action_dim: int, seed: int, correlation: float = 0.0) -> Policy:
+    """The policy of a scripted pool entry (``correlation``: its noise's AR(1) coefficient)."""
     if entry.noise is None:
         return RandomPolicy(action_dim, seed=seed)
-    return ScriptedPolicy(task, noise=entry.noise, seed=seed)
+    return ScriptedPolicy(task, noise=entry.noise, seed=seed, correlation=correlation)
 
 
 def run_scripted(
@@ -64,16 +64,20 @@ def run_scripted(
         action_dim = env.action_space.shape[0]
         for level_index in range(state.chunks, len(levels)):
             noise = levels[level_index]
+            correlation = float(cfg.noise_correlation)
+            name = "random" if noise is None else f"scripted-noise-{noise}"
+            name += f"-rho{correlation}" if correlation and noise is not None else ""
             entry = state.add(
-                name="random" if noise is None else f"scripted-noise-{noise}", kind="snapshot",
+                name=name, kind="snapshot",
                 training_step=state.num_timesteps, noise=noise, episodes_before=state.episodes,
             )
-            score = evaluate_policy(eval_env, scripted_policy(task, entry, action_dim=action_dim, seed=state.seed),
-                                    episodes=cfg.eval_episodes)
+            score = evaluate_policy(eval_env, scripted_policy(task, entry, action_dim=action_dim, seed=state.seed,
+                                                              correlation=correlation), episodes=cfg.eval_episodes)
             entry.record_score(score)
             episodes = []
             for _ in range(cfg.episodes_per_level):
-                policy = scripted_policy(task, entry, action_dim=action_dim, seed=state.seed * 100_003 + state.episodes)
+                policy = scripted_policy(task, entry, action_dim=action_dim, seed=state.seed * 100_003 + state.episodes,
+                                         correlation=correlation)
                 episode = record_episode(env, policy, behavior_id=entry.id, seed=state.seed,
                                          options={"episode_index": state.episodes})
                 episodes.append(episode)

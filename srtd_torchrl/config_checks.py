@@ -268,5 +268,6 @@ COLLECT_SETTINGS: tuple[Setting, ...] = (
     _positive("scale.scripted.episodes_per_level", int),
     _positive("scale.scripted.eval_episodes", int),
     Setting("scale.scripted.expert_success", float, low=0),  # above 1: never met, the whole budget runs
+    Setting("scale.scripted.noise_correlation", float, low=0, high=0.999),
 )
 """What ``srtd-collect`` checks first (:func:`data_collection.collect.run_collection`)."""

@@ -30,6 +30,7 @@ scripted:                        # Meta-World scripted policies + Gaussian actio
   episodes_per_level: 50
   eval_episodes: 50
   expert_success: 0.9
+  noise_correlation: 0.0         # AR(1) coefficient of the action noise over an episode's steps (0: i.i.d.)
 
 train:                           # offline agents
   updates: {default: 1000000}    # Table 1: 1M iterations, every method

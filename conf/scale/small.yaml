@@ -29,6 +29,7 @@ scripted:
   episodes_per_level: 10
   eval_episodes: 10
   expert_success: 0.9
+  noise_correlation: 0.0         # AR(1) coefficient of the action noise over an episode's steps (0: i.i.d.)
 
 train:
   updates: {default: 20000, cql: 2000, cql_torchrl: 2000}   # a CQL update costs 15-30x a TD3+BC one here: about the same wall-clock budget

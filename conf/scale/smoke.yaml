@@ -29,6 +29,7 @@ scripted:
   episodes_per_level: 2
   eval_episodes: 2
   expert_success: 0.9
+  noise_correlation: 0.0         # AR(1) coefficient of the action noise over an episode's steps (0: i.i.d.)
 
 train:
   updates: {default: 30}

@@ -180,3 +180,16 @@ def test_stream_has_every_step_once(collect_cfg):
     assert len(stream) == 400 // 50 and sum(e.batch_size[0] for e in stream) == 400
     starts = torch.stack([e["observation"][0] for e in stream])
     assert len({tuple(s.tolist()) for s in starts}) == len(stream)  # no episode recorded twice
+
+
+def test_correlated_scripted_noise_is_collected_under_its_own_names(collect_cfg, tmp_path):
+    cfg = collect_cfg("behavior=scripted", "tasks=[reach-v3]", "qualities=[MR]", "scale.scripted.noise_correlation=0.8",
+                      f"data_root={tmp_path / 'correlated'}")
+    correlated = run_collection(cfg).load("mt10", "reach-v3", "MR")
+    iid = run_collection(collect_cfg("behavior=scripted", "tasks=[reach-v3]", "qualities=[MR]")).load(
+        "mt10", "reach-v3", "MR")
+    names = {p.name for p in correlated.metadata.behavior_policies}
+    assert any(name.endswith("-rho0.8") for name in names) and "random" in names
+    assert not any("rho" in p.name for p in iid.metadata.behavior_policies)
+    rows = min(len(correlated.data), len(iid.data))
+    assert not torch.equal(correlated.data["action"][:rows], iid.data["action"][:rows])
