@@ -144,6 +144,7 @@ def test_a_resume_under_other_settings_is_refused_and_changes_nothing(collect_cf
     state = json.loads((work / "state.json").read_text())
     assert state["settings"]["env.configurations"] == "mt1"
     state["settings"].pop("env.configurations")  # a state written before the setting existed collected on mt1
+    state["settings"].pop("scale.scripted.noise_correlation")  # and with i.i.d. noise
     (work / "state.json").write_text(json.dumps(state))
     with pytest.raises(SrtdError, match=r"env.configurations: was 'mt1', now 'benchmark'"):
         run_collection(collect_cfg("behavior=scripted", "tasks=[reach-v3]", "env.configurations=benchmark"))
