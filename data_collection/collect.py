@@ -40,13 +40,11 @@ from srtd_torchrl.envs import Suite, get_suite
 from srtd_torchrl.envs.suites import env_settings
 from srtd_torchrl.errors import SrtdError, exit_on_bad_input
 from srtd_torchrl.threads import set_threads
-from srtd_torchrl.trainers.run_identity import differences, flat_settings
+from srtd_torchrl.trainers.run_identity import differences, flat_settings, in_todays_terms
 
 log = logging.getLogger("srtd-collect")
 BEHAVIORS = ("sac", "scripted")
 BUDGET_SETTINGS = ("total_steps", "checkpoint_every")  # a resumed source may change these: the data stays the same
-# what a state.json written before a setting existed collected with
-RECORDED_LATER = {"env.configurations": "mt1", "scale.scripted.noise_correlation": 0.0}
 
 
 def collection_settings(cfg: DictConfig) -> dict[str, Any]:
@@ -62,8 +60,7 @@ def _resumable(state: CollectionState, settings: dict[str, Any], path: Path) -> 
     if not state.settings:
         raise SrtdError(path, "settings", "none recorded (an earlier version's collection); finish it with that "
                         "version, or delete this work folder to collect the task again")
-    later = {key: value for key, value in RECORDED_LATER.items() if key in settings}
-    changed = differences({**later, **state.settings}, settings)
+    changed = differences(in_todays_terms(state.settings, settings), settings)
     if changed:
         raise SrtdError(path, "settings", "this task's collection was recorded under other settings ("
                         + "; ".join(changed) + "); rerun with them, or use another data_root")

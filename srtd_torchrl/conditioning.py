@@ -26,6 +26,7 @@ Example:
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from typing import Protocol
 
 import torch
@@ -50,18 +51,18 @@ class TaskContext(Protocol):
         """The step each row just took."""
 
 
-class Conditioning:
+class Conditioning(ABC):
     """The rule a conditioning follows: ``contexts`` for the data, ``online`` for evaluation."""
 
     dim: int
 
+    @abstractmethod
     def contexts(self, data: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
         """``(task_context at t, task_context at t + 1)``, ``[N, dim]`` each, for every transition of ``data``."""
-        raise NotImplementedError
 
+    @abstractmethod
     def online(self) -> TaskContext:
         """A fresh online context for evaluation."""
-        raise NotImplementedError
 
     def annotate(self, data: TensorDictBase) -> None:
         """Write ``task_context`` and ``("next", "task_context")`` into ``data`` in place."""

@@ -55,13 +55,14 @@ def flat_settings(settings: DictConfig | dict[str, Any], *, skip: tuple[str, ...
     return dict(sorted(flat.items()))
 
 
-ADDED_LATER = {"env.configurations": "mt1"}  # a setting that runs recorded before it existed ran with this value
+# a setting that runs and collections recorded before it existed ran with this value
+ADDED_LATER = {"env.configurations": "mt1", "scale.scripted.noise_correlation": 0.0}
 EARLIER_VALUES = {"scale.train.normalize_observations": {False: "none"}}  # a value an earlier version wrote, now
 
 
 def in_todays_terms(recorded: dict[str, Any], current: dict[str, Any]) -> dict[str, Any]:
-    """``recorded`` settings as this version writes them: :data:`EARLIER_VALUES` renamed, and the
-    :data:`ADDED_LATER` settings that ``current`` has filled in with what runs used before them."""
+    """``recorded`` settings (a run's or a collection's) as this version writes them: :data:`EARLIER_VALUES`
+    renamed, and the :data:`ADDED_LATER` settings that ``current`` has filled in with what was used before them."""
     upgraded = {key: value for key, value in ADDED_LATER.items() if key in current and key not in recorded}
     for key, value in recorded.items():
         renamed = EARLIER_VALUES.get(key, {})

@@ -84,6 +84,7 @@ def test_srtd_train_refuses_a_changed_rerun_and_puts_hydra_s_record_back(store, 
     ({"scale.train.normalize_observations": False}, True),  # what 'none' was written as before it had a name
     ({"scale.train.normalize_observations": True}, False),  # not 'global': that divided by max(std, 1e-3)
     ({"env.configurations": None}, True),  # a run from before the setting existed ran on mt1
+    ({"scale.scripted.noise_correlation": None}, True),  # its scale's scripted source had i.i.d. noise
 ])
 def test_a_run_recorded_by_an_earlier_version_resumes_where_its_settings_mean_todays(store, tmp_path, recorded,
                                                                                       accepted):
