@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from flops import cpu_model  # benchmarks/flops.py, beside this script
 from tqdm import tqdm
 
 from srtd_torchrl.atomic import write_text_atomic
@@ -101,13 +102,17 @@ def scores(result: dict[str, Any]) -> list[float]:
     return [per_task[task] for task in sorted(per_task)]
 
 
-def rliable_estimates(by_cell: dict[str, np.ndarray], baseline: str, reps: int) -> dict[str, dict[str, Any]]:
-    """IQM and P(cell > baseline), each with rliable's stratified-bootstrap 95% interval."""
+def rliable_estimates(by_cell: dict[str, np.ndarray], baseline: str, reps: int, seed: int = 0
+                      ) -> dict[str, dict[str, Any]]:
+    """IQM and P(cell > baseline), each with rliable's stratified-bootstrap 95% interval (seeded resamples)."""
     try:
         from rliable import library as rly
         from rliable import metrics
     except ImportError:
         raise SystemExit('srtd_study: the table needs rliable: pip install -e ".[study]"') from None
+    # rliable 1.2's StratifiedBootstrap draws its resamples from NumPy's global generator (its random_state
+    # reaches only arch's unused one), so the global generator is seeded before each estimate
+    np.random.seed(seed)
     iqm_point, iqm_interval = rly.get_interval_estimates(
         by_cell, lambda s: np.array([metrics.aggregate_iqm(s)]), reps=reps)
     out = {cell: {"iqm": float(iqm_point[cell][0]), "iqm_ci": [float(v) for v in iqm_interval[cell][:, 0]]}
@@ -115,6 +120,7 @@ def rliable_estimates(by_cell: dict[str, np.ndarray], baseline: str, reps: int) 
     pairs = {cell: (by_cell[cell], by_cell[baseline]) for cell in by_cell
              if cell != baseline and len(by_cell[cell]) and len(by_cell[baseline])}
     if pairs:
+        np.random.seed(seed)
         prob_point, prob_interval = rly.get_interval_estimates(pairs, metrics.probability_of_improvement, reps=reps)
         for cell in pairs:
             out[cell]["p_improvement"] = float(prob_point[cell])
@@ -148,7 +154,7 @@ def table(args: argparse.Namespace, mix: str) -> dict[str, Any]:
                        "embedding_epochs": rs[0]["config"]["scale"]["embedding"]["epochs"]
                        if rs[0]["config"]["method"]["conditioning"] != "one_hot" else None,
                        "train_wall_time_s": sum(r["train_wall_time_s"] for r in rs),
-                       **{k: v for k, v in estimates.get(cell, {}).items()},
+                       **estimates.get(cell, {}),
                        "diagnostics": diagnostics_summary(rs)}
     return {"mix": mix, "cells": cells}
 
@@ -159,7 +165,10 @@ def markdown(report: dict[str, Any]) -> str:
              f"seeds {report['seeds']}, {report['date']}. IQM and P(cell > {report['baseline']}) from rliable "
              f"({report['reps']} stratified-bootstrap resamples, 95% intervals); probe z: held-out task accuracy "
              "from z; copycat: R² of a_{t-1} from z.", "",
-             f"Command: `{report['command']}`", ""]
+             f"Machine: {report['machine']}. Success rates, not timings: {report['jobs']} runs at a time shared the "
+             "cores.", "", f"Command: `{report['command']}`"
+             + (" (it tabulates finished runs; the same command without --skip-train trains them)"
+                if report["tabulated_only"] else ""), ""]
     for row in report["rows"]:
         lines += [f"**{row['mix']}**", "",
                   "| cell | mean ± 95% CI | n | IQM [95% CI] | P(> baseline) [95% CI] | probe z | copycat |",
@@ -200,7 +209,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     jobs = [(mix, cell, seed) for seed in args.seeds for mix in args.mixes for cell in args.cells]
     failures = [] if args.skip_train else train_all(args, jobs)
     report = {"behavior": args.behavior, "scale": args.scale, "updates": args.updates, "alpha": args.alpha,
-              "seeds": args.seeds, "baseline": args.baseline, "reps": args.reps,
+              "seeds": args.seeds, "baseline": args.baseline, "reps": args.reps, "jobs": args.jobs,
+              "machine": f"{cpu_model()}, {usable_cores()} usable cores", "tabulated_only": args.skip_train,
               "date": datetime.date.today().isoformat(),
               "command": "python benchmarks/srtd_study.py " + " ".join(sys.argv[1:] if argv is None else argv),
               "rows": [table(args, mix) for mix in args.mixes], "failed_runs": failures}

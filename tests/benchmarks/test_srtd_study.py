@@ -79,3 +79,15 @@ def test_a_tiny_study_trains_then_tabulates(tmp_path):
     assert cells["srtd_e3"]["diagnostics"]["probe_z"] >= 0.0 and "p_improvement" in cells["srtd_e3"]
     results = json.loads((tmp_path / "out" / "me10" / "srtd_e3" / "seed1" / "results.json").read_text())
     assert results["updates"] == 20 and results["config"]["scale"]["embedding"]["epochs"] == 3
+
+
+def test_the_bootstrap_intervals_are_seeded(tmp_path):
+    for seed in range(3):
+        fake_run(tmp_path, "me10", "td3bc", seed, [10.0 * (seed + t % 3) for t in range(10)])
+        fake_run(tmp_path, "me10", "srtd_e30", seed, [5.0 * (seed + t % 4) for t in range(10)], conditioning="embedding")
+    reports = []
+    for name in ("a", "b"):
+        srtd_study.main(["--out", str(tmp_path), "--cells", "td3bc", "srtd_e30", "--skip-train", "--reps", "300",
+                         "--name", name])
+        reports.append(json.loads((tmp_path / f"{name}.json").read_text())["rows"])
+    assert reports[0] == reports[1]
