@@ -69,7 +69,7 @@ def run_dir(out: Path, mix: str, cell: str, seed: int) -> Path:
 def train_command(args: argparse.Namespace, mix: str, cell: str, seed: int) -> list[str]:
     budget = [f"scale.train.updates.default={args.updates}", f"scale.train.eval_every={args.eval_every}"]
     return [sys.executable, "-m", "srtd_torchrl.train", f"dataset={mix}", *CELLS[cell], f"seed={seed}",
-            f"scale={args.scale}", f"method.loss.alpha={args.alpha}", *budget, f"data_root={args.data_root}",
+            f"scale={args.scale}", f"method.agent.loss.alpha={args.alpha}", *budget, f"data_root={args.data_root}",
             "logger=csv", f"hydra.run.dir={run_dir(args.out, mix, cell, seed)}", *args.train_overrides]
 
 

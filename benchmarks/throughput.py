@@ -61,6 +61,7 @@ from srtd_torchrl.data.samplers import WindowSampler, episode_bounds
 from srtd_torchrl.device import has_bf16_products, resolve_device, set_flush_denormal, set_matmul_precision
 from srtd_torchrl.embedding import EmbeddingLearner
 from srtd_torchrl.errors import SrtdError
+from srtd_torchrl.stages import build_stages
 from srtd_torchrl.train import build_method
 from srtd_torchrl.versions import package_versions
 
@@ -69,15 +70,15 @@ LATENT = 4  # SRTD's agent conditions on z (appendix Table 3: latent 4)
 RESULTS = Path(__file__).resolve().parent / "results"
 VARIANTS = {  # row -> (conf/method entry, extra overrides)
     "td3bc": ("td3bc", []),
-    "td3bc:bf16": ("td3bc", ["method.precision=bf16"]),
-    "td3bc:bf16+compile": ("td3bc", ["method.precision=bf16", "method.compile=true"]),
+    "td3bc:bf16": ("td3bc", ["method.agent.precision=bf16"]),
+    "td3bc:bf16+compile": ("td3bc", ["method.agent.precision=bf16", "method.agent.compile=true"]),
     "td3bc:matmul-medium": ("td3bc", ["matmul_precision=medium"]),
     "srtd_agent": ("srtd", []),
-    "srtd_agent:bf16": ("srtd", ["method.precision=bf16"]),
+    "srtd_agent:bf16": ("srtd", ["method.agent.precision=bf16"]),
     "srtd_agent:matmul-medium": ("srtd", ["matmul_precision=medium"]),
     "td3bc_torchrl": ("td3bc_torchrl", []),
     "cql": ("cql", []),
-    "cql:bf16": ("cql", ["method.precision=bf16"]),
+    "cql:bf16": ("cql", ["method.agent.precision=bf16"]),
     "cql:matmul-medium": ("cql", ["matmul_precision=medium"]),
     "cql_torchrl": ("cql_torchrl", []),
     "cql:ftz": ("cql", ["flush_denormal=true"]),
@@ -85,17 +86,17 @@ VARIANTS = {  # row -> (conf/method entry, extra overrides)
     "cql:saturated+ftz": ("cql", ["flush_denormal=true"]),
     "cds": ("cds", []),
     "pcgrad": ("pcgrad", []),
-    "pcgrad:batched": ("pcgrad", ["method.gradient_mode=batched"]),  # whole-batch task gradients
-    "pcgrad:bf16": ("pcgrad", ["method.precision=bf16"]),
+    "pcgrad:batched": ("pcgrad", ["method.agent.gradient_mode=batched"]),  # whole-batch task gradients
+    "pcgrad:bf16": ("pcgrad", ["method.agent.precision=bf16"]),
     "pcgrad:matmul-medium": ("pcgrad", ["matmul_precision=medium"]),
     "pcgrad_torchrl": ("pcgrad_torchrl", []),
     "softmod": ("softmod", []),
-    "softmod:bf16": ("softmod", ["method.precision=bf16"]),
-    "softmod_torchrl": ("cql_torchrl", ["+body@method.body=softmod"]),
+    "softmod:bf16": ("softmod", ["method.agent.precision=bf16"]),
+    "softmod_torchrl": ("cql_torchrl", ["+body@method.agent.body=softmod"]),
     "softmod_td3bc": ("softmod_td3bc", []),
-    "softmod_td3bc:bf16": ("softmod_td3bc", ["method.precision=bf16"]),
+    "softmod_td3bc:bf16": ("softmod_td3bc", ["method.agent.precision=bf16"]),
     "softmod_td3bc:matmul-medium": ("softmod_td3bc", ["matmul_precision=medium"]),
-    "softmod_td3bc_torchrl": ("td3bc_torchrl", ["+body@method.body=softmod"]),
+    "softmod_td3bc_torchrl": ("td3bc_torchrl", ["+body@method.agent.body=softmod"]),
 }
 SRTD_EMBEDDING = {"n": 4, "latent_dim": LATENT, "skill_hidden": (256, 256, 256), "task_hidden": (256, 256)}  # srtd.yaml
 PRETRAIN_ROWS = {"srtd_pretrain": [], "srtd_pretrain:matmul-medium": ["matmul_precision=medium"]}  # row -> overrides
@@ -163,9 +164,9 @@ def build_row(name: str, data: TensorDict, batch_override: int | None, device: t
     set_matmul_precision(cfg.matmul_precision, device=device, where="benchmarks/throughput.py", key=name)
     if name in PRETRAIN_ROWS:
         batch = batch_override or int(cfg.scale.embedding.batch_size)
-        learner = EmbeddingLearner(observation_dim=OBS, action_dim=ACT, n=int(cfg.method.n),
-                                   **cfg.method.embedding).to(device)
-        buffer = window_buffer(data, batch=batch, n=int(cfg.method.n))
+        stage = build_stages(cfg.method)["embedding"]
+        learner = EmbeddingLearner(observation_dim=OBS, action_dim=ACT, n=stage.n, **stage.learner).to(device)
+        buffer = window_buffer(data, batch=batch, n=learner.n)
         return learner.update, on_device(buffer.sample, device), batch
     batch = batch_override or int(cfg.scale.train.batch_size)
     if name in PLAIN_ROWS:

@@ -1,12 +1,12 @@
 """Type, range and choice checks of a composed config, before any work starts.
 
-Hydra types an override by its look: ``method.loss.alpha=abc`` arrives as a string and
+Hydra types an override by its look: ``method.agent.loss.alpha=abc`` arrives as a string and
 ``seed=-3`` as a negative integer. Unchecked, such a value fails as a traceback deep in
 training or collection, after the data is loaded or the embedding pre-trained, or does not fail
 at all (a negative ``alpha`` trains an actor that minimizes Q). Each :class:`Setting` names a
 key of the composed config, the kind of value it takes and its range; :func:`check_settings`
 raises an :class:`~srtd_torchrl.errors.SrtdError` for the first one that does not hold, naming
-the config file of the key's group (``conf/method/td3bc.yaml: loss.alpha: got 'abc', expected
+the config file of the key's group (``conf/method/td3bc.yaml: agent.loss.alpha: got 'abc', expected
 a number >= 0``). A key the config does not have (another method's) is not checked.
 
 Example:
@@ -28,7 +28,6 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from srtd_torchrl.conditioning import CONDITIONINGS
 from srtd_torchrl.embedding.imaginary import MODES as IMAGINARY_MODES
-from srtd_torchrl.embedding.stage import QUALITY_ESTIMATES
 from srtd_torchrl.envs.metaworld_configurations import CONFIGURATIONS
 from srtd_torchrl.envs.rewards import REWARD_TRANSFORMS
 from srtd_torchrl.errors import SrtdError
@@ -182,61 +181,59 @@ TRAIN_SETTINGS: tuple[Setting, ...] = (
     _positive("scale.embedding.checkpoint_every", int),
     _positive("scale.embedding.log_every", int),
     _positive("scale.embedding.hca_steps", int),
-    _widths("method.hidden"),
-    _positive("method.lr"),
-    _positive("method.actor_lr"),
-    _positive("method.critic_lr"),
-    _fraction("method.gamma"),
-    Setting("method.tau", float, low=0, high=1, above_low=True),
-    _positive("method.policy_delay", int),
-    Setting("method.compile", bool),
-    Setting("method.percentile", float, low=0, high=100),
-    _positive("method.n", int),
+    _widths("method.agent.hidden"),
+    _positive("method.agent.lr"),
+    _positive("method.agent.actor_lr"),
+    _positive("method.agent.critic_lr"),
+    _fraction("method.agent.gamma"),
+    Setting("method.agent.tau", float, low=0, high=1, above_low=True),
+    _positive("method.agent.policy_delay", int),
+    Setting("method.agent.compile", bool),
+    Setting("method.agent.percentile", float, low=0, high=100),
+    _positive("method.stages.embedding.n", int),
     Setting("method.conditioning", str, choices=CONDITIONINGS),
-    Setting("method.precision", str, choices=tuple(PRECISIONS)),
-    Setting("method.gradient_mode", str, choices=TD3BC_GRADIENT_MODES),
-    Setting("method.seed", int, low=0),
-    Setting("method.relabel", bool),
-    _positive("method.body.layers", int),
-    _positive("method.body.modules", int),
-    _positive("method.body.hidden", int),
-    _positive("method.body.representation", int),
-    Setting("method.loss.bounds", float, each=True, length=2),
-    Setting("method.loss.loss_function", str, choices=DISTANCE_LOSSES),
-    Setting("method.loss.alpha", float, low=0),
-    Setting("method.loss.policy_noise", float, low=0),
-    Setting("method.loss.noise_clip", float, low=0),
-    _positive("method.loss.num_random", int),
-    _positive("method.loss.temperature"),
-    Setting("method.loss.min_q_weight", float, low=0),
-    Setting("method.loss.fixed_alpha", bool),
-    _positive("method.loss.alpha_init"),
-    Setting("method.loss.with_lagrange", bool),
-    Setting("method.loss.lagrange_thresh", float),
-    Setting("method.loss.deterministic_backup", bool),
-    Setting("method.loss.max_q_backup", bool),
-    _positive("method.loss.chunk_rows", int),
-    _positive("method.embedding.latent_dim", int),
-    _widths("method.embedding.skill_hidden"),
-    _widths("method.embedding.task_hidden"),
-    _positive("method.embedding.lr"),
-    Setting("method.embedding.weight_decay", float, low=0),
-    Setting("method.embedding.mmd_weight", float, low=0),
-    Setting("method.embedding.sr_weight", float, low=0),
-    Setting("method.embedding.kernel", str, choices=KERNELS),
-    _positive("method.embedding.kernel_scale"),
-    Setting("method.embedding.residual_task_decoder", bool),
-    Setting("method.quality.estimate", str, choices=QUALITY_ESTIMATES),
-    _fraction("method.quality.gamma"),
-    Setting("method.quality.normalize", bool),
-    Setting("method.imaginary.mode", str, choices=IMAGINARY_MODES),
-    Setting("method.imaginary.amount", float, low=0, high=1, above_low=True),
-    Setting("method.imaginary.noise_std", float, low=0),
-    _positive("method.imaginary.rollout_steps", int),
-    _widths("method.hca.hidden"),
-    _positive("method.hca.steps", int),
-    _positive("method.hca.batch_size", int),
-    _positive("method.hca.lr"),
+    Setting("method.agent.precision", str, choices=tuple(PRECISIONS)),
+    Setting("method.agent.gradient_mode", str, choices=TD3BC_GRADIENT_MODES),
+    Setting("method.agent.seed", int, low=0),
+    _positive("method.agent.body.layers", int),
+    _positive("method.agent.body.modules", int),
+    _positive("method.agent.body.hidden", int),
+    _positive("method.agent.body.representation", int),
+    Setting("method.agent.loss.bounds", float, each=True, length=2),
+    Setting("method.agent.loss.loss_function", str, choices=DISTANCE_LOSSES),
+    Setting("method.agent.loss.alpha", float, low=0),
+    Setting("method.agent.loss.policy_noise", float, low=0),
+    Setting("method.agent.loss.noise_clip", float, low=0),
+    _positive("method.agent.loss.num_random", int),
+    _positive("method.agent.loss.temperature"),
+    Setting("method.agent.loss.min_q_weight", float, low=0),
+    Setting("method.agent.loss.fixed_alpha", bool),
+    _positive("method.agent.loss.alpha_init"),
+    Setting("method.agent.loss.with_lagrange", bool),
+    Setting("method.agent.loss.lagrange_thresh", float),
+    Setting("method.agent.loss.deterministic_backup", bool),
+    Setting("method.agent.loss.max_q_backup", bool),
+    _positive("method.agent.loss.chunk_rows", int),
+    _positive("method.stages.embedding.latent_dim", int),
+    _widths("method.stages.embedding.skill_hidden"),
+    _widths("method.stages.embedding.task_hidden"),
+    _positive("method.stages.embedding.lr"),
+    Setting("method.stages.embedding.weight_decay", float, low=0),
+    Setting("method.stages.embedding.mmd_weight", float, low=0),
+    Setting("method.stages.embedding.sr_weight", float, low=0),
+    Setting("method.stages.embedding.kernel", str, choices=KERNELS),
+    _positive("method.stages.embedding.kernel_scale"),
+    Setting("method.stages.embedding.residual_task_decoder", bool),
+    _fraction("method.stages.quality.gamma"),
+    Setting("method.stages.quality.normalize", bool),
+    Setting("method.stages.imaginary.mode", str, choices=IMAGINARY_MODES),
+    Setting("method.stages.imaginary.amount", float, low=0, high=1, above_low=True),
+    Setting("method.stages.imaginary.noise_std", float, low=0),
+    _positive("method.stages.imaginary.rollout_steps", int),
+    _widths("method.stages.quality.hidden"),
+    _positive("method.stages.quality.steps", int),
+    _positive("method.stages.quality.batch_size", int),
+    _positive("method.stages.quality.lr"),
 )
 """What ``srtd-train`` checks first (:func:`srtd_torchrl.train.prepare`)."""
 

@@ -1,8 +1,10 @@
 """``srtd-train``: train one offline agent on a dataset mix, evaluate it, write ``results.json``.
 
-Reads top to bottom: the mix from the store, the task conditioning, the replay buffer, the
-method (``conf/method``: networks, TorchRL loss, update rule), the logger, the evaluator, then
-the resumable training loop and a final evaluation.
+Reads top to bottom, like TorchRL's sota scripts: check the settings, load the mix, run the
+method's stages (``conf/method/<name>.yaml``'s ``stages``: the embedding pre-training, CDS's task
+rewards, SRTD+ID's imagined transitions), write the task conditioning into the data, build the
+replay buffer, the agent (``method.agent``: networks, TorchRL loss, update rule) and the
+evaluator, then the resumable training loop and a final evaluation.
 
 Examples::
 
@@ -13,7 +15,7 @@ Examples::
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -26,25 +28,16 @@ from torchrl.data import TensorDictReplayBuffer
 from torchrl.record.loggers import get_logger
 
 from srtd_torchrl.atomic import write_json_atomic
-from srtd_torchrl.conditioning import EMBEDDING_CONDITIONINGS, Conditioning, make_conditioning
+from srtd_torchrl.conditioning import Conditioning, make_conditioning
 from srtd_torchrl.config import HYDRA_CONFIG_PATH
 from srtd_torchrl.config_checks import TRAIN_SETTINGS, check_settings
 from srtd_torchrl.data import DatasetStore, MixData, load_mix
 from srtd_torchrl.data.buffer import memmap_buffer
 from srtd_torchrl.data.mix_data import configurations_of
 from srtd_torchrl.data.named_mixes import composed_mix
-from srtd_torchrl.data.task_rewards import TASK_REWARDS_KEY, task_rewards
 from srtd_torchrl.device import check_network_precision, resolve_device, set_flush_denormal, set_matmul_precision
 from srtd_torchrl.embedding import EmbeddingConditioning
-from srtd_torchrl.embedding.diagnostics import embedding_diagnostics
-from srtd_torchrl.embedding.imaginary import imaginary_demonstrations, with_imagined
-from srtd_torchrl.embedding.imagination_quality import (
-    ImaginationQuality,
-    imagination_quality,
-    warn_of_poor_imagination,
-)
 from srtd_torchrl.embedding.online_diagnostics import RecordingContext, online_embedding_report
-from srtd_torchrl.embedding.stage import run_embedding_stage
 from srtd_torchrl.envs import available_suites
 from srtd_torchrl.envs.suites import env_settings
 from srtd_torchrl.errors import MixError, SrtdError, exit_on_bad_input
@@ -52,6 +45,7 @@ from srtd_torchrl.evaluation import SuiteEvaluator
 from srtd_torchrl.folder_lock import FolderLock
 from srtd_torchrl.methods import OfflineMethod
 from srtd_torchrl.modules import TASK_CONTEXT, ObservationNormalizer, make_normalizer
+from srtd_torchrl.stages import StageContext, build_stages, run_stages
 from srtd_torchrl.threads import set_threads
 from srtd_torchrl.trainers import OfflineTrainer
 from srtd_torchrl.trainers.run_identity import claim_run
@@ -59,12 +53,12 @@ from srtd_torchrl.versions import package_versions
 
 RESULTS = "results.json"
 ONE_HOT_LED = ("one_hot", "one_hot_embedding")  # conditionings whose context starts with the one-hot id
-PIPELINE_KEYS = ("name", "conditioning", "n", "embedding", "quality", "imaginary", "hca", "relabel")
 
 
 @dataclass
 class TrainingSetup:
-    """Everything a run is built from, before the first update."""
+    """Everything a run is built from, before the first update; ``stage_report`` is what the stages add to
+    ``results.json``."""
 
     mix: MixData
     conditioning: Conditioning
@@ -75,10 +69,7 @@ class TrainingSetup:
     device: torch.device
     threads: int
     zero_shot: SuiteEvaluator | None = None
-    imagined: int = 0
-    imagination: ImaginationQuality | None = None
-    embedding_diagnostics: dict[str, Any] | None = None
-    embedding_stage: dict[str, Any] | None = None
+    stage_report: dict[str, Any] = field(default_factory=dict)
 
 
 def updates_for(cfg: DictConfig) -> int:
@@ -87,53 +78,36 @@ def updates_for(cfg: DictConfig) -> int:
     return int(budget.get(cfg.method.name, budget.default))
 
 
+METHOD_KEYS = ("name", "conditioning", "stages", "agent")  # a method config's top level
+
+
+def check_method_keys(method: DictConfig) -> None:
+    """A method config has only :data:`METHOD_KEYS` at its top: an agent's setting put beside them (as the
+    layout before ``agent`` and ``stages`` had it) would be silently ignored."""
+    for key in method:
+        if key not in METHOD_KEYS:
+            raise SrtdError(f"conf/method/{method.name}.yaml", str(key), f"not a key of a method (expected "
+                            f"{', '.join(METHOD_KEYS)}); the agent's settings go under agent (method.agent.{key}), "
+                            "a stage's under stages.<stage>")
+
+
 def build_method(cfg: DictConfig, *, observation_dim: int, context_dim: int, action_dim: int,
                  normalizer: ObservationNormalizer | None) -> OfflineMethod:
-    """Instantiate ``conf/method`` (its ``_target_``, with its ``loss`` as a partial)."""
-    spec = OmegaConf.to_container(cfg.method, resolve=True)
-    for key in PIPELINE_KEYS:  # read by the pipeline, not by the agent
-        spec.pop(key, None)
+    """Instantiate ``method.agent`` (its ``_target_``, with its ``loss`` as a partial)."""
+    spec = OmegaConf.to_container(cfg.method.agent, resolve=True)
     try:
         return hydra.utils.instantiate(spec, observation_dim=observation_dim, context_dim=context_dim,
                                        action_dim=action_dim, normalizer=normalizer, _convert_="all")
     except InstantiationException as err:
         if isinstance(err.__cause__, ValueError):  # a setting the method or its loss refused
-            raise SrtdError(f"conf/method/{cfg.method.name}.yaml", "method", str(err.__cause__)) from None
+            raise SrtdError(f"conf/method/{cfg.method.name}.yaml", "agent", str(err.__cause__)) from None
         raise
 
 
-def check_conditioning(cfg: DictConfig) -> None:
-    """The method's conditioning fits its stages and the normalization asked for."""
-    where, conditioning = f"conf/method/{cfg.method.name}.yaml", cfg.method.conditioning
-    if conditioning in EMBEDDING_CONDITIONINGS and "embedding" not in cfg.method:
-        raise SrtdError(where, "conditioning", f"got {conditioning!r}, which needs an embedding stage this method "
-                        "lacks; expected 'one_hot' (or use te, srtd, srtd_id, srtd_hca)")
-    if cfg.method.get("relabel") and conditioning != "one_hot":
-        raise SrtdError(where, "conditioning", f"got {conditioning!r}, expected 'one_hot' (relabelled transitions "
-                        "take the one-hot context of their new task)")
-    if cfg.method.get("imaginary") and conditioning != "embedding":
-        raise SrtdError(where, "conditioning", f"got {conditioning!r}, expected 'embedding' (imaginary "
-                        "demonstrations carry the z they were imagined from as their context)")
-    if cfg.scale.train.normalize_observations == "per_task" and conditioning not in ONE_HOT_LED:
-        raise SrtdError(f"conf/scale/{cfg.scale.name}.yaml", "train.normalize_observations",
-                        f"'per_task' picks each task's statistics by the one-hot id, which conditioning "
-                        f"{conditioning!r} does not give the agent; expected 'none' or 'global', or a conditioning "
-                        f"in {ONE_HOT_LED}")
-
-
-def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> TrainingSetup:
-    """Load and check everything (and run an embedding method's embedding stage) before the agent."""
-    check_settings(cfg, TRAIN_SETTINGS, root="conf/train.yaml")
-    threads = set_threads(cfg.threads)
-    set_flush_denormal(bool(cfg.flush_denormal))  # threads inherit it only if set before they start: first thing
-    device = resolve_device(str(cfg.device))
-    set_matmul_precision(str(cfg.matmul_precision), device=device)
-    check_network_precision(str(cfg.method.get("precision", "fp32")), device=device,
-                            where=f"conf/method/{cfg.method.name}.yaml")
-    torch.manual_seed(int(cfg.seed))
-    spec = composed_mix(cfg.dataset)
-    gamma = cfg.method.quality.gamma if "quality" in cfg.method else 0.99
-    mix = load_mix(DatasetStore(cfg.data_root), spec, suite=cfg.env.name, gamma=gamma)
+def load_checked_mix(cfg: DictConfig) -> MixData:
+    """The run's mix from the store, refused where it was collected at another episode length or on other
+    configurations than the env evaluates on."""
+    mix = load_mix(DatasetStore(cfg.data_root), composed_mix(cfg.dataset), suite=cfg.env.name)
     first = mix.datasets[0]
     if first.metadata.max_episode_steps != cfg.env.max_episode_steps:
         raise SrtdError(first.path / "dataset.json", "max_episode_steps",
@@ -143,41 +117,55 @@ def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> Trainin
         raise SrtdError(first.path / "dataset.json", "extra.configurations",
                         f"{configurations_of(first.metadata)!r}, but env.configurations is "
                         f"{cfg.env.configurations!r} (evaluate on the configurations the data was collected on)")
-    if cfg.zero_shot is not None and cfg.zero_shot not in available_suites():  # before the embedding stage
-        raise SrtdError("conf/train.yaml", "zero_shot",
-                        f"got {cfg.zero_shot!r}, expected null or one of {list(available_suites())}")
-    if cfg.zero_shot and cfg.method.conditioning != "embedding":
-        raise SrtdError("conf/train.yaml", "zero_shot", f"{cfg.method.name} conditions on {cfg.method.conditioning}, "
-                        "which needs task ids that unseen tasks do not have; use conditioning 'embedding' (te, srtd, "
-                        "srtd_id, srtd_hca)")
-    check_conditioning(cfg)
     batch_size = int(cfg.scale.train.batch_size)
     if batch_size > mix.data.batch_size[0]:
-        raise MixError(spec.source, "batch_size", f"got {batch_size}, expected 1..{mix.data.batch_size[0]} "
+        raise MixError(mix.spec.source, "batch_size", f"got {batch_size}, expected 1..{mix.data.batch_size[0]} "
                        "(the number of transitions in the mix)")
+    return mix
+
+
+def check_evaluation(cfg: DictConfig) -> None:
+    """The zero-shot suite exists and the method can meet unseen tasks; per-task normalization has the task id."""
+    if cfg.zero_shot is not None and cfg.zero_shot not in available_suites():
+        raise SrtdError("conf/train.yaml", "zero_shot",
+                        f"got {cfg.zero_shot!r}, expected null or one of {list(available_suites())}")
+    conditioning = cfg.method.conditioning
+    if cfg.zero_shot and conditioning != "embedding":
+        raise SrtdError("conf/train.yaml", "zero_shot", f"{cfg.method.name} conditions on {conditioning}, "
+                        "which needs task ids that unseen tasks do not have; use conditioning 'embedding' (te, srtd, "
+                        "srtd_id, srtd_hca)")
+    if cfg.scale.train.normalize_observations == "per_task" and conditioning not in ONE_HOT_LED:
+        raise SrtdError(f"conf/scale/{cfg.scale.name}.yaml", "train.normalize_observations",
+                        f"'per_task' picks each task's statistics by the one-hot id, which conditioning "
+                        f"{conditioning!r} does not give the agent; expected 'none' or 'global', or a conditioning "
+                        f"in {ONE_HOT_LED}")
+
+
+def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> TrainingSetup:
+    """Check and load everything, run the method's stages, and build the agent and its evaluators."""
+    check_settings(cfg, TRAIN_SETTINGS, root="conf/train.yaml")
+    check_method_keys(cfg.method)
+    threads = set_threads(cfg.threads)
+    set_flush_denormal(bool(cfg.flush_denormal))  # threads inherit it only if set before they start: first thing
+    device = resolve_device(str(cfg.device))
+    set_matmul_precision(str(cfg.matmul_precision), device=device)
+    check_network_precision(str(cfg.method.agent.get("precision", "fp32")), device=device,
+                            where=f"conf/method/{cfg.method.name}.yaml")
+    torch.manual_seed(int(cfg.seed))
+    mix = load_checked_mix(cfg)
+    check_evaluation(cfg)
+    stages = build_stages(cfg.method)
     claim_run(cfg, run_dir, updates=updates_for(cfg))  # the last check: every stage after it writes into run_dir
-    embedding, stage, diagnostics = None, None, None
-    if cfg.method.conditioning in EMBEDDING_CONDITIONINGS:
-        stage = run_embedding_stage(cfg, mix, run_dir / "embedding", progress=progress, device=device)
-        embedding = stage.conditioning
-    conditioning = make_conditioning(cfg.method.conditioning, num_tasks=mix.suite.num_tasks, embedding=embedding,
-                                     data=mix.data)
+
+    context = StageContext(mix=mix, data=mix.data, seed=int(cfg.seed), device=device, scale=cfg.scale, env=cfg.env,
+                           progress=progress, log=bool(cfg.logger.backend))
+    run_stages(stages, context, run_dir, after_conditioning=False)
+    conditioning = make_conditioning(cfg.method.conditioning, num_tasks=mix.suite.num_tasks,
+                                     embedding=context.embedding, data=mix.data)
     conditioning.annotate(mix.data)
-    if embedding is not None:  # what z carries, before the agent relies on it
-        z = mix.data.get(TASK_CONTEXT) if conditioning is embedding else embedding.contexts(mix.data)[0]
-        diagnostics = embedding_diagnostics(mix.data, z=z, seed=int(cfg.seed))
-    if cfg.method.get("relabel"):
-        mix.data.set(TASK_REWARDS_KEY, task_rewards(mix, benchmark_seed=int(cfg.env.benchmark_seed),
-                                                    configurations=str(cfg.env.get("configurations", "mt1")),
-                                                    progress=progress))
-    data, imagined, imagination = mix.data, None, None
-    if cfg.method.get("imaginary"):
-        imagined = imaginary_demonstrations(data, embedding.learner, seed=int(cfg.seed), **cfg.method.imaginary)
-        imagination = imagination_quality(data, embedding.learner, seed=int(cfg.seed))
-        warn_of_poor_imagination(imagination, embedding_epochs=int(cfg.scale.embedding.epochs),
-                                 sr_weight=float(cfg.method.embedding.sr_weight))
-        data = with_imagined(data, imagined)
-    buffer = memmap_buffer(data, batch_size=batch_size, seed=int(cfg.seed))
+    run_stages(stages, context, run_dir, after_conditioning=True)
+
+    buffer = memmap_buffer(context.data, batch_size=int(cfg.scale.train.batch_size), seed=int(cfg.seed))
     normalizer = make_normalizer(str(cfg.scale.train.normalize_observations), observation=mix.data["observation"],
                                  task_id=mix.data["task_id"], num_tasks=mix.suite.num_tasks)
     method = build_method(cfg, observation_dim=mix.observation_dim, context_dim=conditioning.dim,
@@ -190,16 +178,17 @@ def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> Trainin
         zero_shot = SuiteEvaluator(cfg.zero_shot, env_kwargs=env_kwargs, seed=int(cfg.seed),
                                    episodes_per_task=int(cfg.scale.train.eval_episodes), progress=progress)
     return TrainingSetup(mix, conditioning, buffer, method, evaluator, updates_for(cfg), device, threads, zero_shot,
-                         0 if imagined is None else imagined.batch_size[0], imagination, diagnostics,
-                         None if stage is None else stage.summary)
+                         context.report)
 
 
 def method_label(cfg: DictConfig, overrides: list[str]) -> str:
-    """The method's name plus its command-line ``method.*`` overrides, e.g. ``srtd[n=8]``.
+    """The method's name plus its command-line ``method.*`` overrides, less the ``agent.`` or ``stages.`` that
+    starts them, e.g. ``srtd[embedding.n=8]`` for ``method.stages.embedding.n=8``.
 
-    ``srtd-summarize`` groups runs by this label, so a sweep over ``method.n`` gives one column per ``n``.
+    ``srtd-summarize`` groups runs by this label, so a sweep over ``n`` gives one column per ``n``.
     """
     changed = sorted(o.split("method.", 1)[1] for o in overrides if o.lstrip("+~").startswith("method."))
+    changed = [c.removeprefix("agent.").removeprefix("stages.") for c in changed]
     return f"{cfg.method.name}[{','.join(changed)}]" if changed else str(cfg.method.name)
 
 
@@ -269,10 +258,7 @@ def _train_and_evaluate(cfg: DictConfig, run_dir: Path, *, progress: bool, label
         "behavior_sources": sorted({d.metadata.behavior_source for d in setup.mix.datasets}),
         **final.as_dict(),
         "headline": headline(final, setup.mix),
-        "imagined_transitions": setup.imagined,
-        "imagination_quality": None if setup.imagination is None else setup.imagination.as_dict(),
-        "embedding_diagnostics": setup.embedding_diagnostics,
-        "embedding_stage": setup.embedding_stage,
+        **setup.stage_report,  # embedding_stage, embedding_diagnostics, imagination_quality, ...
         "online_embedding": online_embedding,
         "updates": outcome.updates,
         "resumed_from": outcome.resumed_from,

@@ -63,5 +63,5 @@ def test_the_quickstart_is_td3bc_on_scripted_me_data_at_its_cpu_alpha():
         cfg = compose("run", overrides=["+experiment=quickstart"])
         paper = compose("run", overrides=["method=td3bc"])
     assert (cfg.method.name, cfg.dataset.name, cfg.scale.name, cfg.behavior) == ("td3bc", "me10", "small", "scripted")
-    assert cfg.method.loss.alpha == 0.25 and paper.method.loss.alpha == 2.5
+    assert cfg.method.agent.loss.alpha == 0.25 and paper.method.agent.loss.alpha == 2.5
     assert cfg.scale.train.updates.default == 10000 and cfg.data_root == "data/quickstart"

@@ -80,32 +80,32 @@ def test_every_numeric_or_boolean_setting_of_the_shipped_configs_is_checked():
 
 
 @pytest.mark.parametrize(("overrides", "message"), [
-    (["method.loss.alpha=abc"], "conf/method/td3bc.yaml: loss.alpha: got 'abc', expected a number >= 0"),
-    (["method.loss.alpha=-1"], "conf/method/td3bc.yaml: loss.alpha: got -1, expected a number >= 0"),
-    (["method.loss.alpha=nan"], "conf/method/td3bc.yaml: loss.alpha: got nan, expected a number >= 0"),
+    (["method.agent.loss.alpha=abc"], "conf/method/td3bc.yaml: agent.loss.alpha: got 'abc', expected a number >= 0"),
+    (["method.agent.loss.alpha=-1"], "conf/method/td3bc.yaml: agent.loss.alpha: got -1, expected a number >= 0"),
+    (["method.agent.loss.alpha=nan"], "conf/method/td3bc.yaml: agent.loss.alpha: got nan, expected a number >= 0"),
     (["seed=-3"], "conf/train.yaml: seed: got -3, expected an integer >= 0"),
     (["flush_denormal=yes"], "conf/train.yaml: flush_denormal: got 'yes', expected true or false"),
     (["scale.train.batch_size=-1"], "conf/scale/smoke.yaml: train.batch_size: got -1, expected an integer >= 1"),
     (["scale.train.updates.default=1.5"],
      "conf/scale/smoke.yaml: train.updates.default: got 1.5, expected an integer >= 0"),
-    (["method=srtd", "method.hidden=[16,0]"],
-     "conf/method/srtd.yaml: hidden: got [16, 0], expected a list, each element an integer >= 1"),
-    (["method=cql", "method.tau=0"], "conf/method/cql.yaml: tau: got 0, expected a number in (0, 1]"),
-    (["method=cql", "method.loss.num_random=true"],
-     "conf/method/cql.yaml: loss.num_random: got True, expected an integer >= 1"),
-    (["method=srtd_id", "method.imaginary.amount=2"],
-     "conf/method/srtd_id.yaml: imaginary.amount: got 2, expected a number in (0, 1]"),
-    (["method=srtd", "method.embedding.kernel=gauss"],
-     "conf/method/srtd.yaml: embedding.kernel: got 'gauss', expected one of 'imq', 'rbf'"),
-    (["method=srtd_id", "method.imaginary.mode=real"],  # was reported only after the embedding pre-training
-     "conf/method/srtd_id.yaml: imaginary.mode: got 'real', expected one of 'paper', 'authors'"),
-    (["method=td3bc_torchrl", "method.loss.loss_function=huber"],
-     "conf/method/td3bc_torchrl.yaml: loss.loss_function: got 'huber', expected one of 'l2', 'l1', 'smooth_l1'"),
-    (["method.loss.bounds=[1]"],
-     "conf/method/td3bc.yaml: loss.bounds: got [1], expected a list of 2, each element a number"),
+    (["method=srtd", "method.agent.hidden=[16,0]"],
+     "conf/method/srtd.yaml: agent.hidden: got [16, 0], expected a list, each element an integer >= 1"),
+    (["method=cql", "method.agent.tau=0"], "conf/method/cql.yaml: agent.tau: got 0, expected a number in (0, 1]"),
+    (["method=cql", "method.agent.loss.num_random=true"],
+     "conf/method/cql.yaml: agent.loss.num_random: got True, expected an integer >= 1"),
+    (["method=srtd_id", "method.stages.imaginary.amount=2"],
+     "conf/method/srtd_id.yaml: stages.imaginary.amount: got 2, expected a number in (0, 1]"),
+    (["method=srtd", "method.stages.embedding.kernel=gauss"],
+     "conf/method/srtd.yaml: stages.embedding.kernel: got 'gauss', expected one of 'imq', 'rbf'"),
+    (["method=srtd_id", "method.stages.imaginary.mode=real"],  # was reported only after the embedding pre-training
+     "conf/method/srtd_id.yaml: stages.imaginary.mode: got 'real', expected one of 'paper', 'authors'"),
+    (["method=td3bc_torchrl", "method.agent.loss.loss_function=huber"],
+     "conf/method/td3bc_torchrl.yaml: agent.loss.loss_function: got 'huber', expected one of 'l2', 'l1', 'smooth_l1'"),
+    (["method.agent.loss.bounds=[1]"],
+     "conf/method/td3bc.yaml: agent.loss.bounds: got [1], expected a list of 2, each element a number"),
     (["env.reward_transform=sparse"],
      "conf/env/mt10.yaml: reward_transform: got 'sparse', expected one of 'raw', 'scaled', 'relative'"),
-    (["method=srtd_hca", "scale.embedding.hca_steps=0"],  # reaches hca.steps by interpolation: both are reported
+    (["method=srtd_hca", "scale.embedding.hca_steps=0"],  # reaches stages.quality.steps by interpolation: both are reported
      "conf/scale/smoke.yaml: embedding.hca_steps: got 0, expected an integer >= 1"),
 ])
 def test_a_bad_training_value_fails_before_the_data_is_read(tmp_path, overrides, message):
@@ -117,8 +117,8 @@ def test_a_bad_training_value_fails_before_the_data_is_read(tmp_path, overrides,
 
 
 def test_an_interpolated_value_is_checked_where_it_lands():
-    cfg = composed("train", "method=srtd_hca", "method.hca.steps=${seed}", "seed=0")
-    with pytest.raises(SrtdError, match=r"^conf/method/srtd_hca.yaml: hca.steps: got 0, expected an integer >= 1$"):
+    cfg = composed("train", "method=srtd_hca", "method.stages.quality.steps=${seed}", "seed=0")
+    with pytest.raises(SrtdError, match=r"^conf/method/srtd_hca.yaml: stages.quality.steps: got 0, expected an integer >= 1$"):
         check_settings(cfg, TRAIN_SETTINGS, root="conf/train.yaml")
 
 

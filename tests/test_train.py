@@ -23,10 +23,10 @@ def store(tmp_path_factory):
     return synthetic_mt10_store(tmp_path_factory.mktemp("store"))
 
 
-SMALL = {"td3bc": [], "td3bc_torchrl": [], "cql": ["method.loss.num_random=2"], "cql_torchrl": ["method.loss.num_random=2"],
+SMALL = {"td3bc": [], "td3bc_torchrl": [], "cql": ["method.agent.loss.num_random=2"], "cql_torchrl": ["method.agent.loss.num_random=2"],
          "pcgrad": [], "pcgrad_torchrl": [],
-         "softmod": ["method.body.hidden=32", "method.body.representation=16", "method.loss.num_random=2"],
-         "softmod_td3bc": ["method.body.hidden=32", "method.body.representation=16"]}
+         "softmod": ["method.agent.body.hidden=32", "method.agent.body.representation=16", "method.agent.loss.num_random=2"],
+         "softmod_td3bc": ["method.agent.body.hidden=32", "method.agent.body.representation=16"]}
 
 
 @pytest.mark.parametrize("method", sorted(SMALL))
@@ -45,7 +45,7 @@ def test_smoke_training_writes_complete_results(store, tmp_path, method):
 
 def test_critic_loss_falls_over_training(store, tmp_path):
     run_training(train_cfg(store.root, "scale.train.updates.default=300", "scale.train.log_every=10",
-                           "scale.train.eval_every=0", "method.lr=1e-3"), tmp_path, progress=False)
+                           "scale.train.eval_every=0", "method.agent.lr=1e-3"), tmp_path, progress=False)
     rows = [float(r.split(",")[1]) for r in (tmp_path / "logs/scalars/loss_qvalue.csv").read_text().splitlines()]
     assert sum(rows[-5:]) < sum(rows[:5])
 
@@ -86,7 +86,7 @@ def test_bfloat16_asked_of_a_cpu_without_bfloat16_products_is_warned_of(store, t
     monkeypatch.setattr(device_module, "has_bf16_products", lambda device: False)
     try:
         with pytest.warns(ReducedPrecisionWarning) as caught:
-            prepare(train_cfg(store.root, "matmul_precision=medium", "method.precision=bf16"), tmp_path)
+            prepare(train_cfg(store.root, "matmul_precision=medium", "method.agent.precision=bf16"), tmp_path)
     finally:
         torch.set_float32_matmul_precision("highest")
     messages = sorted(": ".join(str(w.message).split(": ")[:2]) for w in caught if w.category is ReducedPrecisionWarning)
@@ -107,15 +107,15 @@ def test_bad_configs_fail_before_training(store, tmp_path):
 
 def test_a_custom_loss_target_from_the_command_line(store, tmp_path):
     results = run_training(train_cfg(store.root, "method=td3bc_torchrl",
-                                     "method.loss._target_=tests.methods.custom_loss.BCWeightedTD3",
-                                     "+method.loss.bc_weight=0.5"), tmp_path, progress=False)
-    assert results["config"]["method"]["loss"]["_target_"].endswith("BCWeightedTD3")
+                                     "method.agent.loss._target_=tests.methods.custom_loss.BCWeightedTD3",
+                                     "+method.agent.loss.bc_weight=0.5"), tmp_path, progress=False)
+    assert results["config"]["method"]["agent"]["loss"]["_target_"].endswith("BCWeightedTD3")
 
 
 def test_a_body_target_from_the_command_line_builds_the_fused_critics_from_it(store, tmp_path):
-    cfg = train_cfg(store.root, "method=cql", "method.loss.num_random=2",
-                    "+method.body._target_=srtd_torchrl.modules.SoftModularBody", "+method.body._partial_=true",
-                    "+method.body.hidden=16", "+method.body.representation=8")
+    cfg = train_cfg(store.root, "method=cql", "method.agent.loss.num_random=2",
+                    "+method.agent.body._target_=srtd_torchrl.modules.SoftModularBody", "+method.agent.body._partial_=true",
+                    "+method.agent.body.hidden=16", "+method.agent.body.representation=8")
     method = build_method(cfg, observation_dim=39, context_dim=10, action_dim=4, normalizer=None)
     assert isinstance(method.loss_module.qvalue_network, BodyEnsemble)
     assert method.loss_module.qvalue_network.module_weight.shape == (2, 3, 4, 16, 16)
@@ -125,8 +125,8 @@ def test_a_body_target_from_the_command_line_builds_the_fused_critics_from_it(st
 
 @pytest.mark.parametrize("method", ["te", "srtd", "srtd_id", "srtd_hca"])
 def test_embedding_methods_run_end_to_end(store, tmp_path, method):
-    cfg = train_cfg(store.root, f"method={method}", "method.embedding.skill_hidden=[32]",
-                    "method.embedding.task_hidden=[32]")
+    cfg = train_cfg(store.root, f"method={method}", "method.stages.embedding.skill_hidden=[32]",
+                    "method.stages.embedding.task_hidden=[32]")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ImaginationQualityWarning)
         results = run_training(cfg, tmp_path, progress=False)
@@ -134,8 +134,8 @@ def test_embedding_methods_run_end_to_end(store, tmp_path, method):
     assert any(w.category is ImaginationQualityWarning for w in caught) == (method == "srtd_id")
     assert results["method"] == method and results["updates"] == 30
     assert (tmp_path / "embedding" / "checkpoint.pt").exists()
-    assert results["imagined_transitions"] == (200 if method == "srtd_id" else 0)  # half of 400 real ones
-    assert (results["imagination_quality"] is None) == (method != "srtd_id")
+    assert results.get("imagined_transitions", 0) == (200 if method == "srtd_id" else 0)  # half of 400 real ones
+    assert ("imagination_quality" in results) == (method == "srtd_id")
     assert results["config"]["method"]["conditioning"] == "embedding"
     stage = results["embedding_stage"]  # the stage's budget and its losses over training
     assert stage["epochs"] == 1 and stage["batch_size"] == 32 and stage["updates"] > 0
@@ -154,8 +154,8 @@ def test_embedding_methods_run_end_to_end(store, tmp_path, method):
 def test_the_conditioning_ablations_train_with_their_normalization(store, tmp_path, conditioning, normalize,
                                                                    context_dim):
     cfg = train_cfg(store.root, "method=srtd", f"method.conditioning={conditioning}",
-                    f"scale.train.normalize_observations={normalize}", "method.embedding.skill_hidden=[32]",
-                    "method.embedding.task_hidden=[32]")
+                    f"scale.train.normalize_observations={normalize}", "method.stages.embedding.skill_hidden=[32]",
+                    "method.stages.embedding.task_hidden=[32]")
     setup = prepare(cfg, tmp_path / "prepared")
     assert setup.conditioning.dim == context_dim and setup.mix.data["task_context"].shape[1] == context_dim
     normalizers = [m for m in setup.method.modules() if isinstance(m, ObservationNormalizer)]
@@ -168,7 +168,7 @@ def test_the_conditioning_ablations_train_with_their_normalization(store, tmp_pa
 @pytest.mark.parametrize(("overrides", "problem"), [
     (["method=td3bc", "method.conditioning=embedding"], "needs an embedding stage this method lacks"),
     (["method=srtd", "scale.train.normalize_observations=per_task"], "'per_task' picks each task's statistics"),
-    (["method=srtd_id", "method.conditioning=one_hot_embedding"], "expected 'embedding' \\(imaginary"),
+    (["method=srtd_id", "method.conditioning=one_hot_embedding"], "but stage 'imaginary' expects one of \\['embedding'\\]"),
     (["scale.train.normalize_observations=true"], "normalize_observations: got True, expected one of"),
 ])
 def test_a_conditioning_that_does_not_fit_the_method_is_refused_before_any_work(store, tmp_path, overrides, problem):
@@ -187,7 +187,7 @@ def test_evaluating_on_other_configurations_than_the_datas_is_refused(store, tmp
 def test_the_agent_does_not_move_the_frozen_task_encoder(store, tmp_path):
     import torch
 
-    cfg = train_cfg(store.root, "method=srtd", "method.embedding.skill_hidden=[32]", "method.embedding.task_hidden=[32]")
+    cfg = train_cfg(store.root, "method=srtd", "method.stages.embedding.skill_hidden=[32]", "method.stages.embedding.task_hidden=[32]")
     run_training(cfg, tmp_path, progress=False)
     from srtd_torchrl.trainers import load_checkpoint
 
@@ -202,7 +202,7 @@ def test_the_agent_does_not_move_the_frozen_task_encoder(store, tmp_path):
 
 
 def test_zero_shot_evaluation_needs_an_embedding_method(store, tmp_path):
-    results = run_training(train_cfg(store.root, "method=te", "zero_shot=mt10", "method.embedding.task_hidden=[32]"),
+    results = run_training(train_cfg(store.root, "method=te", "zero_shot=mt10", "method.stages.embedding.task_hidden=[32]"),
                            tmp_path, progress=False)
     assert results["zero_shot"]["suite"] == "mt10" and len(results["zero_shot"]["per_task"]) == 10
     with pytest.raises(SrtdError, match="zero_shot: td3bc conditions on one_hot, which needs task ids"):
@@ -220,8 +220,8 @@ def test_an_unknown_zero_shot_suite_fails_before_the_embedding_stage(store, tmp_
 
 
 def test_subtrajectory_length_is_one_override(store):
-    cfg = train_cfg(store.root, "method=srtd", "method.n=8")
-    assert cfg.method.n == 8 and cfg.method.name == "srtd" and cfg.method.loss.alpha == 2.5
+    cfg = train_cfg(store.root, "method=srtd", "method.stages.embedding.n=8")
+    assert cfg.method.stages.embedding.n == 8 and cfg.method.name == "srtd" and cfg.method.agent.loss.alpha == 2.5
 
 
 def test_embedding_maps_are_drawn_for_te_beside_srtd(store, tmp_path):
@@ -230,8 +230,8 @@ def test_embedding_maps_are_drawn_for_te_beside_srtd(store, tmp_path):
     runs = []
     for method in ("te", "srtd"):
         run = tmp_path / method
-        run_training(train_cfg(store.root, f"method={method}", "method.embedding.skill_hidden=[32]",
-                               "method.embedding.task_hidden=[32]"), run, progress=False)
+        run_training(train_cfg(store.root, f"method={method}", "method.stages.embedding.skill_hidden=[32]",
+                               "method.stages.embedding.task_hidden=[32]"), run, progress=False)
         runs.append(run)
     main([str(r) for r in runs] + ["--output", str(tmp_path / "both.png"), "--samples", "200", "--diagnostics"])
     for path in (runs[0] / "embedding_map.png", runs[1] / "embedding_map.png", tmp_path / "both.png",
@@ -240,7 +240,12 @@ def test_embedding_maps_are_drawn_for_te_beside_srtd(store, tmp_path):
     for run in runs:  # the command on a finished run gives what the run recorded
         recorded = json.loads((run / "results.json").read_text())["embedding_diagnostics"]
         assert json.loads((run / "embedding_diagnostics.json").read_text()) == recorded
-    (runs[1] / "embedding" / "stage.json").unlink()  # a run from before stage.json: rebuilt from its config
+    (runs[1] / "embedding" / "stage.json").unlink()  # a run from before stage.json: rebuilt from its config,
+    results_file = runs[1] / "results.json"  # whose method had the layout before agent and stages
+    results = json.loads(results_file.read_text())
+    stage = {k: v for k, v in results["config"]["method"]["stages"]["embedding"].items() if k != "_target_"}
+    results["config"]["method"] = {"name": "srtd", "conditioning": "embedding", "n": stage.pop("n"), "embedding": stage}
+    results_file.write_text(json.dumps(results))
     (runs[1] / "embedding_diagnostics.json").unlink()
     main([str(runs[1]), "--samples", "200", "--diagnostics"])
     recorded = json.loads((runs[1] / "results.json").read_text())["embedding_diagnostics"]
@@ -251,7 +256,8 @@ def test_embedding_map_refuses_a_one_hot_run(store, tmp_path, capsys):
     from srtd_torchrl.evaluation.embedding_map import main
 
     results = run_training(train_cfg(store.root), tmp_path, progress=False)
-    assert results["embedding_diagnostics"] is results["online_embedding"] is results["embedding_stage"] is None
+    assert results["online_embedding"] is None  # and no stage reported anything
+    assert not {"embedding_diagnostics", "embedding_stage", "imagined_transitions"} & results.keys()
     with pytest.raises(SystemExit) as exit_:
         main([str(tmp_path)])
     assert exit_.value.code == 2 and "has no task embeddings" in capsys.readouterr().err
@@ -260,8 +266,8 @@ def test_embedding_map_refuses_a_one_hot_run(store, tmp_path, capsys):
 def test_method_label_names_the_method_overrides(store):
     from srtd_torchrl.train import method_label
 
-    cfg = train_cfg(store.root, "method=srtd", "method.n=8")
-    assert method_label(cfg, ["method=srtd", "method.n=8", "seed=1"]) == "srtd[n=8]"
+    cfg = train_cfg(store.root, "method=srtd", "method.stages.embedding.n=8")
+    assert method_label(cfg, ["method=srtd", "method.stages.embedding.n=8", "seed=1"]) == "srtd[embedding.n=8]"
     assert method_label(cfg, ["seed=1"]) == "srtd"
 
 
@@ -273,7 +279,7 @@ def test_a_parallel_multirun_sweep_writes_one_result_per_run_then_a_summary(stor
     from srtd_torchrl.threads import usable_cores
 
     command = [sys.executable, "-m", "srtd_torchrl.train", "-m", "method=td3bc,cql", "seed=0,1", "scale=smoke",
-               f"data_root={store.root}", "logger=none", "method.hidden=[32,32]", "scale.train.eval_episodes=1",
+               f"data_root={store.root}", "logger=none", "method.agent.hidden=[32,32]", "scale.train.eval_episodes=1",
                "env.max_episode_steps=10", f"hydra.sweep.dir={tmp_path}", "hydra/launcher=local_parallel"]
     env = {k: v for k, v in os.environ.items() if k != "OMP_NUM_THREADS"}
     done = subprocess.run(command, capture_output=True, text=True, timeout=600, env=env)
@@ -298,7 +304,7 @@ def test_threads_are_set_recorded_and_checked(store, tmp_path):
 
 def test_cds_relabels_a_recorded_mix_and_trains(tmp_path):
     store = recorded_mt10_store(tmp_path / "data", episodes=2, steps=10)
-    cfg = train_cfg(store.root, "method=cds", "dataset=mr10", "method.loss.num_random=2", "scale.train.batch_size=64")
+    cfg = train_cfg(store.root, "method=cds", "dataset=mr10", "method.agent.loss.num_random=2", "scale.train.batch_size=64")
     results = run_training(cfg, tmp_path / "run", progress=False)
     assert results["method"] == "cds" and results["updates"] == 30
     assert 0.0 <= results["last_losses"]["shared_fraction"] <= 1.0
@@ -307,14 +313,14 @@ def test_cds_relabels_a_recorded_mix_and_trains(tmp_path):
 
 def test_cds_refuses_datasets_it_cannot_replay(store, tmp_path):
     with pytest.raises(DatasetError, match="config_index: missing"):
-        prepare(train_cfg(store.root, "method=cds", "method.loss.num_random=2"), tmp_path)
+        prepare(train_cfg(store.root, "method=cds", "method.agent.loss.num_random=2"), tmp_path)
 
 
-@pytest.mark.parametrize("override, problem", [("method.loss.chunk_rows=0", "chunk_rows: got 0"),
-                                               ("method.precision=fp16", "precision: got 'fp16'")])
+@pytest.mark.parametrize("override, problem", [("method.agent.loss.chunk_rows=0", "chunk_rows: got 0"),
+                                               ("method.agent.precision=fp16", "precision: got 'fp16'")])
 def test_a_refused_method_setting_names_the_method_config(store, override, problem):
     cfg = train_cfg(store.root, "method=cql", override)
-    with pytest.raises(SrtdError, match=f"conf/method/cql.yaml: method: {problem}"):
+    with pytest.raises(SrtdError, match=f"conf/method/cql.yaml: agent: {problem}"):
         build_method(cfg, observation_dim=3, context_dim=2, action_dim=2, normalizer=None)
 
 
@@ -345,3 +351,10 @@ def test_training_on_a_gpu_evaluates_and_resumes(store, tmp_path, method):
     again = run_training(train_cfg(store.root, *overrides[:2], "scale.train.updates.default=30",
                                    *overrides[3:]), tmp_path, progress=False)
     assert again["resumed_from"] == 20 and again["updates"] == 30
+
+
+def test_an_agent_setting_beside_the_agent_is_refused_not_ignored(store, tmp_path):
+    # the layout before method.agent: +method.loss.alpha would otherwise reach nothing
+    with pytest.raises(SrtdError, match=r"^conf/method/td3bc.yaml: loss: not a key of a method .*method.agent.loss"):
+        prepare(train_cfg(store.root, "+method.loss.alpha=0.3"), tmp_path)
+    assert not (tmp_path / "run.json").exists()

@@ -12,7 +12,7 @@ from srtd_torchrl.data.named_mixes import named_mix
 from srtd_torchrl.envs import get_suite
 from tests.conftest import metadata_for, write_synthetic
 
-SMALL_NETS = ["method.hidden=[32,32]", "scale.train.eval_episodes=1", "env.max_episode_steps=10"]
+SMALL_NETS = ["method.agent.hidden=[32,32]", "scale.train.eval_episodes=1", "env.max_episode_steps=10"]
 
 
 def synthetic_mt10_store(root, mix="mr5_rp3_me2") -> DatasetStore:

@@ -9,8 +9,9 @@ defaults:
 behavior: scripted
 data_root: data/quickstart
 method:
-  loss:
-    alpha: 0.25                  # not the paper's 2.5: at 10,000 updates on relative rewards the
+  agent:
+    loss:
+      alpha: 0.25                # not the paper's 2.5: at 10,000 updates on relative rewards the
                                  # Q term undoes cloning (seeds 0-5: 33.67% here, 4.67% at 2.5; README)
 scale:
   scripted:

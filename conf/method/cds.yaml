@@ -4,9 +4,10 @@
 # SRTD does not. Meta-World suites only; datasets need config_index (srtd-collect writes it).
 defaults:
   - cql
+  - /stage@stages.task_rewards: task_rewards   # ("next", "task_rewards"), by replaying every episode (cached)
   - _self_
 
 name: cds
-_target_: srtd_torchrl.methods.CDS
-relabel: true                    # pipeline: add ("next", "task_rewards") by replaying every episode (cached)
-percentile: 50.0                 # threshold: this percentile of the target task's own conservative Q-values
+agent:
+  _target_: srtd_torchrl.methods.CDS
+  percentile: 50.0               # threshold: this percentile of the target task's own conservative Q-values

@@ -5,9 +5,10 @@ defaults:
   - _self_
 
 name: pcgrad
-_target_: srtd_torchrl.methods.FusedPCGradTD3BC
-hidden: [160, 160, 160, 160, 160, 160]   # appendix B.2
-gradient_mode: split             # each task's gradient from its own rows | batched / loop: whole-batch backward per task
-seed: ${seed}                    # order of the projections
-loss:
-  reduction: none                # per-sample losses (each with its own BC term), averaged per task by PCGrad
+agent:
+  _target_: srtd_torchrl.methods.FusedPCGradTD3BC
+  hidden: [160, 160, 160, 160, 160, 160]   # appendix B.2
+  gradient_mode: split           # each task's gradient from its own rows | batched / loop: whole-batch backward per task
+  seed: ${seed}                  # order of the projections
+  loss:
+    reduction: none              # per-sample losses (each with its own BC term), averaged per task by PCGrad

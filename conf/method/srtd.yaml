@@ -1,26 +1,10 @@
 # SRTD (the paper's method): skill-regularized task embeddings, then TD3+BC on observation ++ z.
-# Embedding stage: appendix Table 3 and the authors' code (shared/paper/README.md).
+# Stages: the quality R(s, a) that weights L_SR, then the embedding pre-training (conf/stage).
 defaults:
   - td3bc                        # the agent: TD3+BC, appendix Table 1
+  - /stage@stages.quality: episode_return
+  - /stage@stages.embedding: embedding
   - _self_
 
 name: srtd
 conditioning: embedding          # task_context = z = q_theta(tau) of the agent's own last n steps
-n: 4                             # Table 3: sub-trajectory length (Table 6 sweeps 2..32)
-embedding:
-  latent_dim: 4                  # Table 3
-  skill_hidden: [256, 256, 256]  # Table 3: q_phi, p_phi
-  task_hidden: [256, 256]        # Table 3: q_theta, p_theta
-  lr: 1.0e-4                     # Table 3
-  weight_decay: 1.0e-3           # authors' code, on every embedding network
-  mmd_weight: 100.0              # authors' code: effective lambda
-  sr_weight: 0.01                # authors' code: weight of L_SR (0 gives TE); on relative rewards (R <= ~1)
-                                 # it left z unaligned with b after 30 epochs, 1.0 aligned it (README, Table 1)
-  kernel: imq                    # authors' code: inverse multiquadric
-  kernel_scale: 2.0              # authors' code: C = 2 * latent_dim * 2
-  residual_task_decoder: false   # true: p_theta predicts s' - s, not s' (not the paper's; README, Table 1)
-quality:                         # R(s, a) in L_SR
-  estimate: episode_return       # authors' code: discounted return of the episode, clipped at 0
-  gamma: 0.99                    # authors' code
-  normalize: false               # true: divide by the largest |R| of each dataset
-imaginary: null                  # SRTD+ID sets this

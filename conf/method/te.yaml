@@ -4,5 +4,6 @@ defaults:
   - _self_
 
 name: te
-embedding:
-  sr_weight: 0.0                 # no skill networks, no L_SR
+stages:
+  embedding:
+    sr_weight: 0.0               # no skill networks, no L_SR

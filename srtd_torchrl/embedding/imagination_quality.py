@@ -97,7 +97,7 @@ def warn_of_poor_imagination(quality: ImaginationQuality, *, embedding_epochs: i
     for problem in quality.problems():
         warnings.warn(f"SRTD+ID: {problem}. Imagined demonstrations built on this add noise; the embedding "
                       f"stage ran scale.embedding.epochs={embedding_epochs} (the paper: 300) with "
-                      f"method.embedding.sr_weight={sr_weight:g}", ImaginationQualityWarning, stacklevel=2)
+                      f"method.stages.embedding.sr_weight={sr_weight:g}", ImaginationQualityWarning, stacklevel=2)
 
 
 @torch.no_grad()

@@ -55,7 +55,7 @@ class EmbeddingLearner(Learner):
         super().__init__()
         sizes = dict(observation_dim=observation_dim, action_dim=action_dim, latent_dim=latent_dim)
         prior = dict(mmd_weight=mmd_weight, kernel=kernel, kernel_scale=kernel_scale)
-        self.n, self.latent_dim = n, latent_dim
+        self.n, self.latent_dim, self.sr_weight = n, latent_dim, float(sr_weight)
         self.task_encoder = TaskEncoder(**sizes, n=n, hidden=tuple(task_hidden))
         self.task_decoder = TaskDecoder(**sizes, hidden=tuple(task_hidden), residual=residual_task_decoder)
         task_loss = TaskEmbeddingLoss(self.task_encoder, self.task_decoder, **prior)

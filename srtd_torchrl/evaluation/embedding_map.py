@@ -32,8 +32,8 @@ from srtd_torchrl.conditioning import EMBEDDING_CONDITIONINGS
 from srtd_torchrl.data import DatasetStore, MixData, MixSpec, load_mix
 from srtd_torchrl.embedding import EmbeddingConditioning, EmbeddingLearner
 from srtd_torchrl.embedding.diagnostics import embedding_diagnostics
-from srtd_torchrl.embedding.stage import STAGE_FILE, load_embedding_learner
 from srtd_torchrl.errors import SrtdError, exit_on_bad_input
+from srtd_torchrl.stages import STAGE_FILE, load_embedding_learner
 from srtd_torchrl.threads import add_threads_argument, set_threads
 from srtd_torchrl.trainers import load_checkpoint
 
@@ -64,7 +64,7 @@ def embedded_mix(run_dir: Path, data_root: str | None) -> tuple[MixData, torch.T
     stage = run_dir / "embedding"
     if (stage / STAGE_FILE).is_file():
         learner = load_embedding_learner(stage)
-    else:  # a run from before stage.json: its config has the same arguments
+    else:  # a run from before stage.json (and before method.stages): its config has the same arguments
         learner = EmbeddingLearner(observation_dim=mix.observation_dim, action_dim=mix.action_dim,
                                    n=int(cfg.method.n), **cfg.method.embedding)
         learner.load_state_dict(load_checkpoint(stage / "checkpoint.pt")["method"])

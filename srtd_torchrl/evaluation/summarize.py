@@ -1,6 +1,6 @@
 """``srtd-summarize FOLDER``: one table over every ``results.json`` of a sweep.
 
-Rows are mixes, columns methods (with their ``method.*`` overrides, e.g. ``srtd[n=8]``); each
+Rows are mixes, columns methods (with their ``method.*`` overrides, e.g. ``srtd[embedding.n=8]``); each
 cell is the mean success (at the last step, as the paper's tables) over seeds with its 95%
 Student-t interval, and the number of seeds. A second table gives the interquartile mean over
 all (seed, task) scores with a 95% bootstrap interval.

@@ -60,9 +60,49 @@ ADDED_LATER = {"env.configurations": "mt1", "scale.scripted.noise_correlation": 
 EARLIER_VALUES = {"scale.train.normalize_observations": {False: "none"}}  # a value an earlier version wrote, now
 
 
+# where the keys of a method config written before it had an agent and stages went (prefix -> prefix)
+MOVED_TO_STAGES = {"method.n": "method.stages.embedding.n", "method.embedding.": "method.stages.embedding.",
+                   "method.quality.": "method.stages.quality.", "method.hca.": "method.stages.quality.",
+                   "method.imaginary.": "method.stages.imaginary."}
+STAGE_TARGETS = {"embedding": "srtd_torchrl.stages.EmbeddingStage",
+                 "imaginary": "srtd_torchrl.stages.ImaginaryDemonstrations",
+                 "task_rewards": "srtd_torchrl.stages.TaskRewards"}
+QUALITY_TARGETS = {"episode_return": "srtd_torchrl.stages.EpisodeReturnQuality",
+                   "hca": "srtd_torchrl.stages.HindsightQuality"}
+
+
+def method_in_stages(recorded: dict[str, Any]) -> dict[str, Any]:
+    """A run identity written before ``method.agent`` and ``method.stages`` existed, in today's keys: the
+    pipeline's keys under their stage (with the stage's ``_target_``), every other key under ``agent``."""
+    if "method._target_" not in recorded:  # today's keys already, or no method at all (a collection)
+        return recorded
+    upgraded: dict[str, Any] = {}
+    for key, value in recorded.items():
+        if not key.startswith("method.") or key in ("method.name", "method.conditioning"):
+            upgraded[key] = value
+        elif key == "method.relabel":
+            if value:
+                upgraded["method.stages.task_rewards._target_"] = STAGE_TARGETS["task_rewards"]
+        elif key == "method.quality.estimate":
+            upgraded["method.stages.quality._target_"] = QUALITY_TARGETS.get(value, value)
+        elif key == "method.imaginary" and value is None:  # SRTD's "no imagined transitions"
+            continue
+        else:
+            old = next((prefix for prefix in MOVED_TO_STAGES if key == prefix or key.startswith(prefix)), None)
+            upgraded[MOVED_TO_STAGES[old] + key[len(old):] if old else "method.agent." + key[len("method."):]] = value
+    for stage, target in STAGE_TARGETS.items():
+        if any(key.startswith(f"method.stages.{stage}.") for key in upgraded):
+            upgraded.setdefault(f"method.stages.{stage}._target_", target)
+    if not any(key.startswith("method.stages.") for key in upgraded):
+        upgraded["method.stages"] = {}
+    return dict(sorted(upgraded.items()))
+
+
 def in_todays_terms(recorded: dict[str, Any], current: dict[str, Any]) -> dict[str, Any]:
-    """``recorded`` settings (a run's or a collection's) as this version writes them: :data:`EARLIER_VALUES`
-    renamed, and the :data:`ADDED_LATER` settings that ``current`` has filled in with what was used before them."""
+    """``recorded`` settings (a run's or a collection's) as this version writes them: the method's keys moved
+    to its agent and stages (:func:`method_in_stages`), :data:`EARLIER_VALUES` renamed, and the
+    :data:`ADDED_LATER` settings that ``current`` has filled in with what was used before them."""
+    recorded = method_in_stages(recorded)
     upgraded = {key: value for key, value in ADDED_LATER.items() if key in current and key not in recorded}
     for key, value in recorded.items():
         renamed = EARLIER_VALUES.get(key, {})

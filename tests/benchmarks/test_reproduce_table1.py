@@ -58,7 +58,7 @@ def test_cells_sit_beside_the_papers_in_its_order_and_other_budgets_are_left_out
 
 
 @pytest.mark.parametrize(("extra", "message"), [
-    (["--train-overrides", "method.loss.alpha=abc"], "conf/method/td3bc.yaml: loss.alpha: got 'abc', expected"),
+    (["--train-overrides", "method.agent.loss.alpha=abc"], "conf/method/td3bc.yaml: agent.loss.alpha: got 'abc', expected"),
     (["--methods", "td3bcc"], "Could not find 'method/td3bcc'"),
     (["--mixes", "me11"], "Could not find 'dataset/me11'"),
     (["--seeds", "-1", "0"], "conf/train.yaml: seed: got -1, expected an integer >= 0"),
@@ -80,7 +80,7 @@ def test_a_tiny_sweep_gives_a_table1_shaped_table_beside_the_paper(tmp_path):
          "--data-root", str(store.root), "--skip-collect", "--scale", "smoke", "--methods", "td3bc",
          "--mixes", "me10", "--seeds", "0", "1", "--updates", "10", "--launcher", "basic",
          "--results-dir", str(tmp_path / "results"), "--train-overrides", "env.max_episode_steps=10",
-         "method.hidden=[32,32]", "scale.train.eval_episodes=1", "scale.train.eval_every=0"],
+         "method.agent.hidden=[32,32]", "scale.train.eval_episodes=1", "scale.train.eval_every=0"],
         capture_output=True, text=True, timeout=600, cwd=ROOT,
     )
     assert done.returncode == 0, done.stderr[-3000:]

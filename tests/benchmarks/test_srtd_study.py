@@ -70,7 +70,7 @@ def test_a_tiny_study_trains_then_tabulates(tmp_path):
         [sys.executable, str(ROOT / "benchmarks" / "srtd_study.py"), "--out", str(tmp_path / "out"),
          "--data-root", str(store.root), "--scale", "smoke", "--cells", "td3bc", "srtd_e3", "--seeds", "0", "1",
          "--updates", "20", "--eval-every", "10", "--jobs", "2", "--reps", "100", "--name", "tiny",
-         "--train-overrides", "method.hidden=[16]", "scale.train.eval_episodes=1", "env.max_episode_steps=10"],
+         "--train-overrides", "method.agent.hidden=[16]", "scale.train.eval_episodes=1", "env.max_episode_steps=10"],
         capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr[-3000:]
     report = json.loads((tmp_path / "out" / "tiny.json").read_text())

@@ -128,9 +128,9 @@ def test_the_embedding_sizes_counted_are_the_srtd_config_s():
 
     with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
         method = compose("train", overrides=["method=srtd"]).method
-    assert throughput.SRTD_EMBEDDING == {"n": method.n, "latent_dim": method.embedding.latent_dim,
-                                         "skill_hidden": tuple(method.embedding.skill_hidden),
-                                         "task_hidden": tuple(method.embedding.task_hidden)}
+    assert throughput.SRTD_EMBEDDING == {"n": method.stages.embedding.n, "latent_dim": method.stages.embedding.latent_dim,
+                                         "skill_hidden": tuple(method.stages.embedding.skill_hidden),
+                                         "task_hidden": tuple(method.stages.embedding.task_hidden)}
 
 
 def test_flops_of_a_cql_update_grow_with_the_sampled_actions():

@@ -14,7 +14,7 @@ from srtd_torchrl.errors import SrtdError
 def test_pipeline_collects_only_the_mix_and_reuses_it(tmp_path, capsys):
     with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
         cfg = compose("run", overrides=[f"data_root={tmp_path / 'data'}", "scale=smoke", "behavior=scripted",
-                                        "dataset=mr7_me3", "method.hidden=[32,32]", "logger=none"])
+                                        "dataset=mr7_me3", "method.agent.hidden=[32,32]", "logger=none"])
     results = run_pipeline(cfg, tmp_path / "run")
     store = DatasetStore(tmp_path / "data")
     qualities = {(e.task, e.quality) for e in store.entries()}
@@ -34,7 +34,7 @@ def test_pipeline_collects_only_the_mix_and_reuses_it(tmp_path, capsys):
 def test_drone_pipeline_reports_normalized_return(tmp_path):
     with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
         cfg = compose("run", overrides=[f"data_root={tmp_path / 'data'}", "scale=smoke", "behavior=scripted",
-                                        "env=drone", "dataset=drone_mr2_rp2_me2", "method.hidden=[32,32]",
+                                        "env=drone", "dataset=drone_mr2_rp2_me2", "method.agent.hidden=[32,32]",
                                         "logger=none"])
     results = run_pipeline(cfg, tmp_path / "run")
     assert results["suite"] == "drone" and len(results["per_task"]) == 6
@@ -55,7 +55,7 @@ def test_drone_pipeline_reports_normalized_return(tmp_path):
 def test_a_bad_training_value_fails_before_the_collection(tmp_path):
     with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
         cfg = compose("run", overrides=[f"data_root={tmp_path / 'data'}", "scale=smoke", "behavior=scripted",
-                                        "method.loss.alpha=abc"])
-    with pytest.raises(SrtdError, match=r"^conf/method/td3bc.yaml: loss.alpha: got 'abc', expected a number >= 0$"):
+                                        "method.agent.loss.alpha=abc"])
+    with pytest.raises(SrtdError, match=r"^conf/method/td3bc.yaml: agent.loss.alpha: got 'abc', expected a number >= 0$"):
         run_pipeline(cfg, tmp_path / "run")
     assert not (tmp_path / "data").exists()

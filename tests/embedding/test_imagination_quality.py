@@ -49,7 +49,7 @@ def test_untrained_decoders_are_named_and_warned_of(annotated):
     problems = quality.problems()
     assert any("imagined actions" in p and "the skill decoder is undertrained" in p for p in problems)
     assert any("next observations" in p for p in problems) and any("imagined rewards" in p for p in problems)
-    with pytest.warns(ImaginationQualityWarning, match=r"epochs=3 \(the paper: 300\) with method.embedding.sr_weight=0.01$"):
+    with pytest.warns(ImaginationQualityWarning, match=r"epochs=3 \(the paper: 300\) with method.stages.embedding.sr_weight=0.01$"):
         warn_of_poor_imagination(quality, embedding_epochs=3, sr_weight=0.01)
 
 

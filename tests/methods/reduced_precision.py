@@ -5,7 +5,7 @@ import torch
 
 from srtd_torchrl.device import has_bf16_products, set_matmul_precision
 
-# method.precision=bf16 (autocast); matmul_precision=medium (bfloat16 products, a no-op on CPUs without them:
+# method.agent.precision=bf16 (autocast); matmul_precision=medium (bfloat16 products, a no-op on CPUs without them:
 # tests/test_device.py checks that it then changes nothing)
 MODES = ["bf16", pytest.param("matmul_medium", marks=pytest.mark.skipif(
     not has_bf16_products(torch.device("cpu")), reason="this CPU has no bfloat16 products"))]

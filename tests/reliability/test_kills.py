@@ -84,8 +84,8 @@ def _train(store, run_dir, method="td3bc", updates=300):
     return command("srtd_torchrl.train", f"data_root={store.root}", "scale=smoke", f"method={method}",
                    f"scale.train.updates.default={updates}", "scale.train.checkpoint_every=20",
                    "scale.train.log_every=1", "scale.train.eval_every=0", "scale.train.eval_episodes=1",
-                   "env.max_episode_steps=10", "method.hidden=[32,32]", f"hydra.run.dir={run_dir}",
-                   *(["method.embedding.skill_hidden=[32]", "method.embedding.task_hidden=[32]",
+                   "env.max_episode_steps=10", "method.agent.hidden=[32,32]", f"hydra.run.dir={run_dir}",
+                   *(["method.stages.embedding.skill_hidden=[32]", "method.stages.embedding.task_hidden=[32]",
                       "scale.embedding.epochs=20"] if method != "td3bc" else []))
 
 

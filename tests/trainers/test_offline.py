@@ -71,8 +71,8 @@ def test_a_damaged_checkpoint_is_refused_with_its_path(store, tmp_path):
 def test_a_checkpoint_of_another_method_is_refused(store, tmp_path):
     run_training(train_cfg(store.root, "scale.train.updates.default=10", "scale.train.eval_every=0"), tmp_path,
                  progress=False)
-    other = train_cfg(store.root, "scale.train.updates.default=10", "scale.train.eval_every=0", "method.hidden=[16]")
-    with pytest.raises(SrtdError, match=r"run.json: this folder holds a run of other settings \(method.hidden: "):
+    other = train_cfg(store.root, "scale.train.updates.default=10", "scale.train.eval_every=0", "method.agent.hidden=[16]")
+    with pytest.raises(SrtdError, match=r"run.json: this folder holds a run of other settings \(method.agent.hidden: "):
         run_training(other, tmp_path, progress=False)  # srtd-train's run record refuses it first
     setup = prepare(other, tmp_path / "other")
     trainer = OfflineTrainer(method=setup.method, buffer=setup.buffer, total_updates=10, run_dir=tmp_path,

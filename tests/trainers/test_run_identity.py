@@ -3,13 +3,16 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
+from hydra import compose, initialize_config_module
 
+from srtd_torchrl.config import CONFIG_MODULE
 from srtd_torchrl.errors import SrtdError
 from srtd_torchrl.folder_lock import FolderBusyError, FolderLock
 from srtd_torchrl.train import run_training
-from srtd_torchrl.trainers.run_identity import RUN_FILE, run_identity
+from srtd_torchrl.trainers.run_identity import RUN_FILE, differences, in_todays_terms, method_in_stages, run_identity
 from tests.train_fixtures import SMALL_NETS, synthetic_mt10_store, train_cfg
 
 
@@ -102,3 +105,28 @@ def test_a_run_recorded_by_an_earlier_version_resumes_where_its_settings_mean_to
     else:
         with pytest.raises(SrtdError, match="normalize_observations: was True, now 'none'"):
             run_training(cfg, tmp_path, progress=False)
+
+
+BEFORE_STAGES = json.loads((Path(__file__).parent / "identity_before_stages.json").read_text())
+
+
+def shipped_identity(method):
+    with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
+        return run_identity(compose("train", overrides=[f"method={method}", "scale=smoke"]))
+
+
+@pytest.mark.parametrize("method", sorted(BEFORE_STAGES))
+def test_a_method_recorded_before_agent_and_stages_existed_reads_as_todays(method):
+    # identity_before_stages.json: each shipped method's keys as the last version without method.agent and
+    # method.stages (d3ffb9f) recorded them, at scale=smoke
+    today = {k: v for k, v in shipped_identity(method).items() if k.startswith("method.")}
+    assert in_todays_terms(BEFORE_STAGES[method], today) == today
+    assert method_in_stages(today) is today  # today's keys are left alone
+
+
+def test_an_old_method_record_with_another_setting_still_differs_in_todays_key():
+    today = shipped_identity("srtd")
+    old = {**BEFORE_STAGES["srtd"], "method.n": 8, "method.loss.alpha": 1.0}
+    recorded = {**{k: v for k, v in today.items() if not k.startswith("method.")}, **old}
+    assert differences(in_todays_terms(recorded, today), today) == [
+        "method.agent.loss.alpha: was 1.0, now 2.5", "method.stages.embedding.n: was 8, now 4"]
