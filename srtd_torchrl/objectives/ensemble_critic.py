@@ -1,7 +1,8 @@
 """What the fused losses share: transition-batch keys, the ensemble critic and the precision.
 
 A subclass reads ``observation`` / ``task_context`` (now and under ``"next"``), ``action`` and
-``("next", reward | terminated)`` through :meth:`set_keys`, keeps its critics in
+``("next", reward | terminated)`` through :meth:`set_keys`; the state's two keys default to the
+actor's own ``in_keys``, as TorchRL's losses take theirs from their networks. It keeps its critics in
 ``self.qvalue_network`` (an :class:`~srtd_torchrl.modules.EnsembleMLP`, or a
 :class:`~srtd_torchrl.modules.BodyEnsemble` for any other body) and runs them under
 :meth:`_autocast`, which is bfloat16 autocast when ``precision="bf16"`` and a no-op for fp32.
@@ -54,12 +55,16 @@ class EnsembleCriticLoss(KeyedLoss):
     tensor_keys: _AcceptedKeys
     qvalue_network: EnsembleMLP | BodyEnsemble
 
-    def __init__(self, *, precision: str) -> None:
+    def __init__(self, actor_network: nn.Module, *, precision: str) -> None:
         super().__init__()
         if precision not in PRECISIONS:
             raise ValueError(f"precision: got {precision!r}, expected one of {sorted(PRECISIONS)}")
         self.precision = precision
-        self._set_in_keys()
+        state = list(getattr(actor_network, "in_keys", ()))
+        if len(state) != 2:
+            raise ValueError(f"actor_network.in_keys: got {state}, expected the state's two keys (observation, "
+                             "task context)")
+        self.set_keys(observation=state[0], task_context=state[1])  # also fills in_keys
 
     def _set_in_keys(self) -> None:
         keys = self.tensor_keys

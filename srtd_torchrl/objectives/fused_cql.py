@@ -98,7 +98,7 @@ class FusedCQLLoss(EnsembleCriticLoss):
         deterministic_backup: bool = True, loss_function: str = "l2", gamma: float = 0.99, precision: str = "fp32",
         chunk_rows: int | None = 1024,
     ) -> None:
-        super().__init__(precision=precision)
+        super().__init__(actor_network, precision=precision)
         if num_random < 1:
             raise ValueError(f"num_random: got {num_random}, expected at least 1")
         if chunk_rows is not None and chunk_rows < 1:

@@ -79,7 +79,7 @@ class FusedTD3BCLoss(EnsembleCriticLoss):
         bounds: tuple[float, float] = (-1.0, 1.0), alpha: float = TD3BC_ALPHA, policy_noise: float = 0.2,
         noise_clip: float = 0.5, gamma: float = 0.99, precision: str = "fp32", reduction: str = "mean",
     ) -> None:
-        super().__init__(precision=precision)
+        super().__init__(actor_network, precision=precision)
         if reduction not in REDUCTIONS:
             raise ValueError(f"reduction: got {reduction!r}, expected one of {REDUCTIONS}")
         self.reduction = reduction

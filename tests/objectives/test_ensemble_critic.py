@@ -1,4 +1,5 @@
-"""What both fused losses inherit: target updates, bf16 autocast, renamed keys, checked precision."""
+"""What both fused losses inherit: target updates, bf16 autocast, renamed keys (by default the actor's), checked
+precision."""
 
 import pytest
 import torch
@@ -64,3 +65,24 @@ def test_set_keys_reads_renamed_entries(name):
 def test_unknown_precision_is_refused(name):
     with pytest.raises(ValueError, match="precision: got 'fp16'"):
         make(name, precision="fp16")
+
+
+def test_the_state_keys_default_to_the_actors_own_in_keys():
+    from tensordict.nn import TensorDictModule
+
+    made = make_deterministic_actor(observation_dim=OBS, context_dim=CTX, action_dim=ACT, hidden=HIDDEN)
+    actor = TensorDictModule(made.module, in_keys=["obs", "ctx"], out_keys=["action"])  # a user's actor's keys
+    critics = EnsembleMLP(members=2, in_features=OBS + CTX + ACT, out_features=1, hidden=HIDDEN)
+    loss = FusedTD3BCLoss(actor_network=actor, qvalue_network=critics)
+    assert loss.in_keys[:2] == ["obs", "ctx"] and ("next", "obs") in loss.in_keys
+    data = batch()
+    for old, new in (("observation", "obs"), ("task_context", "ctx")):
+        data.rename_key_(old, new).rename_key_(("next", old), ("next", new))
+    assert loss(data)["loss_qvalue"].isfinite() and loss(data)["loss_actor"].isfinite()
+    assert make("cql").in_keys[:2] == ["observation", "task_context"]  # the shipped actors' keys
+
+
+def test_an_actor_without_two_state_keys_is_refused():
+    critics = EnsembleMLP(members=2, in_features=OBS + CTX + ACT, out_features=1, hidden=HIDDEN)
+    with pytest.raises(ValueError, match=r"actor_network.in_keys: got \[\], expected the state's two keys"):
+        FusedTD3BCLoss(actor_network=torch.nn.Linear(3, 2), qvalue_network=critics)
