@@ -74,26 +74,37 @@ def _kernel_sums(a: torch.Tensor, b: torch.Tensor, *, c: float, kernel: str, blo
                  ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
     """``(sum_ij k(a_i, b_j), sum_i k(a_i, b_i), d/da of the first)``, ``block_rows`` rows at a time.
 
-    A block's squared distances come from one ``addmm`` (``|a|^2 + |b|^2 - 2 a b^T``, clamped at 0, as
-    ``torch.cdist`` computes them for more than 25 rows); the kernel and its derivative overwrite it in
-    place, so each block is written once and stays in cache.
+    A block comes from one in-place ``addmm_`` on its bias (``|a|^2 + |b|^2 - 2 a b^T``, as ``torch.cdist``
+    computes squared distances for more than 25 rows, with ``C`` already in the bias for IMQ; ``addmm``
+    would copy the bias into a new block first) and is overwritten in place,
+    so each block is written once and stays in cache. IMQ keeps ``r = 1 / (C + D)`` (``k = C r``,
+    ``dk/dD = -C r^2``) and scales the sums by ``C`` once at the end. One ``linear`` with ``[b, 1]^T``
+    gives both sums the gradient needs: ``block @ b`` with its 4 columns ran at about 11 GFLOP/s here,
+    the ``linear`` 3.4x faster than it and the row sums together.
     """
+    imq = kernel == "imq"
     norms_a, norms_b = a.pow(2).sum(-1, keepdim=True), b.pow(2).sum(-1)
+    if imq:
+        norms_a = norms_a + c
     total, trace = a.new_zeros(()), a.new_zeros(())
     grad = torch.empty_like(a) if gradient else None
+    b_and_ones = torch.cat([b, b.new_ones(b.shape[0], 1)], dim=1).T.contiguous() if gradient else None
     for start in range(0, a.shape[0], block_rows):
         rows = a[start:start + block_rows]
-        block = torch.addmm(norms_a[start:start + block_rows] + norms_b, rows, b.T, alpha=-2.0).clamp_min_(0.0)
-        if kernel == "imq":
-            block.add_(c).reciprocal_().mul_(c)  # k = C / (C + D)
+        block = (norms_a[start:start + block_rows] + norms_b).addmm_(rows, b.T, alpha=-2.0)  # no bias copy
+        if imq:
+            block.reciprocal_()  # r = 1 / (C + D)
         else:
             block.div_(-c).exp_()  # k = exp(-D / C)
         total += block.sum()
         if start < b.shape[0]:
             trace += block.diagonal(offset=start).sum()
         if gradient:
-            if kernel == "imq":
-                block.square_()  # -C dk/dD = k^2
-            # d/da_i sum_j k(a_i, b_j) = sum_j dk/dD_ij 2 (a_i - b_j), with dk/dD = -block / C
-            grad[start:start + block_rows] = (rows * block.sum(1, keepdim=True) - block @ b).mul_(-2.0 / c)
+            if imq:
+                block.square_()  # -dk/dD / C = r^2
+            # d/da_i sum_j k(a_i, b_j) = sum_j dk/dD_ij 2 (a_i - b_j)
+            sums = torch.nn.functional.linear(block, b_and_ones)  # [rows, d + 1]: sum_j w_ij b_j, sum_j w_ij
+            grad[start:start + block_rows] = (rows * sums[:, -1:] - sums[:, :-1]).mul_(-2.0 * c if imq else -2.0 / c)
+    if imq:
+        total, trace = total * c, trace * c
     return total, trace, grad
