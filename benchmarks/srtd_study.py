@@ -52,6 +52,7 @@ CELLS: dict[str, list[str]] = {
     "srtd_e30": ["method=srtd", "scale.embedding.epochs=30"],
     "srtd_e300": ["method=srtd", "scale.embedding.epochs=300"],
     # suspect 2: the authors' SRTD agent z-scores observations with one mean and std over all tasks
+    "srtd_e3+norm_global": ["method=srtd", "scale.embedding.epochs=3", "scale.train.normalize_observations=global"],
     "srtd_e30+norm_global": ["method=srtd", "scale.embedding.epochs=30", "scale.train.normalize_observations=global"],
     "srtd_e300+norm_global": ["method=srtd", "scale.embedding.epochs=300",
                               "scale.train.normalize_observations=global"],
@@ -70,7 +71,9 @@ def train_command(args: argparse.Namespace, mix: str, cell: str, seed: int) -> l
     budget = [f"scale.train.updates.default={args.updates}", f"scale.train.eval_every={args.eval_every}"]
     return [sys.executable, "-m", "srtd_torchrl.train", f"dataset={mix}", *CELLS[cell], f"seed={seed}",
             f"scale={args.scale}", f"method.agent.loss.alpha={args.alpha}", *budget, f"data_root={args.data_root}",
-            "logger=csv", f"hydra.run.dir={run_dir(args.out, mix, cell, seed)}", *args.train_overrides]
+            "logger=csv", f"hydra.run.dir={run_dir(args.out, mix, cell, seed)}",
+            f"stage_cache={args.out / 'stage_cache'}",  # cells that differ only in the agent share the embedding
+            *args.train_overrides]
 
 
 def train_all(args: argparse.Namespace, jobs: list[tuple[str, str, int]]) -> list[str]:

@@ -12,6 +12,8 @@ threads: auto                    # CPU threads: auto (OMP_NUM_THREADS if set, el
                                  # at once) or a count; see srtd_torchrl/threads.py
 device: cpu                      # the networks' device: cpu, cuda, cuda:<index> or auto (data and envs stay on the CPU)
 data_root: data                  # the dataset store (see srtd-collect)
+stage_cache: null                # a folder: runs share finished stages (an embedding trained on the same data with the
+                                 # same settings and seed is copied, not trained again; srtd_torchrl/stages/cache.py)
 zero_shot: null                  # e.g. mt50: also evaluate on that suite (embedding methods; appendix Table 4)
 flush_denormal: false            # true: flush subnormal floats to zero (CPU FTZ/DAZ, as XLA does), set before the first
                                  # parallel op so every OpenMP thread has it; see README Benchmarks (saturated CQL policies).

@@ -45,7 +45,7 @@ from srtd_torchrl.evaluation import SuiteEvaluator
 from srtd_torchrl.folder_lock import FolderLock
 from srtd_torchrl.methods import OfflineMethod
 from srtd_torchrl.modules import TASK_CONTEXT, ObservationNormalizer, make_normalizer
-from srtd_torchrl.stages import StageContext, build_stages, run_stages
+from srtd_torchrl.stages import StageCache, StageContext, build_stages, run_stages
 from srtd_torchrl.threads import set_threads
 from srtd_torchrl.trainers import OfflineTrainer
 from srtd_torchrl.trainers.run_identity import claim_run
@@ -157,8 +157,9 @@ def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> Trainin
     stages = build_stages(cfg.method)
     claim_run(cfg, run_dir, updates=updates_for(cfg))  # the last check: every stage after it writes into run_dir
 
+    cache = StageCache(cfg.stage_cache) if cfg.get("stage_cache") else None
     context = StageContext(mix=mix, data=mix.data, seed=int(cfg.seed), device=device, scale=cfg.scale, env=cfg.env,
-                           progress=progress, log=bool(cfg.logger.backend))
+                           progress=progress, log=bool(cfg.logger.backend), cache=cache)
     run_stages(stages, context, run_dir, after_conditioning=False)
     conditioning = make_conditioning(cfg.method.conditioning, num_tasks=mix.suite.num_tasks,
                                      embedding=context.embedding, data=mix.data)

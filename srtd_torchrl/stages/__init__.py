@@ -6,9 +6,11 @@
 - :class:`ImaginaryDemonstrations`: SRTD+ID's imagined transitions.
 
 A custom stage subclasses :class:`Stage` and is listed under ``method.stages`` with its ``_target_``.
+:class:`StageCache` shares finished stages between runs (``stage_cache``).
 """
 
 from srtd_torchrl.stages.base import Stage, StageContext
+from srtd_torchrl.stages.cache import StageCache
 from srtd_torchrl.stages.embedding import STAGE_FILE, EmbeddingStage, load_embedding_learner
 from srtd_torchrl.stages.imaginary import ImaginaryDemonstrations
 from srtd_torchrl.stages.pipeline import build_stages, check_stages, run_stages
@@ -16,5 +18,5 @@ from srtd_torchrl.stages.quality import HCA_FILE, EpisodeReturnQuality, Hindsigh
 from srtd_torchrl.stages.task_rewards import TaskRewards
 
 __all__ = ["HCA_FILE", "STAGE_FILE", "EmbeddingStage", "EpisodeReturnQuality", "HindsightQuality",
-           "ImaginaryDemonstrations", "Stage", "StageContext", "TaskRewards", "build_stages", "check_stages",
-           "load_embedding_learner", "run_stages"]
+           "ImaginaryDemonstrations", "Stage", "StageCache", "StageContext", "TaskRewards", "build_stages",
+           "check_stages", "load_embedding_learner", "run_stages"]

@@ -33,6 +33,7 @@ from tensordict import TensorDictBase
 
 from srtd_torchrl.conditioning import Conditioning
 from srtd_torchrl.data import MixData
+from srtd_torchrl.stages.cache import StageCache
 
 
 @dataclass
@@ -48,6 +49,7 @@ class StageContext:
         env: the run's ``env`` config (suite settings, for stages that replay episodes).
         progress: show progress bars.
         log: write the stages' training logs (csv) into their folders.
+        cache: where finished stages are shared between runs (``stage_cache``), or ``None``.
         embedding: the trained task embedding, once the embedding stage has run.
         report: what the stages add to ``results.json``, key by key.
     """
@@ -60,6 +62,7 @@ class StageContext:
     env: DictConfig
     progress: bool = True
     log: bool = True
+    cache: StageCache | None = None
     embedding: Conditioning | None = None
     report: dict[str, Any] = field(default_factory=dict)
 

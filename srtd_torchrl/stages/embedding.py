@@ -4,8 +4,11 @@ Pre-training is resumable like any training run: it checkpoints into the stage's
 (``<run>/embedding/``), so a rerun of a killed SRTD run skips a finished embedding stage and goes
 on with the agent. Beside ``checkpoint.pt`` the folder holds ``stage.json``: the arguments that
 rebuild the learner (:func:`load_embedding_learner`) and the stage's budget (``scale.embedding``:
-epochs and batch size). The stage adds two entries to ``results.json``: ``embedding_stage`` (the
-budget, the wall time and every logged loss) and ``embedding_diagnostics``
+epochs and batch size). With a stage cache (``stage_cache``, :mod:`srtd_torchrl.stages.cache`), a
+run whose embedding another run has already trained on the same data with the same settings
+copies that run's ``checkpoint.pt`` instead of training. The stage adds two entries to
+``results.json``: ``embedding_stage`` (the budget, the wall time, every logged loss and, with a
+cache, the entry's key and whether it was reused) and ``embedding_diagnostics``
 (:func:`~srtd_torchrl.embedding.diagnostics.embedding_diagnostics` of ``z`` on the mix).
 
 Example:
@@ -27,11 +30,13 @@ from torchrl.record.loggers import get_logger
 
 from srtd_torchrl.atomic import write_json_atomic
 from srtd_torchrl.data import make_mix_buffer
+from srtd_torchrl.data.mix_data import QUALITY_KEY
 from srtd_torchrl.embedding.conditioning import EmbeddingConditioning
 from srtd_torchrl.embedding.diagnostics import embedding_diagnostics
 from srtd_torchrl.embedding.learner import EmbeddingLearner
 from srtd_torchrl.errors import SrtdError
 from srtd_torchrl.stages.base import Stage, StageContext
+from srtd_torchrl.stages.cache import tensor_digest
 from srtd_torchrl.trainers import OfflineTrainer, load_checkpoint
 from srtd_torchrl.trainers.offline import CHECKPOINT
 
@@ -67,13 +72,23 @@ class EmbeddingStage(Stage):
         buffer = make_mix_buffer(mix, batch_size=batch_size, sampling="window", past=self.n, future=self.n,
                                  seed=context.seed)
         updates = int(budget.epochs) * math.ceil(mix.data.batch_size[0] / batch_size)
-        folder.mkdir(parents=True, exist_ok=True)
         summary: dict[str, Any] = {"epochs": int(budget.epochs), "batch_size": batch_size, "updates": updates}
+        parts = {"learner": arguments, **summary, "seed": context.seed, "device": context.device.type,
+                 "datasets": [[d.metadata.task, d.metadata.quality, d.metadata.checksum] for d in mix.datasets],
+                 "quality": tensor_digest(mix.data.get(QUALITY_KEY))}
+        cache, key = context.cache, None
+        if cache is not None:
+            key = cache.key("embedding", parts)
+            summary["cache_key"] = key
+            summary["from_cache"] = not (folder / CHECKPOINT).exists() and cache.fetch("embedding", key, folder)
+        folder.mkdir(parents=True, exist_ok=True)
         write_json_atomic(folder / STAGE_FILE, {"learner": arguments, **summary})
         logger = get_logger("csv", logger_name=str(folder), experiment_name="logs") if context.log else None
         outcome = OfflineTrainer(method=learner, buffer=buffer, total_updates=updates, run_dir=folder, logger=logger,
                                  checkpoint_every=int(budget.checkpoint_every), log_every=int(budget.log_every),
                                  progress=context.progress, description="embedding", device=context.device).train()
+        if cache is not None and not summary["from_cache"]:
+            cache.store("embedding", key, parts, folder, [CHECKPOINT, STAGE_FILE])
         embedding = EmbeddingConditioning(learner.cpu())
         context.embedding = embedding
         context.report["embedding_stage"] = {**summary, "train_wall_time_s": outcome.wall_time_s,

@@ -4,7 +4,7 @@
 same run. The first session writes ``run.json`` before any stage writes anything: the run's
 identity (every resolved setting of the config but those in :data:`NOT_IDENTITY`: the update
 budget, logging, checkpoint cadence, where the store lives, the threads and the zero-shot
-evaluation), the files Hydra wrote into ``.hydra/`` for its last accepted session, and one line
+evaluation, the stage cache), the files Hydra wrote into ``.hydra/`` for its last accepted session, and one line
 per session. A later
 session with other settings is refused before any work, naming each key that differs with both
 values, and ``.hydra/``, which Hydra has already overwritten by then, is written back as it was.
@@ -34,7 +34,7 @@ from srtd_torchrl.errors import SrtdError
 RUN_FILE = "run.json"
 NOT_IDENTITY = ("scale.train.updates", "scale.train.log_every", "scale.train.checkpoint_every",
                 "scale.embedding.log_every", "scale.embedding.checkpoint_every", "logger", "data_root", "threads",
-                "zero_shot")  # keys (and the keys under them) that a resumed run may change
+                "zero_shot", "stage_cache")  # keys (and the keys under them) that a resumed run may change
 STARTED_WORK = ("checkpoint.pt", "embedding")  # what a run folder holds once a session has trained in it
 
 
