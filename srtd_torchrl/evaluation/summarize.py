@@ -36,7 +36,7 @@ import numpy as np
 from srtd_torchrl.atomic import write_text_atomic
 from srtd_torchrl.errors import SrtdError, exit_on_bad_input
 from srtd_torchrl.evaluation.stats import bootstrap_iqm_ci, mean_ci95
-from srtd_torchrl.trainers.run_identity import NOT_IDENTITY, RUN_FILE, flat_settings
+from srtd_torchrl.trainers.run_identity import NOT_IDENTITY, RUN_FILE, flat_settings, method_in_stages
 
 RESULTS = "results.json"
 Key = tuple[str, str]  # (mix cell label, method)
@@ -88,8 +88,9 @@ def _check_shape(result: dict[str, Any], path: Path) -> None:
 
 
 def pooled_settings(result: dict[str, Any]) -> dict[str, Any]:
-    """What must be equal for runs to share a cell: the recorded config less :data:`NOT_POOLED`, and the updates."""
-    settings = flat_settings(result.get("config", {}), skip=NOT_POOLED)
+    """What must be equal for runs to share a cell: the recorded config less :data:`NOT_POOLED` (a method
+    recorded before ``agent`` and ``stages`` in today's keys), and the updates."""
+    settings = method_in_stages(flat_settings(result.get("config", {}), skip=NOT_POOLED))
     return settings | ({"updates": result["updates"]} if "updates" in result else {})
 
 

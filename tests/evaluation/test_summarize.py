@@ -70,6 +70,24 @@ def test_a_cell_pools_only_runs_that_differ_in_their_seed(tmp_path):
     assert "| mr10 (MR 10) | 30.00 ± 127.06 (n=2) | 90.00 ± n/a (n=1) | 70.00 ± n/a (n=1) |" in text
 
 
+def test_a_run_recorded_before_agent_and_stages_pools_with_todays(tmp_path):
+    def method(config):
+        return {"_target_": "srtd_torchrl.methods.FusedTD3BC", **config}
+    for name, seed, recorded in (("old", 0, {"name": "td3bc", "conditioning": "one_hot",
+                                             **method({"loss": {"alpha": 0.25}})}),
+                                 ("new", 1, {"name": "td3bc", "conditioning": "one_hot", "stages": {},
+                                             "agent": method({"loss": {"alpha": 0.25}})}),
+                                 ("other", 2, {"name": "td3bc", "conditioning": "one_hot", "stages": {},
+                                               "agent": method({"loss": {"alpha": 2.5}})})):
+        write_run(tmp_path, name, seed=seed, success=0.1 * (seed + 1))
+        result = json.loads((tmp_path / name / "results.json").read_text())
+        result["config"]["method"] = recorded
+        (tmp_path / name / "results.json").write_text(json.dumps(result))
+    text = summarize(tmp_path)
+    assert "| mix | td3bc{method.agent.loss.alpha=0.25} | td3bc{method.agent.loss.alpha=2.5} |" in text
+    assert "| mr10 (MR 10) | 15.00 ± 63.53 (n=2) | 30.00 ± n/a (n=1) |" in text
+
+
 def test_run_folders_without_results_are_listed(tmp_path):
     write_run(tmp_path, "done", seed=0)
     (tmp_path / "failed" / ".hydra").mkdir(parents=True)
