@@ -76,6 +76,15 @@ def train_command(args: argparse.Namespace, mix: str, cell: str, seed: int) -> l
             *args.train_overrides]
 
 
+def job_order(mixes: list[str], cells: list[str], seeds: list[int], *, jobs: int) -> list[tuple[str, str, int]]:
+    """Every (mix, cell, seed), ``jobs`` seeds at a time, each group through every cell. Runs that share an
+    embedding (one mix and seed, cells that differ in the agent) are ``jobs`` places apart, so the later ones
+    mostly find it in the stage cache (one that starts before its seed's first run has finished trains it
+    again), and an interrupted study has every cell at the same seeds."""
+    groups = [seeds[i:i + jobs] for i in range(0, len(seeds), jobs)]
+    return [(mix, cell, seed) for group in groups for mix in mixes for cell in cells for seed in group]
+
+
 def train_all(args: argparse.Namespace, jobs: list[tuple[str, str, int]]) -> list[str]:
     """Run every unfinished job, ``--jobs`` at once; return the failures' log paths."""
     todo = [job for job in jobs if not (run_dir(args.out, *job) / RESULTS).exists()]
@@ -209,7 +218,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--name", default=None, help="the table's file stem (default: srtd-study-<date>)")
     args = parser.parse_args(argv)
     args.out, args.data_root = args.out.resolve(), args.data_root.resolve()
-    jobs = [(mix, cell, seed) for seed in args.seeds for mix in args.mixes for cell in args.cells]
+    jobs = job_order(args.mixes, args.cells, args.seeds, jobs=args.jobs)
     failures = [] if args.skip_train else train_all(args, jobs)
     report = {"behavior": args.behavior, "scale": args.scale, "updates": args.updates, "alpha": args.alpha,
               "seeds": args.seeds, "baseline": args.baseline, "reps": args.reps, "jobs": args.jobs,

@@ -91,3 +91,9 @@ def test_the_bootstrap_intervals_are_seeded(tmp_path):
                          "--name", name])
         reports.append(json.loads((tmp_path / f"{name}.json").read_text())["rows"])
     assert reports[0] == reports[1]
+
+
+def test_runs_that_share_an_embedding_are_queued_a_pool_width_apart():
+    order = srtd_study.job_order(["me10"], ["srtd_e30", "srtd_e30+norm_global"], [0, 1, 2], jobs=2)
+    assert order == [("me10", "srtd_e30", 0), ("me10", "srtd_e30", 1), ("me10", "srtd_e30+norm_global", 0),
+                     ("me10", "srtd_e30+norm_global", 1), ("me10", "srtd_e30", 2), ("me10", "srtd_e30+norm_global", 2)]
