@@ -59,7 +59,8 @@ def embedding_update_flops(*, batch: int, n: int, observation_dim: int, action_d
     position (``2n`` rows per window), the task encoder on the ``n``-step past and ``s_t``, the task
     decoder on ``n + 1`` positions. The decoders' inputs carry the latent, which takes a gradient, so
     their first layers compute an input gradient too; the encoders' inputs are data. Each MMD prior
-    term (one per latent) multiplies three ``[B, d] @ [d, B]`` distance blocks and two gradient blocks.
+    term (one per latent) multiplies three ``[B, d] @ [d, B]`` distance blocks and, for the gradient,
+    two ``[B, B] @ [B, d + 1]`` blocks (the weighted sums and the row sums in one product).
     """
     obs, act = observation_dim, action_dim
 
@@ -69,7 +70,7 @@ def embedding_update_flops(*, batch: int, n: int, observation_dim: int, action_d
 
     total = trained(batch, [n * (obs + act + 1) + obs, *task_hidden, latent_dim], input_gradient=False)
     total += trained(batch * (n + 1), [obs + act + latent_dim, *task_hidden, obs + 1], input_gradient=True)
-    mmd = 5 * 2 * batch * batch * latent_dim
+    mmd = 3 * 2 * batch * batch * latent_dim + 2 * 2 * batch * batch * (latent_dim + 1)
     total += mmd
     if skill:
         total += trained(batch, [2 * n * (obs + act), *skill_hidden, latent_dim], input_gradient=False)

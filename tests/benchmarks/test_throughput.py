@@ -114,8 +114,10 @@ def test_flops_of_an_embedding_update_are_the_products_it_runs(skill):
     batch = throughput.window_buffer(data, batch=24, n=2).sample()
     with FlopCounterMode(display=False) as counter:
         learner.update(batch)
-    assert counter.get_total_flops() == embedding_update_flops(batch=24, observation_dim=5, action_dim=2, skill=skill,
-                                                               **sizes)
+    # the counter's registry has addmm but not the in-place addmm_ of the MMD's three distance blocks per latent
+    uncounted = (2 if skill else 1) * 3 * 2 * 24 * 24 * sizes["latent_dim"]
+    assert counter.get_total_flops() + uncounted == embedding_update_flops(batch=24, observation_dim=5, action_dim=2,
+                                                                           skill=skill, **sizes)
     # the paper's sizes (Table 3) at batch 2048: about 23 GFLOP, four fifths of it the skill decoder's 16k rows
     paper = embedding_update_flops(batch=2048, observation_dim=39, action_dim=4, **throughput.SRTD_EMBEDDING)
     assert 23e9 < paper < 24e9
