@@ -12,9 +12,10 @@ cache, the entry's key and whether it was reused) and ``embedding_diagnostics``
 (:func:`~srtd_torchrl.embedding.diagnostics.embedding_diagnostics` of ``z`` on the mix).
 
 Example:
-    >>> stage = EmbeddingStage(n=4, latent_dim=4, sr_weight=0.0)  # TE: no skill networks
-    >>> sorted(stage.provides), sorted(stage.needs)
-    (['embedding'], ['quality'])
+    >>> sorted(EmbeddingStage(n=4).provides), sorted(EmbeddingStage(n=4).needs)
+    (['embedding', 'skills'], ['quality'])
+    >>> sorted(EmbeddingStage(n=4, sr_weight=0.0).provides)  # TE: no skill networks
+    ['embedding']
 """
 
 from __future__ import annotations
@@ -56,10 +57,13 @@ class EmbeddingStage(Stage):
     needs = frozenset({"quality"})
 
     def __init__(self, *, n: int = 4, **learner: Any) -> None:
-        inspect.signature(EmbeddingLearner).bind(observation_dim=1, action_dim=1, n=n, **learner)  # unknown keys
+        bound = inspect.signature(EmbeddingLearner).bind(observation_dim=1, action_dim=1, n=n, **learner)  # known keys
         if int(n) < 1:
             raise ValueError(f"n: got {n}, expected a window length of 1 or more")
         self.n, self.learner = int(n), learner
+        bound.apply_defaults()
+        if bound.arguments["sr_weight"] > 0:  # SRTD's skill networks; TE (sr_weight 0) has none
+            self.provides = self.provides | {"skills"}
 
     def run(self, context: StageContext, folder: Path) -> None:
         mix, budget = context.mix, context.scale.embedding

@@ -9,8 +9,8 @@ stage, so a rerun makes the same ones again instead of storing them.
 
 Example:
     >>> stage = ImaginaryDemonstrations(mode="paper", amount=0.5)
-    >>> stage.needs, stage.after_conditioning
-    (frozenset({'embedding'}), True)
+    >>> sorted(stage.needs), stage.after_conditioning
+    (['embedding', 'skills'], True)
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ class ImaginaryDemonstrations(Stage):
         rollout_steps: imagined steps per rollout (authors mode).
     """
 
-    needs = frozenset({"embedding"})
+    needs = frozenset({"embedding", "skills"})  # the skill decoder imagines the actions: SRTD's, not TE's
     conditionings = ("embedding",)
     after_conditioning = True
 

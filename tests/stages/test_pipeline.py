@@ -30,7 +30,7 @@ def test_the_quality_stage_of_srtd_hca_replaces_srtds_in_place(store):
 
 def test_a_stage_whose_needs_come_later_is_refused():
     stages = {"imaginary": ImaginaryDemonstrations(), "embedding": EmbeddingStage()}
-    with pytest.raises(SrtdError, match=r"stages.imaginary: needs \['embedding'\], which no stage before it"):
+    with pytest.raises(SrtdError, match=r"stages.imaginary: needs \['embedding', 'skills'\], which no stage before it"):
         check_stages(stages, conditioning="embedding", where="conf/method/x.yaml")
     with pytest.raises(SrtdError, match=r"stages.embedding: needs \['quality'\]"):
         check_stages({"embedding": EmbeddingStage()}, conditioning="embedding", where="conf/method/x.yaml")
@@ -54,3 +54,10 @@ def test_a_custom_stage_joins_a_method_from_the_command_line_and_reports_into_th
     results = run_training(cfg, tmp_path, progress=False)
     assert results["count_tasks_before"] == {"tasks": 10, "has_context": False}
     assert results["count_tasks_after"] == {"tasks": 10, "has_context": True}  # after the conditioning wrote it
+
+
+def test_imagined_demonstrations_on_an_embedding_without_skill_networks_are_refused_before_any_work(store, tmp_path):
+    cfg = train_cfg(store.root, "method=te", "+stage@method.stages.imaginary=imaginary")
+    with pytest.raises(SrtdError, match=r"stages.imaginary: needs \['skills'\], which no stage before it provides"):
+        run_training(cfg, tmp_path, progress=False)
+    assert not (tmp_path / "embedding").exists()
