@@ -166,6 +166,7 @@ def table(args: argparse.Namespace, mix: str) -> dict[str, Any]:
                        "embedding_epochs": rs[0]["config"]["scale"]["embedding"]["epochs"]
                        if rs[0]["config"]["method"]["conditioning"] != "one_hot" else None,
                        "train_wall_time_s": sum(r["train_wall_time_s"] for r in rs),
+                       "sources": sorted({r.get("source", "unrecorded") for r in rs}),  # which code trained them
                        **estimates.get(cell, {}),
                        "diagnostics": diagnostics_summary(rs)}
     return {"mix": mix, "cells": cells}
@@ -194,6 +195,11 @@ def markdown(report: dict[str, Any]) -> str:
             copycat = f"{diag['copycat_r2']:.2f}" if diag and diag["copycat_r2"] is not None else ""
             lines.append(f"| {cell} | {c['mean']:.1f} ± {c['ci95']:.1f} | {len(c['seeds'])} | {iqm} | {prob} | "
                          f"{probe} | {copycat} |")
+        lines += ["", "Per seed: " + "; ".join(
+            f"{cell} {', '.join(f'{v:.0f}' for v in c['values'])}" for cell, c in row["cells"].items()) + "."]
+        mixed = [cell for cell, c in row["cells"].items() if len(c["sources"]) > 1]
+        if mixed:  # results.json records the package's source fingerprint (runs before it: "unrecorded")
+            lines += ["", f"Trained by more than one version of the package's source: {', '.join(mixed)}."]
         lines.append("")
     return "\n".join(lines)
 

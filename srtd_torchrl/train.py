@@ -49,7 +49,7 @@ from srtd_torchrl.stages import StageCache, StageContext, build_stages, run_stag
 from srtd_torchrl.threads import set_threads
 from srtd_torchrl.trainers import OfflineTrainer
 from srtd_torchrl.trainers.run_identity import claim_run
-from srtd_torchrl.versions import package_versions
+from srtd_torchrl.versions import package_versions, source_fingerprint
 
 RESULTS = "results.json"
 ONE_HOT_LED = ("one_hot", "one_hot_embedding")  # conditionings whose context starts with the one-hot id
@@ -268,6 +268,7 @@ def _train_and_evaluate(cfg: DictConfig, run_dir: Path, *, progress: bool, label
         "last_losses": outcome.last_losses,
         "evaluations": outcome.evaluations,
         "package_versions": package_versions(),
+        "source": source_fingerprint(),  # the package's code, file by file
         "config": OmegaConf.to_container(cfg, resolve=True),
     }
     if setup.zero_shot is not None:

@@ -15,6 +15,7 @@ from srtd_torchrl.embedding.imagination_quality import ImaginationQualityWarning
 from srtd_torchrl.errors import DatasetError, MixError, SrtdError
 from srtd_torchrl.modules import BodyEnsemble, ObservationNormalizer
 from srtd_torchrl.train import build_method, prepare, run_training
+from srtd_torchrl.versions import source_fingerprint
 from tests.train_fixtures import recorded_mt10_store, synthetic_mt10_store, train_cfg
 
 
@@ -38,6 +39,7 @@ def test_smoke_training_writes_complete_results(store, tmp_path, method):
     for key in ("mean_success_last", "mean_success_any", "wall_time_s", "package_versions", "config", "seed", "scale"):
         assert key in on_disk
     assert all(v == v and abs(v) < 1e6 for v in on_disk["last_losses"].values())  # finite
+    assert on_disk["source"] == source_fingerprint() and len(on_disk["source"]) == 64  # which code trained it
     assert [e["updates"] for e in on_disk["evaluations"]] == [20]
     assert results["mix"]["label"] == "MR 5, RP 3, ME 2"
     assert (tmp_path / "logs" / "scalars" / "loss_qvalue.csv").exists()

@@ -24,7 +24,6 @@ Example:
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import json
 import os
@@ -35,23 +34,12 @@ from typing import Any
 
 import torch
 
-import srtd_torchrl
 from srtd_torchrl.atomic import write_json_atomic
 from srtd_torchrl.errors import SrtdError
 from srtd_torchrl.trainers.checkpoint import CheckpointError, load_checkpoint
-from srtd_torchrl.versions import package_versions
+from srtd_torchrl.versions import package_versions, source_fingerprint
 
 KEY_FILE = "key.json"
-
-
-@functools.cache
-def source_fingerprint() -> str:
-    """SHA-256 of every ``.py`` file of the installed ``srtd_torchrl`` package, by relative path."""
-    root = Path(srtd_torchrl.__file__).parent
-    digest = hashlib.sha256()
-    for path in sorted(root.rglob("*.py")):
-        digest.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes() + b"\0")
-    return digest.hexdigest()
 
 
 def tensor_digest(tensor: torch.Tensor) -> str:

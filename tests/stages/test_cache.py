@@ -63,7 +63,7 @@ def test_a_setting_the_embedding_depends_on_makes_a_new_entry(store, tmp_path, c
 def test_another_source_of_the_package_makes_another_key(tmp_path, monkeypatch):
     cache = StageCache(tmp_path)
     before = cache.key("embedding", {"seed": 0})
-    monkeypatch.setattr(cache_module, "source_fingerprint", lambda: "edited")
+    monkeypatch.setattr(cache_module, "source_fingerprint", lambda: "edited")  # as imported by the cache
     assert cache.key("embedding", {"seed": 0}) != before
 
 
