@@ -34,7 +34,7 @@ from typing import Any
 
 import torch
 
-from srtd_torchrl.atomic import write_json_atomic
+from srtd_torchrl.atomic import temporary_sibling, write_json_atomic
 from srtd_torchrl.errors import SrtdError
 from srtd_torchrl.trainers.checkpoint import CheckpointError, load_checkpoint
 from srtd_torchrl.versions import package_versions, source_fingerprint
@@ -83,7 +83,9 @@ class StageCache:
             if path.is_file() and path.name != KEY_FILE:
                 target = folder / path.relative_to(entry)
                 target.parent.mkdir(parents=True, exist_ok=True)
-                shutil.copyfile(path, target)
+                copy = temporary_sibling(target)  # a run killed mid-copy finds no half a checkpoint
+                shutil.copyfile(path, copy)
+                os.replace(copy, target)
         return True
 
     def store(self, stage: str, key: str, parts: dict[str, Any], folder: Path, files: list[str]) -> None:
