@@ -39,7 +39,8 @@ train:                           # offline agents
   eval_episodes: 50              # every configuration once, per task
   checkpoint_every: 10000
   log_every: 1000
-  normalize_observations: none   # none | global (authors' SRTD agent) | per_task (authors' one-hot baselines)
+  normalize_observations: global # one mean and std over the mix, every method (the authors' SRTD agent's; their
+                                 # one-hot baselines: per_task); none | global | per_task (README, What a CPU budget shows)
 
 embedding:                       # SRTD / TE pre-training
   epochs: 300  # Table 3: 300 epochs at batch 2048

@@ -38,7 +38,8 @@ train:
   eval_episodes: 1
   checkpoint_every: 10
   log_every: 5
-  normalize_observations: none   # none | global | per_task (see conf/scale/paper.yaml)
+  normalize_observations: global # one mean and std over the mix, every method (the authors' SRTD agent's; their
+                                 # one-hot baselines: per_task); none | global | per_task (README, What a CPU budget shows)
 
 embedding:                       # SRTD / TE pre-training
   epochs: 1

@@ -9,7 +9,7 @@ method (or a custom loss in ``method.loss``) plugs in without touching the train
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import torch
@@ -101,6 +101,12 @@ class DelayedActorMethod(OfflineMethod):
     @abstractmethod
     def _update_targets(self) -> None:
         """Move the target networks towards the online ones."""
+
+
+def trainable(tensors: Iterable[torch.Tensor]) -> list[torch.Tensor]:
+    """The tensors that take gradients: a TorchRL loss's ``*_network_params`` also hold the networks'
+    buffers (an observation normalizer's mean and std), which no optimizer or gradient call should get."""
+    return [t for t in tensors if t.requires_grad]
 
 
 def step(optimizer: torch.optim.Optimizer, loss: torch.Tensor) -> None:

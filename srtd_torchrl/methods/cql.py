@@ -34,7 +34,7 @@ from tensordict import TensorDictBase
 from torchrl.modules import ProbabilisticActor
 from torchrl.objectives import CQLLoss, LossModule, SoftUpdate
 
-from srtd_torchrl.methods.base import OfflineMethod, step
+from srtd_torchrl.methods.base import OfflineMethod, step, trainable
 from srtd_torchrl.modules import ObservationNormalizer
 from srtd_torchrl.modules.agents import BodyFactory, make_qvalue, make_tanh_gaussian_actor
 from srtd_torchrl.objectives.critic_copies import reinitialize_critic_copies
@@ -105,8 +105,8 @@ class CQL(OfflineMethod):
         self.loss_module.make_value_estimator(gamma=gamma)
         self.target_updater = SoftUpdate(self.loss_module, tau=tau)
         module = self.loss_module
-        self.optimizers = {"all": cql_optimizer(module, actor=module.actor_network_params.values(True, True),
-                                                critics=module.qvalue_network_params.values(True, True),
+        self.optimizers = {"all": cql_optimizer(module, actor=trainable(module.actor_network_params.values(True, True)),
+                                                critics=trainable(module.qvalue_network_params.values(True, True)),
                                                 actor_lr=actor_lr, critic_lr=critic_lr)}
 
     @property

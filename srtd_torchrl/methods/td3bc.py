@@ -29,7 +29,7 @@ import torch
 from tensordict.nn import TensorDictModule
 from torchrl.objectives import LossModule, SoftUpdate, TD3BCLoss
 
-from srtd_torchrl.methods.base import DelayedActorMethod
+from srtd_torchrl.methods.base import DelayedActorMethod, trainable
 from srtd_torchrl.modules import ObservationNormalizer
 from srtd_torchrl.modules.agents import BodyFactory, make_deterministic_actor, make_qvalue
 from srtd_torchrl.objectives.critic_copies import reinitialize_critic_copies
@@ -85,8 +85,8 @@ class TD3BC(DelayedActorMethod):
         self.policy_delay = policy_delay
         self._qvalue_loss, self._actor_loss = self.loss_module.qvalue_loss, self.loss_module.actor_loss
         self.optimizers = {
-            "actor": torch.optim.Adam(self.loss_module.actor_network_params.values(True, True), lr=lr),
-            "critic": torch.optim.Adam(self.loss_module.qvalue_network_params.values(True, True), lr=lr),
+            "actor": torch.optim.Adam(trainable(self.loss_module.actor_network_params.values(True, True)), lr=lr),
+            "critic": torch.optim.Adam(trainable(self.loss_module.qvalue_network_params.values(True, True)), lr=lr),
         }
 
     @property

@@ -91,7 +91,8 @@ def test_srtd_train_refuses_a_changed_rerun_and_puts_hydra_s_record_back(store, 
 ])
 def test_a_run_recorded_by_an_earlier_version_resumes_where_its_settings_mean_todays(store, tmp_path, recorded,
                                                                                       accepted):
-    cfg = train_cfg(store.root, "scale.train.updates.default=4", "scale.train.eval_every=0")
+    cfg = train_cfg(store.root, "scale.train.updates.default=4", "scale.train.eval_every=0",
+                    "scale.train.normalize_observations=none")  # what an earlier version's run had
     run_training(cfg, tmp_path, progress=False)
     record = json.loads((tmp_path / RUN_FILE).read_text())
     for key, value in recorded.items():
