@@ -42,24 +42,26 @@ from srtd_torchrl.threads import usable_cores
 HERE = Path(__file__).resolve().parent
 RESULTS = "results.json"
 
+NONE = "scale.train.normalize_observations=none"  # the cells without a normalization suffix: none, not the default
 CELLS: dict[str, list[str]] = {
     # the baseline, and the authors' per-task z-scoring of its observations (std + 1e-3)
-    "td3bc": ["method=td3bc"],
+    "td3bc": ["method=td3bc", NONE],
     "td3bc+norm_task": ["method=td3bc", "scale.train.normalize_observations=per_task"],
     "td3bc+norm_global": ["method=td3bc", "scale.train.normalize_observations=global"],
     # suspect 1, the embedding budget: 3 epochs (the old Table 1 runs), 30, 300 (the paper's)
-    "srtd_e3": ["method=srtd", "scale.embedding.epochs=3"],
-    "srtd_e30": ["method=srtd", "scale.embedding.epochs=30"],
-    "srtd_e300": ["method=srtd", "scale.embedding.epochs=300"],
+    "srtd_e3": ["method=srtd", "scale.embedding.epochs=3", NONE],
+    "srtd_e30": ["method=srtd", "scale.embedding.epochs=30", NONE],
+    "srtd_e300": ["method=srtd", "scale.embedding.epochs=300", NONE],
     # suspect 2: the authors' SRTD agent z-scores observations with one mean and std over all tasks
     "srtd_e3+norm_global": ["method=srtd", "scale.embedding.epochs=3", "scale.train.normalize_observations=global"],
     "srtd_e30+norm_global": ["method=srtd", "scale.embedding.epochs=30", "scale.train.normalize_observations=global"],
     "srtd_e300+norm_global": ["method=srtd", "scale.embedding.epochs=300",
                               "scale.train.normalize_observations=global"],
-    "srtd_id_e30": ["method=srtd_id", "scale.embedding.epochs=30"],
+    "srtd_id_e30": ["method=srtd_id", "scale.embedding.epochs=30", NONE],
     # suspect 4, what z gives the agent: one-hot ++ z, and each task's mean z as a constant code
-    "srtd_e30+one_hot_z": ["method=srtd", "scale.embedding.epochs=30", "method.conditioning=one_hot_embedding"],
-    "srtd_e30+task_mean_z": ["method=srtd", "scale.embedding.epochs=30", "method.conditioning=task_mean_embedding"],
+    "srtd_e30+one_hot_z": ["method=srtd", "scale.embedding.epochs=30", "method.conditioning=one_hot_embedding", NONE],
+    "srtd_e30+task_mean_z": ["method=srtd", "scale.embedding.epochs=30", "method.conditioning=task_mean_embedding",
+                             NONE],
 }
 
 
