@@ -77,11 +77,11 @@ class EmbeddingStage(Stage):
                                  seed=context.seed)
         updates = int(budget.epochs) * math.ceil(mix.data.batch_size[0] / batch_size)
         summary: dict[str, Any] = {"epochs": int(budget.epochs), "batch_size": batch_size, "updates": updates}
-        parts = {"learner": arguments, **summary, "seed": context.seed, "device": context.device.type,
-                 "datasets": [[d.metadata.task, d.metadata.quality, d.metadata.checksum] for d in mix.datasets],
-                 "quality": tensor_digest(mix.data.get(QUALITY_KEY))}
-        cache, key = context.cache, None
-        if cache is not None:
+        cache, key, parts = context.cache, None, None
+        if cache is not None:  # the key hashes the data's quality: only worth it with a cache
+            parts = {"learner": arguments, **summary, "seed": context.seed, "device": context.device.type,
+                     "datasets": [[d.metadata.task, d.metadata.quality, d.metadata.checksum] for d in mix.datasets],
+                     "quality": tensor_digest(mix.data.get(QUALITY_KEY))}
             key = cache.key("embedding", parts)
             summary["cache_key"] = key
             summary["from_cache"] = not (folder / CHECKPOINT).exists() and cache.fetch("embedding", key, folder)
