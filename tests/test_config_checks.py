@@ -1,6 +1,7 @@
 """Config values are checked by type and range before any work, with the file, key and expectation."""
 
 import functools
+import inspect
 import math
 
 import pytest
@@ -9,8 +10,16 @@ from omegaconf import OmegaConf
 
 from data_collection.collect import run_collection
 from srtd_torchrl.config import CONFIG_MODULE, config_dir
-from srtd_torchrl.config_checks import COLLECT_SETTINGS, TRAIN_SETTINGS, Setting, check_settings
+from srtd_torchrl.config_checks import (
+    COLLECT_SETTINGS,
+    TORCHRL_RULES,
+    TRAIN_SETTINGS,
+    Setting,
+    check_settings,
+    target_settings,
+)
 from srtd_torchrl.errors import SrtdError
+from srtd_torchrl.settings import Rule
 from srtd_torchrl.train import prepare
 from tests.train_fixtures import train_cfg
 
@@ -47,6 +56,11 @@ def leaves(node, prefix=""):
     return out
 
 
+def every_setting(cfg):
+    """The app's rows and the settings of the config's ``_target_`` nodes."""
+    return [*COLLECT_SETTINGS, *TRAIN_SETTINGS, *target_settings(cfg)]
+
+
 def covers(setting, key):
     parent, _, last = setting.key.rpartition(".")
     return setting.key == key or (last == "*" and key.rpartition(".")[0] == parent)
@@ -67,6 +81,11 @@ def test_every_setting_names_a_key_that_some_shipped_config_has():
         assert any(covers(setting, key) for key in keys), setting.key
 
 
+def test_every_torchrl_rule_names_a_parameter_of_its_loss():
+    for loss, rules in TORCHRL_RULES.items():
+        assert set(rules) <= set(inspect.signature(loss).parameters), loss
+
+
 def test_every_numeric_or_boolean_setting_of_the_shipped_configs_is_checked():
     unchecked = set()
     for cfg in every_train_config():
@@ -74,7 +93,7 @@ def test_every_numeric_or_boolean_setting_of_the_shipped_configs_is_checked():
             numeric = isinstance(value, (int, float)) or (isinstance(value, list) and value
                                                           and all(isinstance(v, (int, float)) for v in value))
             hydra_key = key.rpartition(".")[2].startswith("_")  # _partial_: Hydra's own
-            if numeric and not hydra_key and not any(covers(s, key) for s in COLLECT_SETTINGS + TRAIN_SETTINGS):
+            if numeric and not hydra_key and not any(covers(s, key) for s in every_setting(cfg)):
                 unchecked.add(key)
     assert unchecked == UNCHECKED
 
@@ -137,16 +156,32 @@ def test_a_bad_collection_value_fails_before_anything_is_written(tmp_path, overr
     assert not (tmp_path / "data").exists()
 
 
-def test_settings_accept_what_they_describe():
-    assert Setting("k", float, low=0).holds(0) and Setting("k", float, low=0).holds(2.5)
-    assert not Setting("k", float, low=0, above_low=True).holds(0.0)
-    assert not Setting("k", int).holds(True) and not Setting("k", float).holds(False)
-    assert not Setting("k", int).holds(2.0) and Setting("k", float).holds(2)
-    assert not Setting("k", float).holds(math.inf) and not Setting("k", float).holds("1.0")
-    assert Setting("k", bool).holds(False) and not Setting("k", bool).holds(0)
-    assert Setting("k", float, each=True, nullable=True).holds([None, 1.0])
-    assert not Setting("k", float, each=True).holds([None]) and not Setting("k", int, each=True).holds(3)
-    assert not Setting("k", int, high=5).holds(6) and Setting("k", int, high=5).expected() == "an integer <= 5"
+def test_rules_accept_what_they_describe():
+    assert Rule(float, low=0).holds(0) and Rule(float, low=0).holds(2.5)
+    assert not Rule(float, low=0, above_low=True).holds(0.0)
+    assert not Rule(int).holds(True) and not Rule(float).holds(False)
+    assert not Rule(int).holds(2.0) and Rule(float).holds(2)
+    assert not Rule(float).holds(math.inf) and not Rule(float).holds("1.0")
+    assert Rule(bool).holds(False) and not Rule(bool).holds(0)
+    assert Rule(float, each=True, nullable=True).holds([None, 1.0])
+    assert not Rule(float, each=True).holds([None]) and not Rule(int, each=True).holds(3)
+    assert not Rule(int, high=5).holds(6) and Rule(int, high=5).expected() == "an integer <= 5"
+
+
+def test_a_users_target_is_checked_by_its_own_signature(tmp_path):
+    cfg = composed("train", "method=srtd", "+method.stages.own._target_=tests.settings_target.Threshold",
+                   "+method.stages.own.level=1.5")
+    with pytest.raises(SrtdError, match=r"^conf/method/srtd.yaml: stages.own.level: got 1.5, expected a number in \[0, 1\]$"):
+        check_settings(cfg, TRAIN_SETTINGS, root="conf/train.yaml")
+    unknown = composed("train", "+method.stages.own._target_=no_such_module.Stage", "+method.stages.own.level=2")
+    check_settings(unknown, TRAIN_SETTINGS, root="conf/train.yaml")  # instantiating it reports the missing module
+
+
+def test_a_subclass_of_a_torchrl_loss_keeps_its_rules():
+    cfg = composed("train", "method=pcgrad_torchrl", "method.agent.loss.alpha=-2")
+    with pytest.raises(SrtdError, match="agent.loss.alpha: got -2, expected a number >= 0"):
+        check_settings(cfg, TRAIN_SETTINGS, root="conf/train.yaml")
+    assert Setting("method.agent.loss.alpha", Rule(float, low=0)) in list(target_settings(cfg))
 
 
 def test_a_key_the_config_lacks_is_not_checked():

@@ -318,8 +318,8 @@ def test_cds_refuses_datasets_it_cannot_replay(store, tmp_path):
         prepare(train_cfg(store.root, "method=cds", "method.agent.loss.num_random=2"), tmp_path)
 
 
-@pytest.mark.parametrize("override, problem", [("method.agent.loss.chunk_rows=0", "chunk_rows: got 0"),
-                                               ("method.agent.precision=fp16", "precision: got 'fp16'")])
+@pytest.mark.parametrize("override, problem", [("method.agent.loss.chunk_rows=0", "FusedCQLLoss: chunk_rows: got 0"),
+                                               ("method.agent.precision=fp16", "FusedCQL: precision: got 'fp16'")])
 def test_a_refused_method_setting_names_the_method_config(store, override, problem):
     cfg = train_cfg(store.root, "method=cql", override)
     with pytest.raises(SrtdError, match=f"conf/method/cql.yaml: agent: {problem}"):

@@ -16,7 +16,7 @@ Example:
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from typing import Annotated
 
 import torch
 from tensordict import TensorDictBase
@@ -24,8 +24,11 @@ from tensordict import TensorDictBase
 from srtd_torchrl.methods.base import Learner, step
 from srtd_torchrl.modules.embeddings import SkillDecoder, SkillEncoder, TaskDecoder, TaskEncoder
 from srtd_torchrl.objectives.embedding import SkillEmbeddingLoss, SkillRegularizedTaskLoss, TaskEmbeddingLoss
+from srtd_torchrl.objectives.mmd import KERNELS
+from srtd_torchrl.settings import NonNegative, OneOf, Positive, PositiveInt, Widths, checked
 
 
+@checked
 class EmbeddingLearner(Learner):
     """Skill and task embedding networks and their loss.
 
@@ -47,10 +50,11 @@ class EmbeddingLearner(Learner):
     """
 
     def __init__(
-        self, *, observation_dim: int, action_dim: int, n: int = 4, latent_dim: int = 4,
-        skill_hidden: Sequence[int] = (256, 256, 256), task_hidden: Sequence[int] = (256, 256), lr: float = 1e-4,
-        weight_decay: float = 1e-3, mmd_weight: float = 100.0, sr_weight: float = 1e-2, kernel: str = "imq",
-        kernel_scale: float = 2.0, residual_task_decoder: bool = False,
+        self, *, observation_dim: PositiveInt, action_dim: PositiveInt, n: PositiveInt = 4, latent_dim: PositiveInt = 4,
+        skill_hidden: Widths = (256, 256, 256), task_hidden: Widths = (256, 256), lr: Positive = 1e-4,
+        weight_decay: NonNegative = 1e-3, mmd_weight: NonNegative = 100.0, sr_weight: NonNegative = 1e-2,
+        kernel: Annotated[str, OneOf(KERNELS)] = "imq", kernel_scale: Positive = 2.0,
+        residual_task_decoder: bool = False,
     ) -> None:
         super().__init__()
         sizes = dict(observation_dim=observation_dim, action_dim=action_dim, latent_dim=latent_dim)

@@ -18,7 +18,7 @@ Example:
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Annotated, Any
 
 import torch
 from tensordict import TensorDictBase
@@ -26,8 +26,10 @@ from tensordict import TensorDictBase
 from srtd_torchrl.data.task_rewards import TASK_REWARDS_KEY
 from srtd_torchrl.methods.fused_cql import FusedCQL
 from srtd_torchrl.modules.agents import TASK_CONTEXT
+from srtd_torchrl.settings import Range, checked
 
 
+@checked
 class CDS(FusedCQL):
     """CQL on the batch plus the relabelled transitions that pass the conservative threshold.
 
@@ -37,10 +39,8 @@ class CDS(FusedCQL):
             of tasks (one-hot conditioning).
     """
 
-    def __init__(self, *, percentile: float = 50.0, **cql: Any) -> None:
+    def __init__(self, *, percentile: Annotated[float, Range(low=0, high=100)] = 50.0, **cql: Any) -> None:
         super().__init__(**cql)
-        if not 0.0 <= percentile <= 100.0:
-            raise ValueError(f"percentile: got {percentile}, expected 0..100")
         self.percentile = percentile
         self.num_tasks = int(cql["context_dim"])
 

@@ -26,7 +26,7 @@ Example:
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable
 from functools import partial
 
 import torch
@@ -38,6 +38,7 @@ from srtd_torchrl.methods.base import OfflineMethod, step, trainable
 from srtd_torchrl.modules import ObservationNormalizer
 from srtd_torchrl.modules.agents import BodyFactory, make_qvalue, make_tanh_gaussian_actor
 from srtd_torchrl.objectives.critic_copies import reinitialize_critic_copies
+from srtd_torchrl.settings import Fraction, Positive, PositiveFraction, Widths, checked
 
 DEFAULT_CQL_LOSS = partial(CQLLoss, loss_function="l2", num_random=10, temperature=1.0, min_q_weight=1.0,
                            with_lagrange=False, lagrange_thresh=5.0, deterministic_backup=True, max_q_backup=False)
@@ -61,6 +62,7 @@ def cql_optimizer(loss: LossModule, *, actor: Iterable[torch.Tensor], critics: I
     return torch.optim.Adam(groups, fused=fused)
 
 
+@checked
 class CQL(OfflineMethod):
     """CQL with learned temperature; fixed-alpha and Lagrange variants through ``loss``.
 
@@ -87,11 +89,11 @@ class CQL(OfflineMethod):
         context_dim: int,
         action_dim: int,
         loss: Callable[..., LossModule] = DEFAULT_CQL_LOSS,
-        hidden: Sequence[int] = (256, 256, 256),
-        actor_lr: float = 1e-4,
-        critic_lr: float = 3e-4,
-        gamma: float = 0.99,
-        tau: float = 0.005,
+        hidden: Widths = (256, 256, 256),
+        actor_lr: Positive = 1e-4,
+        critic_lr: Positive = 1e-4,
+        gamma: Fraction = 0.99,
+        tau: PositiveFraction = 0.005,
         normalizer: ObservationNormalizer | None = None,
         body: BodyFactory | None = None,
     ) -> None:

@@ -21,7 +21,8 @@ Example:
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
+from typing import Annotated
 
 import torch
 from tensordict import TensorDictBase
@@ -31,9 +32,12 @@ from srtd_torchrl.methods.base import OfflineMethod, step
 from srtd_torchrl.methods.cql import OPTIMIZED_LOSSES, cql_optimizer
 from srtd_torchrl.modules import ObservationNormalizer
 from srtd_torchrl.modules.agents import BodyFactory, make_ensemble_qvalue, make_tanh_gaussian_actor
+from srtd_torchrl.objectives.ensemble_critic import PRECISIONS
 from srtd_torchrl.objectives.fused_cql import FusedCQLLoss
+from srtd_torchrl.settings import Fraction, OneOf, Positive, PositiveFraction, Widths, checked
 
 
+@checked
 class FusedCQL(OfflineMethod):
     """CQL with a learned temperature; fixed-alpha and Lagrange variants through ``loss``.
 
@@ -62,13 +66,13 @@ class FusedCQL(OfflineMethod):
         context_dim: int,
         action_dim: int,
         loss: Callable[..., FusedCQLLoss] = FusedCQLLoss,
-        hidden: Sequence[int] = (256, 256, 256),
-        actor_lr: float = 1e-4,
-        critic_lr: float = 3e-4,
-        gamma: float = 0.99,
-        tau: float = 0.005,
+        hidden: Widths = (256, 256, 256),
+        actor_lr: Positive = 1e-4,
+        critic_lr: Positive = 1e-4,
+        gamma: Fraction = 0.99,
+        tau: PositiveFraction = 0.005,
         normalizer: ObservationNormalizer | None = None,
-        precision: str = "fp32",
+        precision: Annotated[str, OneOf(tuple(PRECISIONS))] = "fp32",
         body: BodyFactory | None = None,
     ) -> None:
         super().__init__()

@@ -23,7 +23,8 @@ Example:
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
+from typing import Annotated
 
 import torch
 from tensordict.nn import TensorDictModule
@@ -31,9 +32,12 @@ from tensordict.nn import TensorDictModule
 from srtd_torchrl.methods.base import DelayedActorMethod
 from srtd_torchrl.modules import ObservationNormalizer
 from srtd_torchrl.modules.agents import BodyFactory, make_deterministic_actor, make_ensemble_qvalue
+from srtd_torchrl.objectives.ensemble_critic import PRECISIONS
 from srtd_torchrl.objectives.fused_td3bc import FusedTD3BCLoss
+from srtd_torchrl.settings import Fraction, OneOf, Positive, PositiveFraction, PositiveInt, Widths, checked
 
 
+@checked
 class FusedTD3BC(DelayedActorMethod):
     """TD3+BC: a critic step every update; an actor step and target update every ``policy_delay``.
 
@@ -62,13 +66,13 @@ class FusedTD3BC(DelayedActorMethod):
         context_dim: int,
         action_dim: int,
         loss: Callable[..., FusedTD3BCLoss] = FusedTD3BCLoss,
-        hidden: Sequence[int] = (256, 256, 256),
-        lr: float = 1e-4,
-        gamma: float = 0.99,
-        policy_delay: int = 2,
-        tau: float = 0.005,
+        hidden: Widths = (256, 256, 256),
+        lr: Positive = 1e-4,
+        gamma: Fraction = 0.99,
+        policy_delay: PositiveInt = 2,
+        tau: PositiveFraction = 0.005,
         normalizer: ObservationNormalizer | None = None,
-        precision: str = "fp32",
+        precision: Annotated[str, OneOf(tuple(PRECISIONS))] = "fp32",
         compile: bool = False,
         body: BodyFactory | None = None,
     ) -> None:

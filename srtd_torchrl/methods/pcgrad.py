@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Sequence
 from functools import partial
+from typing import Annotated
 
 import torch
 from tensordict import TensorDictBase
@@ -36,9 +37,11 @@ from srtd_torchrl.methods.td3bc import TD3BC
 from srtd_torchrl.objectives.fused_td3bc import FusedTD3BCLoss
 from srtd_torchrl.objectives.per_sample_td3bc import PerSampleTD3BCLoss
 from srtd_torchrl.objectives.td3bc_lambda import TD3BC_ALPHA, td3bc_lambda
+from srtd_torchrl.settings import NonNegativeInt, OneOf, Widths, checked
 
 GRADIENT_MODES = ("batched", "loop")
 TD3BC_GRADIENT_MODES = ("split", *GRADIENT_MODES)
+GradientMode = Annotated[str, OneOf(TD3BC_GRADIENT_MODES)]
 
 
 def project_conflicting(grads: torch.Tensor, *, generator: torch.Generator) -> torch.Tensor:
@@ -165,8 +168,6 @@ class PCGradSteps:
         module = self.loss_module
         if getattr(module, "reduction", "none") != "none":
             raise ValueError("PCGrad needs per-sample losses: build the loss with reduction='none'")
-        if gradient_mode not in TD3BC_GRADIENT_MODES:
-            raise ValueError(f"gradient_mode must be one of {TD3BC_GRADIENT_MODES}, got {gradient_mode!r}")
         if gradient_mode == "split" and not hasattr(module, "actor_terms"):
             raise ValueError(f"gradient_mode='split' needs a loss with actor_terms (such as PerSampleTD3BCLoss); "
                              f"{type(module).__name__} has none: use 'batched'")
@@ -215,6 +216,7 @@ class PCGradSteps:
         return losses
 
 
+@checked
 class FusedPCGradTD3BC(PCGradSteps, FusedTD3BC):
     """PCGrad over per-task TD3+BC losses on the fused step (``method=pcgrad``).
 
@@ -228,7 +230,7 @@ class FusedPCGradTD3BC(PCGradSteps, FusedTD3BC):
     """
 
     def __init__(self, *, loss: Callable[..., LossModule] = DEFAULT_FUSED_PCGRAD_LOSS,
-                 hidden: Sequence[int] = (160,) * 6, gradient_mode: str = "split", seed: int = 0,
+                 hidden: Widths = (160,) * 6, gradient_mode: GradientMode = "split", seed: NonNegativeInt = 0,
                  compile: bool = False, **kwargs) -> None:
         if compile:
             raise ValueError("compile: PCGrad's per-task sub-batches change shape every update; use compile=False")
@@ -236,6 +238,7 @@ class FusedPCGradTD3BC(PCGradSteps, FusedTD3BC):
         self._init_pcgrad(gradient_mode=gradient_mode, seed=seed)
 
 
+@checked
 class PCGradTD3BC(PCGradSteps, TD3BC):
     """PCGrad over per-task TD3+BC losses on TorchRL's ``TD3BCLoss`` (``method=pcgrad_torchrl``).
 
@@ -250,6 +253,7 @@ class PCGradTD3BC(PCGradSteps, TD3BC):
     """
 
     def __init__(self, *, loss: Callable[..., LossModule] = DEFAULT_PCGRAD_LOSS,
-                 hidden: Sequence[int] = (160,) * 6, gradient_mode: str = "split", seed: int = 0, **kwargs) -> None:
+                 hidden: Widths = (160,) * 6, gradient_mode: GradientMode = "split", seed: NonNegativeInt = 0,
+                 **kwargs) -> None:
         super().__init__(loss=loss, hidden=hidden, **kwargs)
         self._init_pcgrad(gradient_mode=gradient_mode, seed=seed)

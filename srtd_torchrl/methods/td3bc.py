@@ -22,7 +22,7 @@ Example:
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from functools import partial
 
 import torch
@@ -34,11 +34,13 @@ from srtd_torchrl.modules import ObservationNormalizer
 from srtd_torchrl.modules.agents import BodyFactory, make_deterministic_actor, make_qvalue
 from srtd_torchrl.objectives.critic_copies import reinitialize_critic_copies
 from srtd_torchrl.objectives.td3bc_lambda import TD3BC_ALPHA
+from srtd_torchrl.settings import Fraction, Positive, PositiveFraction, PositiveInt, Widths, checked
 
 DEFAULT_TD3BC_LOSS = partial(TD3BCLoss, bounds=(-1.0, 1.0), alpha=TD3BC_ALPHA, policy_noise=0.2, noise_clip=0.5,
                              loss_function="l2")
 
 
+@checked
 class TD3BC(DelayedActorMethod):
     """TD3+BC: a critic step every update, an actor step and target update every ``policy_delay``.
 
@@ -65,11 +67,11 @@ class TD3BC(DelayedActorMethod):
         context_dim: int,
         action_dim: int,
         loss: Callable[..., LossModule] = DEFAULT_TD3BC_LOSS,
-        hidden: Sequence[int] = (256, 256, 256),
-        lr: float = 1e-4,
-        gamma: float = 0.99,
-        policy_delay: int = 2,
-        tau: float = 0.005,
+        hidden: Widths = (256, 256, 256),
+        lr: Positive = 1e-4,
+        gamma: Fraction = 0.99,
+        policy_delay: PositiveInt = 2,
+        tau: PositiveFraction = 0.005,
         normalizer: ObservationNormalizer | None = None,
         body: BodyFactory | None = None,
     ) -> None:

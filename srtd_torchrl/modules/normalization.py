@@ -17,8 +17,12 @@ Example:
 
 from __future__ import annotations
 
+from typing import Annotated
+
 import torch
 from torch import nn
+
+from srtd_torchrl.settings import OneOf, checked
 
 NORMALIZATIONS = ("none", "global", "per_task")  # scale.train.normalize_observations
 
@@ -61,11 +65,10 @@ class ObservationNormalizer(nn.Module):
         return (observation - one_hot @ self.loc) / (one_hot @ self.scale)
 
 
-def make_normalizer(mode: str, *, observation: torch.Tensor, task_id: torch.Tensor, num_tasks: int
-                    ) -> ObservationNormalizer | None:
+@checked
+def make_normalizer(mode: Annotated[str, OneOf(NORMALIZATIONS)], *, observation: torch.Tensor, task_id: torch.Tensor,
+                    num_tasks: int) -> ObservationNormalizer | None:
     """The normalizer ``scale.train.normalize_observations`` names, from the training observations."""
-    if mode not in NORMALIZATIONS:
-        raise ValueError(f"normalize_observations: got {mode!r}, expected one of {NORMALIZATIONS}")
     if mode == "none":
         return None
     return ObservationNormalizer.from_data(observation, task_id=task_id if mode == "per_task" else None,

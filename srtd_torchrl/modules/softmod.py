@@ -26,8 +26,10 @@ from torch import nn
 
 from srtd_torchrl.modules.mlp import he_init
 from srtd_torchrl.modules.normalization import ObservationNormalizer
+from srtd_torchrl.settings import PositiveInt, checked
 
 
+@checked
 class SoftModularBody(nn.Module):
     """A soft-modular network over ``observation ++ rest``, routed by ``task_context``.
 
@@ -42,9 +44,9 @@ class SoftModularBody(nn.Module):
         normalizer: applied to the observation first, when given.
     """
 
-    def __init__(self, *, input_dim: int, context_dim: int, output_dim: int, layers: int = 3, modules: int = 4,
-                 hidden: int = 256, representation: int = 256, normalizer: ObservationNormalizer | None = None
-                 ) -> None:
+    def __init__(self, *, input_dim: int, context_dim: int, output_dim: int, layers: PositiveInt = 3,
+                 modules: PositiveInt = 4, hidden: PositiveInt = 256, representation: PositiveInt = 256,
+                 normalizer: ObservationNormalizer | None = None) -> None:
         super().__init__()
         self.layers, self.modules_per_layer = layers, modules
         self.normalizer = normalizer

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from contextlib import AbstractContextManager
 from dataclasses import dataclass
+from typing import Annotated
 
 import torch
 from tensordict import TensorDictBase
@@ -26,10 +27,12 @@ from torch import nn
 from srtd_torchrl.modules.body_ensemble import BodyEnsemble
 from srtd_torchrl.modules.ensemble import EnsembleMLP
 from srtd_torchrl.objectives.keyed import KeyedLoss
+from srtd_torchrl.settings import OneOf, checked
 
 PRECISIONS = {"fp32": None, "bf16": torch.bfloat16}
 
 
+@checked
 class EnsembleCriticLoss(KeyedLoss):
     """Base of the losses whose critics are one ensemble network over ``obs ++ context ++ action``."""
 
@@ -55,10 +58,8 @@ class EnsembleCriticLoss(KeyedLoss):
     tensor_keys: _AcceptedKeys
     qvalue_network: EnsembleMLP | BodyEnsemble
 
-    def __init__(self, actor_network: nn.Module, *, precision: str) -> None:
+    def __init__(self, actor_network: nn.Module, *, precision: Annotated[str, OneOf(tuple(PRECISIONS))]) -> None:
         super().__init__()
-        if precision not in PRECISIONS:
-            raise ValueError(f"precision: got {precision!r}, expected one of {sorted(PRECISIONS)}")
         self.precision = precision
         state = list(getattr(actor_network, "in_keys", ()))
         if len(state) != 2:

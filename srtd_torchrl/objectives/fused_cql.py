@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import copy
 import math
+from typing import Annotated
 
 import torch
 from tensordict import TensorDict, TensorDictBase
@@ -59,10 +60,13 @@ from torchrl.objectives.utils import distance_loss
 from srtd_torchrl.modules.body_ensemble import BodyEnsemble
 from srtd_torchrl.modules.ensemble import EnsembleMLP
 from srtd_torchrl.objectives.ensemble_critic import EnsembleCriticLoss
+from srtd_torchrl.settings import Fraction, NonNegative, OneOf, Positive, PositiveInt, checked
 
 ALPHA_PRIME_MAX = 1e6  # clamp of alpha' = exp(log_alpha'), as in the reference code
+DISTANCE_LOSSES = ("l2", "l1", "smooth_l1")  # what torchrl.objectives.utils.distance_loss takes
 
 
+@checked
 class FusedCQLLoss(EnsembleCriticLoss):
     """CQL(H) over ``observation ++ task_context`` with a tanh-Gaussian actor and an ensemble critic.
 
@@ -92,17 +96,14 @@ class FusedCQLLoss(EnsembleCriticLoss):
     """
 
     def __init__(
-        self, actor_network: ProbabilisticActor, qvalue_network: EnsembleMLP | BodyEnsemble, *, num_random: int = 10,
-        temperature: float = 1.0, min_q_weight: float = 1.0, alpha_init: float = 1.0, fixed_alpha: bool = False,
-        target_entropy: str | float = "auto", with_lagrange: bool = False, lagrange_thresh: float = 5.0,
-        deterministic_backup: bool = True, loss_function: str = "l2", gamma: float = 0.99, precision: str = "fp32",
-        chunk_rows: int | None = 1024,
+        self, actor_network: ProbabilisticActor, qvalue_network: EnsembleMLP | BodyEnsemble, *,
+        num_random: PositiveInt = 10, temperature: Positive = 1.0, min_q_weight: NonNegative = 1.0,
+        alpha_init: Positive = 1.0, fixed_alpha: bool = False, target_entropy: str | float = "auto",
+        with_lagrange: bool = False, lagrange_thresh: float = 5.0, deterministic_backup: bool = True,
+        loss_function: Annotated[str, OneOf(DISTANCE_LOSSES)] = "l2", gamma: Fraction = 0.99, precision: str = "fp32",
+        chunk_rows: PositiveInt | None = 1024,
     ) -> None:
         super().__init__(actor_network, precision=precision)
-        if num_random < 1:
-            raise ValueError(f"num_random: got {num_random}, expected at least 1")
-        if chunk_rows is not None and chunk_rows < 1:
-            raise ValueError(f"chunk_rows: got {chunk_rows}, expected at least 1 or None (all rows in one call)")
         self.actor_network = actor_network
         self.qvalue_network = qvalue_network
         self.target_qvalue_network = copy.deepcopy(qvalue_network).requires_grad_(False)

@@ -38,6 +38,7 @@ Example:
 from __future__ import annotations
 
 import copy
+from typing import Annotated
 
 import torch
 from tensordict import TensorDict, TensorDictBase
@@ -48,10 +49,12 @@ from srtd_torchrl.modules.body_ensemble import BodyEnsemble
 from srtd_torchrl.modules.ensemble import EnsembleMLP
 from srtd_torchrl.objectives.ensemble_critic import EnsembleCriticLoss
 from srtd_torchrl.objectives.td3bc_lambda import TD3BC_ALPHA, td3bc_lambda
+from srtd_torchrl.settings import Fraction, NonNegative, OneOf, checked
 
 REDUCTIONS = ("mean", "none")
 
 
+@checked
 class FusedTD3BCLoss(EnsembleCriticLoss):
     """TD3+BC over ``observation ++ task_context`` with an ensemble critic.
 
@@ -76,12 +79,11 @@ class FusedTD3BCLoss(EnsembleCriticLoss):
 
     def __init__(
         self, actor_network: TensorDictModule, qvalue_network: EnsembleMLP | BodyEnsemble, *,
-        bounds: tuple[float, float] = (-1.0, 1.0), alpha: float = TD3BC_ALPHA, policy_noise: float = 0.2,
-        noise_clip: float = 0.5, gamma: float = 0.99, precision: str = "fp32", reduction: str = "mean",
+        bounds: tuple[float, float] = (-1.0, 1.0), alpha: NonNegative = TD3BC_ALPHA, policy_noise: NonNegative = 0.2,
+        noise_clip: NonNegative = 0.5, gamma: Fraction = 0.99, precision: str = "fp32",
+        reduction: Annotated[str, OneOf(REDUCTIONS)] = "mean",
     ) -> None:
         super().__init__(actor_network, precision=precision)
-        if reduction not in REDUCTIONS:
-            raise ValueError(f"reduction: got {reduction!r}, expected one of {REDUCTIONS}")
         self.reduction = reduction
         self.actor_network = actor_network
         self.qvalue_network = qvalue_network

@@ -36,6 +36,7 @@ from srtd_torchrl.embedding.conditioning import EmbeddingConditioning
 from srtd_torchrl.embedding.diagnostics import embedding_diagnostics
 from srtd_torchrl.embedding.learner import EmbeddingLearner
 from srtd_torchrl.errors import SrtdError
+from srtd_torchrl.settings import PositiveInt, checked
 from srtd_torchrl.stages.base import Stage, StageContext
 from srtd_torchrl.stages.cache import tensor_digest
 from srtd_torchrl.trainers import OfflineTrainer, load_checkpoint
@@ -44,6 +45,7 @@ from srtd_torchrl.trainers.offline import CHECKPOINT
 STAGE_FILE = "stage.json"
 
 
+@checked(forwards_to=[EmbeddingLearner])
 class EmbeddingStage(Stage):
     """Pre-train an :class:`~srtd_torchrl.embedding.EmbeddingLearner` on the mix's windows of ``2n`` steps.
 
@@ -56,10 +58,8 @@ class EmbeddingStage(Stage):
     provides = frozenset({"embedding"})
     needs = frozenset({"quality"})
 
-    def __init__(self, *, n: int = 4, **learner: Any) -> None:
+    def __init__(self, *, n: PositiveInt = 4, **learner: Any) -> None:
         bound = inspect.signature(EmbeddingLearner).bind(observation_dim=1, action_dim=1, n=n, **learner)  # known keys
-        if int(n) < 1:
-            raise ValueError(f"n: got {n}, expected a window length of 1 or more")
         self.n, self.learner = int(n), learner
         bound.apply_defaults()
         if bound.arguments["sr_weight"] > 0:  # SRTD's skill networks; TE (sr_weight 0) has none

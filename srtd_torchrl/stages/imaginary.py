@@ -16,12 +16,15 @@ Example:
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Annotated
 
 from srtd_torchrl.embedding.imaginary import MODES, imaginary_demonstrations, with_imagined
 from srtd_torchrl.embedding.imagination_quality import imagination_quality, warn_of_poor_imagination
+from srtd_torchrl.settings import NonNegative, OneOf, PositiveFraction, PositiveInt, checked
 from srtd_torchrl.stages.base import Stage, StageContext
 
 
+@checked
 class ImaginaryDemonstrations(Stage):
     """Imagine ``amount`` x the real transitions (``mode="paper"``, appendix B.4) or the authors' rollouts.
 
@@ -38,10 +41,8 @@ class ImaginaryDemonstrations(Stage):
     conditionings = ("embedding",)
     after_conditioning = True
 
-    def __init__(self, *, mode: str = "paper", amount: float = 0.5, noise_std: float = 0.1,
-                 rollout_steps: int = 4) -> None:
-        if mode not in MODES:
-            raise ValueError(f"mode: got {mode!r}, expected one of {MODES}")
+    def __init__(self, *, mode: Annotated[str, OneOf(MODES)] = "paper", amount: PositiveFraction = 0.5,
+                 noise_std: NonNegative = 0.1, rollout_steps: PositiveInt = 4) -> None:
         self.settings = {"mode": mode, "amount": float(amount), "noise_std": float(noise_std),
                          "rollout_steps": int(rollout_steps)}
 

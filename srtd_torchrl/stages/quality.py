@@ -29,6 +29,7 @@ from srtd_torchrl.data.quality import episode_discounted_return
 from srtd_torchrl.data.samplers import episode_ids
 from srtd_torchrl.embedding.hca import hindsight_quality
 from srtd_torchrl.errors import SrtdError
+from srtd_torchrl.settings import Fraction, Positive, PositiveInt, Widths, checked
 from srtd_torchrl.stages.base import Stage, StageContext
 from srtd_torchrl.trainers import load_checkpoint, save_checkpoint
 
@@ -44,12 +45,11 @@ def normalize_per_task(quality: torch.Tensor, task_id: torch.Tensor) -> torch.Te
     return quality
 
 
+@checked
 class _QualityStage(Stage):
     provides = frozenset({"quality"})
 
-    def __init__(self, *, gamma: float = 0.99, normalize: bool = False) -> None:
-        if not 0.0 <= gamma <= 1.0:
-            raise ValueError(f"gamma: got {gamma}, expected a discount in [0, 1]")
+    def __init__(self, *, gamma: Fraction = 0.99, normalize: bool = False) -> None:
         self.gamma, self.normalize = float(gamma), bool(normalize)
 
     @abstractmethod
@@ -78,6 +78,7 @@ class EpisodeReturnQuality(_QualityStage):
                                          gamma=self.gamma).unsqueeze(-1)
 
 
+@checked
 class HindsightQuality(_QualityStage):
     """``R(s, a)`` = the hindsight advantage of SRTD+HCA (:func:`~srtd_torchrl.embedding.hca.hindsight_quality`).
 
@@ -90,8 +91,8 @@ class HindsightQuality(_QualityStage):
         lr: their Adam learning rate.
     """
 
-    def __init__(self, *, gamma: float = 0.99, normalize: bool = False, hidden: tuple[int, ...] = (256, 256),
-                 steps: int = 2000, batch_size: int = 256, lr: float = 3e-4) -> None:
+    def __init__(self, *, gamma: Fraction = 0.99, normalize: bool = False, hidden: Widths = (256, 256),
+                 steps: PositiveInt = 2000, batch_size: PositiveInt = 256, lr: Positive = 3e-4) -> None:
         super().__init__(gamma=gamma, normalize=normalize)
         self.hidden, self.steps, self.batch_size, self.lr = list(hidden), int(steps), int(batch_size), float(lr)
 

@@ -124,7 +124,7 @@ def test_pcgrad_refuses_reduced_losses_split_without_actor_terms_and_compile():
         FusedPCGradTD3BC(**sizes, loss=FusedTD3BCLoss)
     with pytest.raises(ValueError, match="actor_terms .*TD3BCLoss has none"):
         PCGradTD3BC(**sizes, loss=partial(TD3BCLoss, bounds=(-1.0, 1.0), reduction="none"))
-    with pytest.raises(ValueError, match="gradient_mode must be one of"):
+    with pytest.raises(ValueError, match="gradient_mode: got .vmap., expected one of .split., .batched., .loop."):
         FusedPCGradTD3BC(**sizes, gradient_mode="vmap")
     with pytest.raises(ValueError, match="compile: PCGrad"):
         FusedPCGradTD3BC(**sizes, compile=True)
