@@ -1,8 +1,16 @@
-"""The README's Python example runs as written (on a small synthetic store, with fewer updates)."""
+"""The README's Python examples run as written (the training one on a small synthetic store, with fewer updates)."""
 
 import re
+import sys
+import types
 from pathlib import Path
 
+import pytest
+from hydra import compose, initialize_config_module
+
+from srtd_torchrl.config import CONFIG_MODULE
+from srtd_torchrl.config_checks import TRAIN_SETTINGS, check_settings
+from srtd_torchrl.errors import SrtdError
 from tests.train_fixtures import synthetic_mt10_store
 
 README = Path(__file__).resolve().parents[1] / "README.md"
@@ -21,3 +29,20 @@ def test_the_custom_loss_example_trains_and_evaluates(tmp_path, monkeypatch, cap
     exec(compile(example, str(README), "exec"), {"__name__": "readme"})
     assert "mean" in capsys.readouterr().out
     assert (tmp_path / "runs" / "custom" / "checkpoint.pt").exists()
+
+
+def test_the_settings_example_refuses_what_the_readme_says(monkeypatch):
+    (example,) = [b for b in python_blocks() if "class Subsample" in b]
+    package = types.ModuleType("my_package")
+    exec(compile(example, str(README), "exec"), package.__dict__)
+    monkeypatch.setitem(sys.modules, "my_package", package)
+    (command,) = re.findall(r"`srtd-train (\+method\.stages\.sub\._target_=\S+ \+method\.stages\.sub\.keep=2)`",
+                            README.read_text())
+    (message,) = re.findall(r"stops with `(conf/method/td3bc\.yaml: stages\.sub\.keep: [^`]+)`", README.read_text())
+    with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
+        cfg = compose("train", overrides=command.split())
+    with pytest.raises(SrtdError) as raised:
+        check_settings(cfg, TRAIN_SETTINGS, root="conf/train.yaml")
+    assert str(raised.value) == message
+    with pytest.raises(ValueError, match="Subsample: order: got 'last'"):
+        package.Subsample(order="last")
