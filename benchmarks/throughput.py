@@ -278,6 +278,23 @@ def default_rows(device: torch.device) -> tuple[list[str], list[str]]:
     return [name for name in ROWS if name not in reduced], reduced
 
 
+def row_flops(name: str, batch: int) -> float | None:
+    """The analytic FLOPs of one update of a row (``flops.py``), where the row has a count."""
+    if name in TD3BC_ROWS:
+        return td3bc_update_flops(batch=batch, observation_dim=OBS + TD3BC_ROWS[name], action_dim=ACT,
+                                  hidden=(256, 256, 256))
+    if name in CQL_ROWS:
+        return cql_update_flops(batch=batch, observation_dim=OBS + TASKS, action_dim=ACT, hidden=(256, 256, 256))
+    if name in PRETRAIN_ROWS:
+        return embedding_update_flops(batch=batch, observation_dim=OBS, action_dim=ACT, **SRTD_EMBEDDING)
+    return None
+
+
+def peak_key(name: str) -> str:
+    """Which of :func:`matmul_peaks` a row's products are measured against."""
+    return "bf16_layer" if "bf16" in name else "fp32_medium_layer" if "matmul-medium" in name else "fp32_layer"
+
+
 def matmul_peaks(device: torch.device, *, seconds: float) -> dict[str, float]:
     """fp32, bf16 and medium-precision matmul GFLOP/s at 1024² and at the layer shape (1280x256 @ 256x256).
 
@@ -346,17 +363,9 @@ def main() -> None:
     for name, batch in batches.items():
         row = {"method": name, "batch": batch, "updates_per_s": statistics.median(rates[name]),
                "rounds": rates[name]}
-        flops = None
-        if name in TD3BC_ROWS:
-            flops = td3bc_update_flops(batch=batch, observation_dim=OBS + TD3BC_ROWS[name], action_dim=ACT,
-                                       hidden=(256, 256, 256))
-        elif name in CQL_ROWS:
-            flops = cql_update_flops(batch=batch, observation_dim=OBS + TASKS, action_dim=ACT, hidden=(256, 256, 256))
-        elif name in PRETRAIN_ROWS:
-            flops = embedding_update_flops(batch=batch, observation_dim=OBS, action_dim=ACT, **SRTD_EMBEDDING)
+        flops = row_flops(name, batch)
         if flops is not None:
-            peak = peaks["bf16_layer" if "bf16" in name else "fp32_medium_layer" if "matmul-medium" in name
-                         else "fp32_layer"]
+            peak = peaks[peak_key(name)]
             row |= {"gflop_per_update": flops / 1e9, "gflops": flops * row["updates_per_s"] / 1e9}
             if "bf16" not in name or has_bf16_products(device):  # else the bf16 "peak" is a reference kernel's
                 row["fraction_of_peak"] = row["gflops"] / peak

@@ -1,0 +1,30 @@
+"""The step profiler runs (tiny sizes), splits the step into products and the rest and writes JSON; no speed is asserted."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.mark.parametrize("method", ["td3bc", "srtd_pretrain"])
+def test_profile_reports_the_products_share_and_the_fraction_of_the_roof(tmp_path, method):
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "profile_step.py"), "--method", method, "--batch", "32",
+         "--updates", "3", "--blocks", "2", "--seconds", "0.05", "--warmup", "1", "--output-dir", str(tmp_path)],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "of the roof; products:" in done.stdout and "| op | ms per update |" in done.stdout
+    (result,) = tmp_path.glob(f"profile-{method}-*.json")
+    report = json.loads(result.read_text())
+    assert report["method"] == method and report["batch"] == 32 and len(report["blocks"]) == 2
+    assert 0 < report["products_ms_per_update"] < report["profiled_ms_per_update"]
+    assert report["products_share"] == report["products_ms_per_update"] / report["profiled_ms_per_update"]
+    assert report["fraction_of_roof"] == pytest.approx(report["gflops"] / report["roof_gflops"])
+    assert report["gflops"] == pytest.approx(report["gflop_per_update"] * report["updates_per_s"])
+    times = [op["ms_per_update"] for op in report["ops"].values()]
+    assert times == sorted(times, reverse=True) and sum(times) == pytest.approx(report["profiled_ms_per_update"])
