@@ -15,10 +15,10 @@ LOSSES = {CQL: partial(CQLLoss, loss_function="l2"), FusedCQL: FusedCQLLoss}
 BOTH = pytest.mark.parametrize("cls", [CQL, FusedCQL], ids=["torchrl", "fused"])
 
 
-def make(cls=FusedCQL, precision=None, **loss_kwargs):
+def make(cls=FusedCQL, precision=None, critic_lr=1e-4, **loss_kwargs):
     torch.manual_seed(0)
     extra = {} if precision is None else {"precision": precision}
-    return cls(observation_dim=3, context_dim=2, action_dim=2, hidden=(32, 32),
+    return cls(observation_dim=3, context_dim=2, action_dim=2, hidden=(32, 32), critic_lr=critic_lr,
                loss=partial(LOSSES[cls], num_random=3, **loss_kwargs), **extra)
 
 
@@ -49,7 +49,7 @@ def test_fixed_alpha_keeps_the_temperature(cls):
 
 @BOTH
 def test_critic_loss_falls_on_a_fixed_batch(cls):
-    method = make(cls)
+    method = make(cls, critic_lr=3e-4)  # three times Table 1's rate, so that 300 updates show the fall
     data = make_batch()
     losses = [float(method.update(data)["loss_qvalue"]) for _ in range(300)]
     assert sum(losses[-10:]) < 0.5 * sum(losses[:10])
