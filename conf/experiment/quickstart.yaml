@@ -12,7 +12,8 @@ method:
   agent:
     loss:
       alpha: 0.25                # not the paper's 2.5: at 10,000 updates on relative rewards the
-                                 # Q term undoes cloning (seeds 0-5: 33.67% here, 4.67% at 2.5; README)
+                                 # Q term undoes cloning (seeds 0-5 unnormalized: 33.67% here, 4.67% at
+                                 # 2.5; 40.0% at today's global normalization; benchmarks/README.md)
 scale:
   scripted:
     episodes_per_level: 5
