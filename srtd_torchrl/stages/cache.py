@@ -13,7 +13,10 @@ makes new entries. The thread count is not in it: a run that reuses an entry get
 the entry's thread count trained, which may differ from its own at float rounding.
 
 Entries are written whole or not at all (a temporary folder, then a rename), and a damaged one is
-refused by the checkpoint's checksum when it is read.
+refused by the checkpoint's checksum when it is read. A run holds an entry's claim
+(:meth:`StageCache.claim`) while it fetches or trains it, so that runs started together, as a
+sweep's jobs are, do not all train the same stage: the first trains it, the others wait for it
+and then copy it. The claim is the kernel's file lock, so a killed run releases it.
 
 Example:
     >>> cache = StageCache("runs/stage_cache")
@@ -24,11 +27,15 @@ Example:
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import hashlib
 import json
 import os
 import shutil
+import sys
 import uuid
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -66,6 +73,25 @@ class StageCache:
     def _record(self, stage: str, parts: dict[str, Any]) -> dict[str, Any]:
         return {"stage": stage, **parts, "matmul_precision": torch.get_float32_matmul_precision(),
                 "versions": package_versions(), "source": source_fingerprint()}
+
+    @contextlib.contextmanager
+    def claim(self, stage: str, key: str) -> Iterator[None]:
+        """Hold entry ``key`` of ``stage`` while this run fetches or trains it; another run that claims it
+        meanwhile waits here (saying so on stderr) until this one is done."""
+        path = self.root / ".claims" / f"{stage}-{key}.lock"  # beside the entries, not among them
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                print(f"stage cache: another run is training {stage} entry {key[:12]}; waiting for it to finish "
+                      f"({path})", file=sys.stderr, flush=True)
+                fcntl.flock(fd, fcntl.LOCK_EX)
+            yield
+        finally:
+            fcntl.flock(fd, fcntl.LOCK_UN)
+            os.close(fd)
 
     def fetch(self, stage: str, key: str, folder: Path) -> bool:
         """Copy entry ``key``'s files into ``folder`` (created); ``False`` when there is no such entry."""

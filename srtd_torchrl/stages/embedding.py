@@ -20,6 +20,7 @@ Example:
 
 from __future__ import annotations
 
+import contextlib
 import inspect
 import json
 import math
@@ -77,22 +78,25 @@ class EmbeddingStage(Stage):
                                  seed=context.seed)
         updates = int(budget.epochs) * math.ceil(mix.data.batch_size[0] / batch_size)
         summary: dict[str, Any] = {"epochs": int(budget.epochs), "batch_size": batch_size, "updates": updates}
-        cache, key, parts = context.cache, None, None
+        cache, key, parts, claim = context.cache, None, None, contextlib.nullcontext()
         if cache is not None:  # the key hashes the data's quality: only worth it with a cache
             parts = {"learner": arguments, **summary, "seed": context.seed, "device": context.device.type,
                      "datasets": [[d.metadata.task, d.metadata.quality, d.metadata.checksum] for d in mix.datasets],
                      "quality": tensor_digest(mix.data.get(QUALITY_KEY))}
             key = cache.key("embedding", parts)
-            summary["cache_key"] = key
-            summary["from_cache"] = not (folder / CHECKPOINT).exists() and cache.fetch("embedding", key, folder)
-        folder.mkdir(parents=True, exist_ok=True)
-        write_json_atomic(folder / STAGE_FILE, {"learner": arguments, **summary})
-        logger = get_logger("csv", logger_name=str(folder), experiment_name="logs") if context.log else None
-        outcome = OfflineTrainer(method=learner, buffer=buffer, total_updates=updates, run_dir=folder, logger=logger,
-                                 checkpoint_every=int(budget.checkpoint_every), log_every=int(budget.log_every),
-                                 progress=context.progress, description="embedding", device=context.device).train()
-        if cache is not None and not summary["from_cache"]:
-            cache.store("embedding", key, parts, folder, [CHECKPOINT, STAGE_FILE])
+            summary["cache_key"], claim = key, cache.claim("embedding", key)
+        with claim:  # a run training this entry now: wait for it, then copy its checkpoint
+            if cache is not None:
+                summary["from_cache"] = not (folder / CHECKPOINT).exists() and cache.fetch("embedding", key, folder)
+            folder.mkdir(parents=True, exist_ok=True)
+            write_json_atomic(folder / STAGE_FILE, {"learner": arguments, **summary})
+            logger = get_logger("csv", logger_name=str(folder), experiment_name="logs") if context.log else None
+            outcome = OfflineTrainer(method=learner, buffer=buffer, total_updates=updates, run_dir=folder,
+                                     logger=logger, checkpoint_every=int(budget.checkpoint_every),
+                                     log_every=int(budget.log_every), progress=context.progress,
+                                     description="embedding", device=context.device).train()
+            if cache is not None and not summary["from_cache"]:
+                cache.store("embedding", key, parts, folder, [CHECKPOINT, STAGE_FILE])
         embedding = EmbeddingConditioning(learner.cpu())
         context.embedding = embedding
         context.report["embedding_stage"] = {**summary, "train_wall_time_s": outcome.wall_time_s,

@@ -1,6 +1,10 @@
-"""The stage cache: a run that would train an embedding another run has trained copies it, and only then."""
+"""The stage cache: a run that would train an embedding another run has trained (or is training) copies it, and only then."""
 
 import json
+import os
+import subprocess
+import sys
+import threading
 
 import pytest
 import torch
@@ -78,3 +82,50 @@ def test_a_damaged_entry_is_refused_with_its_folder(store, tmp_path):
         run_training(train_cfg(store.root, *NETS, cache, "scale.train.normalize_observations=global"), tmp_path / "b",
                      progress=False)
     assert json.loads((entry / "key.json").read_text())["stage"] == "embedding"
+
+
+def test_a_second_claim_waits_until_the_first_is_released(tmp_path, capfd):
+    cache, order = StageCache(tmp_path), []
+
+    def second():
+        with cache.claim("embedding", "k"):
+            order.append("second")
+
+    with cache.claim("embedding", "k"):
+        waiting = threading.Thread(target=second)
+        waiting.start()
+        waiting.join(0.5)
+        assert waiting.is_alive() and order == []
+        order.append("first")
+    waiting.join(10)
+    assert order == ["first", "second"]
+    assert "another run is training embedding entry k; waiting for it" in capfd.readouterr().err
+    with cache.claim("embedding", "other"):  # claims of other entries do not wait for each other
+        with cache.claim("embedding", "k"):
+            pass
+
+
+def test_a_killed_holder_releases_its_claim(tmp_path):
+    code = (f"import time; from srtd_torchrl.stages import StageCache; "
+            f"StageCache({str(tmp_path)!r}).claim('embedding', 'k').__enter__(); print('held', flush=True); time.sleep(60)")
+    holder = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    assert holder.stdout.readline().strip() == "held"
+    holder.kill()
+    holder.wait()
+    claimed = threading.Thread(target=lambda: StageCache(tmp_path).claim("embedding", "k").__enter__())
+    claimed.start()
+    claimed.join(10)
+    assert not claimed.is_alive()
+
+
+def test_a_parallel_sweep_of_the_agent_trains_the_embedding_once(store, tmp_path):
+    command = [sys.executable, "-m", "srtd_torchrl.train", "-m", *NETS, "scale.train.normalize_observations=none,global",
+               "scale=smoke", "scale.embedding.epochs=40", f"data_root={store.root}", "logger=none", "method.agent.hidden=[32,32]",
+               "scale.train.eval_episodes=1", "env.max_episode_steps=10", f"stage_cache={tmp_path / 'cache'}",
+               f"hydra.sweep.dir={tmp_path / 'sweep'}", "hydra.sweep.subdir=${hydra.job.num}", "hydra/launcher=local_parallel"]
+    env = {k: v for k, v in os.environ.items() if k != "OMP_NUM_THREADS"}
+    done = subprocess.run(command, capture_output=True, text=True, timeout=600, env=env)
+    assert done.returncode == 0, done.stderr[-3000:]
+    stages = [json.loads(p.read_text())["embedding_stage"] for p in (tmp_path / "sweep").rglob("results.json")]
+    assert sorted(s["from_cache"] for s in stages) == [False, True]  # one trained it, the other copied it
+    assert len(entries(tmp_path / "cache")) == 1
