@@ -24,6 +24,7 @@ import argparse
 import datetime
 import json
 import os
+import shlex
 import subprocess
 import sys
 from collections.abc import Sequence
@@ -232,7 +233,7 @@ def main(argv: Sequence[str] | None = None) -> None:
               "seeds": args.seeds, "baseline": args.baseline, "reps": args.reps, "jobs": args.jobs,
               "machine": f"{cpu_model()}, {usable_cores()} usable cores", "tabulated_only": args.skip_train,
               "date": datetime.date.today().isoformat(),
-              "command": "python benchmarks/srtd_study.py " + " ".join(sys.argv[1:] if argv is None else argv),
+              "command": "python benchmarks/srtd_study.py " + shlex.join(sys.argv[1:] if argv is None else argv),
               "rows": [table(args, mix) for mix in args.mixes], "failed_runs": failures}
     text = markdown(report)
     print("\n" + text)

@@ -37,7 +37,7 @@ def test_the_table_gives_mean_iqm_and_the_probability_of_improvement(tmp_path, c
     fake_run(tmp_path, "me10", "srtd_e3", 0, [10.0] * 10, conditioning="embedding")  # one seed of three
     fake_run(tmp_path, "me10", "srtd_e3", 1, [30.0] * 10, conditioning="embedding", source="b")  # other code
     srtd_study.main(["--out", str(tmp_path), "--cells", "td3bc", "srtd_e30", "srtd_e3", "--skip-train",
-                     "--reps", "200", "--name", "t"])
+                     "--reps", "200", "--name", "t", "--behavior", "scripted, rho 0.9"])
     report = json.loads((tmp_path / "t.json").read_text())
     cells = report["rows"][0]["cells"]
     assert cells["td3bc"]["mean"] == pytest.approx(10.0) and cells["td3bc"]["seeds"] == [0, 1, 2]
@@ -49,6 +49,7 @@ def test_the_table_gives_mean_iqm_and_the_probability_of_improvement(tmp_path, c
     text = (tmp_path / "t.md").read_text()
     assert "| srtd_e30 | 90.0 ± 0.0 | 3 | 90.0 [90.0, 90.0] | 1.00 [1.00, 1.00] | 50% | 0.20 |" in text
     assert "Command: `python benchmarks/srtd_study.py --out" in text
+    assert "--behavior 'scripted, rho 0.9'" in text  # a command that reruns as printed
     assert "Per seed: td3bc 0, 10, 20; srtd_e30 90, 90, 90; srtd_e3 10, 30." in text
     assert "Trained by more than one version of the package's source: srtd_e3." in text
 
