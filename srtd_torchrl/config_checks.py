@@ -33,7 +33,7 @@ from collections.abc import Iterable, Iterator
 from typing import Any
 
 from hydra.utils import get_object
-from omegaconf import DictConfig, ListConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf
 from torchrl.objectives import CQLLoss, TD3BCLoss
 
 from srtd_torchrl.conditioning import CONDITIONINGS
@@ -42,7 +42,7 @@ from srtd_torchrl.envs.rewards import REWARD_TRANSFORMS
 from srtd_torchrl.errors import SrtdError
 from srtd_torchrl.modules.normalization import make_normalizer
 from srtd_torchrl.objectives.fused_cql import DISTANCE_LOSSES
-from srtd_torchrl.settings import Rule, parameter_rules
+from srtd_torchrl.settings import Rule, parameter_rules, plain
 
 GROUPS = ("method", "scale", "env", "dataset")  # config groups: a key under one is reported in its file
 _ABSENT = object()
@@ -114,16 +114,12 @@ def _entries(cfg: DictConfig, key: str) -> Iterator[tuple[str, Any]]:
     if last != "*":
         node = OmegaConf.select(cfg, key, default=_ABSENT)
         if node is not _ABSENT:
-            yield key, _plain(node)
+            yield key, plain(node)
         return
     mapping = OmegaConf.select(cfg, parent, default=_ABSENT)
     if isinstance(mapping, DictConfig):
         for name in mapping:
-            yield f"{parent}.{name}", _plain(mapping[name])
-
-
-def _plain(node: Any) -> Any:
-    return OmegaConf.to_container(node, resolve=True) if isinstance(node, (DictConfig, ListConfig)) else node
+            yield f"{parent}.{name}", plain(mapping[name])
 
 
 def _where(cfg: DictConfig, key: str, root: str) -> tuple[str, str]:

@@ -231,16 +231,17 @@ def checked(target: T | None = None, *, forwards_to: Iterable[Callable[..., Any]
         function = obj.__init__ if inspect.isclass(obj) else obj
         signature = inspect.signature(function)
 
+        keywords = next((p.name for p in signature.parameters.values() if p.kind is p.VAR_KEYWORD), None)
+
+        @functools.cache
+        def rules() -> dict[str, Rule]:  # read on first use: the defining module is complete by then
+            return {**{k: r for f in forwards for k, r in parameter_rules(f).items()}, **_own_rules(function)}
+
         @functools.wraps(function)
         def run(*args: Any, **kwargs: Any) -> Any:
-            rules = _own_rules(function)  # read on first use: the defining module is complete by then
             bound = dict(signature.bind(*args, **kwargs).arguments)
-            for parameter in signature.parameters.values():
-                if parameter.kind is parameter.VAR_KEYWORD:
-                    extra = bound.pop(parameter.name, {})
-                    rules = {**{k: r for f in forwards for k, r in parameter_rules(f).items()}, **rules}
-                    bound.update(extra)
-            check_arguments(obj.__qualname__, rules, bound)
+            bound.update(bound.pop(keywords, {}) if keywords else {})
+            check_arguments(obj.__qualname__, rules(), bound)
             return function(*args, **kwargs)
 
         setattr(run, _CHECKED, function)
