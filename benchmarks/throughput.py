@@ -7,7 +7,9 @@ buffer inside the loop, as in training. The references: ``plain_td3bc`` / ``plai
 and CQL hand-written in plain PyTorch, ``plain_td3bc.py`` / ``plain_cql.py``) and
 ``td3bc_torchrl`` / ``cql_torchrl`` (the straightforward loop over TorchRL's ``TD3BCLoss`` /
 ``CQLLoss``; ``softmod_td3bc_torchrl`` / ``softmod_torchrl`` run them with Soft-Mod networks);
-each row's ratio is against the TorchRL loop of its family. Rows are timed in
+each row's ratio is against the TorchRL loop of its family. With ``--jax-python``, the row
+``jax_td3bc`` (``jax_td3bc.py``: the same TD3+BC fully jitted in JAX, the authors' stack, run by an
+interpreter that has jax) joins the rounds, and each TD3+BC row gets its ratio to it. Rows are timed in
 interleaved rounds (every row once per round; the median round is reported), so a machine whose
 speed drifts slows every row alike; each row lives in its own process, as a training run does (in
 one process, a step after CQL's gigabyte-sized ones ran up to 2x slower here). A ``:matmul-medium``
@@ -21,6 +23,7 @@ Prints tables and writes ``benchmarks/results/throughput-<date>.json``.
     python benchmarks/throughput.py                         # everything, about 15 minutes on 2 cores
     python benchmarks/throughput.py --methods td3bc td3bc:bf16 td3bc_torchrl --rounds 5
     python benchmarks/throughput.py --methods cql cql:bf16 plain_cql cql_torchrl
+    python benchmarks/throughput.py --methods td3bc plain_td3bc td3bc_torchrl --jax-python /tmp/jax/bin/python
     python benchmarks/throughput.py --device cuda           # on a GPU: the networks there, data on the CPU
 """
 
@@ -32,7 +35,9 @@ import json
 import multiprocessing
 import os
 import platform
+import shutil
 import statistics
+import subprocess
 import time
 import traceback
 from collections.abc import Callable
@@ -102,11 +107,12 @@ SRTD_EMBEDDING = {"n": 4, "latent_dim": LATENT, "skill_hidden": (256, 256, 256),
 PRETRAIN_ROWS = {"srtd_pretrain": [], "srtd_pretrain:matmul-medium": ["matmul_precision=medium"]}  # row -> overrides
 PLAIN_ROWS = {"plain_td3bc": PlainTD3BC, "plain_cql": PlainCQL}  # row -> the plain-PyTorch learner
 ROWS = [*VARIANTS, *PLAIN_ROWS, *PRETRAIN_ROWS]
+JAX_ROW = "jax_td3bc"  # jax_td3bc.py in its own interpreter: --jax-python
 TD3BC_ROWS = {"td3bc": TASKS, "td3bc:bf16": TASKS, "td3bc:bf16+compile": TASKS, "td3bc:matmul-medium": TASKS,
-              "td3bc_torchrl": TASKS, "plain_td3bc": TASKS, "srtd_agent": LATENT, "srtd_agent:bf16": LATENT,
-              "srtd_agent:matmul-medium": LATENT}  # row -> context size
+              "td3bc_torchrl": TASKS, "plain_td3bc": TASKS, JAX_ROW: TASKS, "srtd_agent": LATENT,
+              "srtd_agent:bf16": LATENT, "srtd_agent:matmul-medium": LATENT}  # row -> context size
 CQL_ROWS = ("cql", "cql:bf16", "cql:matmul-medium", "plain_cql")  # rows whose update is the reference CQL(H) math
-BASELINES = {"td3bc_torchrl": TD3BC_ROWS,  # TorchRL loop -> the rows it is for
+BASELINES = {"td3bc_torchrl": TD3BC_ROWS,  # TorchRL loop -> the rows it is for (the JAX row's ratio is vs_jax)
              "pcgrad_torchrl": ("pcgrad", "pcgrad:batched", "pcgrad:bf16", "pcgrad:matmul-medium", "pcgrad_torchrl"),
              "cql_torchrl": (*CQL_ROWS, "cql_torchrl", "cds", "cql:ftz", "cql:saturated", "cql:saturated+ftz"),
              "softmod_td3bc_torchrl": ("softmod_td3bc", "softmod_td3bc:bf16", "softmod_td3bc:matmul-medium",
@@ -256,6 +262,46 @@ class RowProcess:
         self._process.join()
 
 
+class JaxRowProcess:
+    """The JAX reference (``jax_td3bc.py --serve``) run by another interpreter, behind :class:`RowProcess`'s
+    interface; its CPU affinity is this process's first ``threads`` CPUs, as XLA sizes its pool by them."""
+
+    def __init__(self, python: str, *, batch_override: int | None, threads: int, warmup: int) -> None:
+        self.name = JAX_ROW
+        cpus = sorted(os.sched_getaffinity(0))[:threads]
+        command = [python, str(Path(__file__).with_name("jax_td3bc.py")), "--serve", "--warmup", str(warmup),
+                   "--batch", str(batch_override or 1280)]
+        self._process = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                                         preexec_fn=lambda: os.sched_setaffinity(0, cpus))
+
+    def _receive(self) -> str:
+        line = self._process.stdout.readline()
+        if not line:
+            raise RuntimeError(f"row {self.name}: {self._process.args[0]} exited with code {self._process.wait()} "
+                               "(is jax installed for that interpreter? see jax_td3bc.py)")
+        return line
+
+    def batch(self) -> int:
+        return int(self._receive())
+
+    def time(self, seconds: float) -> float:
+        return self._ask(f"{seconds}")
+
+    def matmul(self, seconds: float) -> float:
+        """GFLOP/s of XLA's own product at the roof's layer shape."""
+        return self._ask(f"matmul {seconds}")
+
+    def _ask(self, line: str) -> float:
+        self._process.stdin.write(f"{line}\n")
+        self._process.stdin.flush()
+        return float(self._receive())
+
+    def close(self) -> None:
+        self._process.stdin.write("\n")
+        self._process.stdin.flush()
+        self._process.wait()
+
+
 def sampler_rates(data: TensorDict, *, batch: int, window_batch: int, n: int, seconds: float) -> dict[str, float]:
     def per_second(sample: Callable, size: int) -> float:
         sample()
@@ -326,11 +372,17 @@ def main() -> None:
     parser.add_argument("--batch", type=int, default=None, help="override the paper batch sizes (1280; SRTD 2048)")
     parser.add_argument("--output-dir", type=Path, default=RESULTS, help="where the JSON goes")
     parser.add_argument("--device", default="cpu", help="where the networks run: cpu, cuda, cuda:<index> or auto")
+    parser.add_argument("--jax-python", default=None, metavar="PYTHON",
+                        help=f"an interpreter with jax and optax: adds the row {JAX_ROW} (jax_td3bc.py, the "
+                             "authors' stack) to the rounds, and each TD3+BC row's ratio to it")
     args = parser.parse_args()
     try:
         device = resolve_device(args.device, where="benchmarks/throughput.py", key="--device")
     except SrtdError as err:
         parser.error(str(err))
+    if args.jax_python is not None and shutil.which(args.jax_python) is None:
+        parser.error(f"--jax-python: got {args.jax_python!r}, expected an executable Python interpreter that has "
+                     "jax and optax")
     cpu = {"model": cpu_model(), "capability": torch.backends.cpu.get_cpu_capability(),
            "bf16_products": has_bf16_products(torch.device("cpu"))}
     print(f"CPU: {cpu['model']} ({cpu['capability']}, {'with' if cpu['bf16_products'] else 'no'} bfloat16 "
@@ -343,10 +395,15 @@ def main() -> None:
     workers = {name: RowProcess(name, batch_override=args.batch, threads=args.threads, warmup=args.warmup,
                                 device=device)
                for name in args.methods}  # built and warmed up side by side, then timed one at a time
+    if args.jax_python is not None:
+        workers[JAX_ROW] = JaxRowProcess(args.jax_python, batch_override=args.batch, threads=args.threads,
+                                         warmup=args.warmup)
     batches = {name: worker.batch() for name, worker in workers.items()}
     torch.set_num_threads(args.threads)
     data = synthetic_transitions(50 * EPISODE * TASKS)
     peaks = matmul_peaks(device, seconds=args.peak_seconds)
+    if JAX_ROW in workers:  # the same product by XLA's own kernels, which need not be the roof's (MKL's)
+        peaks["fp32_layer_xla"] = workers[JAX_ROW].matmul(args.peak_seconds)
     print("matmul GFLOP/s: " + ", ".join(f"{k} {v:.0f}" for k, v in peaks.items()), flush=True)
     bandwidth = {"copy_2.5MB": copy_gbps(2.5, seconds=args.peak_seconds / 2, device=device),  # one activation
                  "copy_64MB": copy_gbps(64, seconds=args.peak_seconds / 2, device=device)}  # past this CPU's L2
@@ -375,6 +432,8 @@ def main() -> None:
         base = next((b for b, family in BASELINES.items() if row["method"] in family and b in by_name), None)
         if base is not None:
             row["baseline"], row["vs_baseline"] = base, row["updates_per_s"] / by_name[base]
+        if JAX_ROW in by_name and row["method"] in TD3BC_ROWS and TD3BC_ROWS[row["method"]] == TASKS:
+            row["vs_jax"] = row["updates_per_s"] / by_name[JAX_ROW]
     print("\n| row | batch | updates/s | vs its TorchRL loop | GFLOP/s | of matmul peak |")
     print("|---|---|---|---|---|---|")
     for row in rows:
@@ -382,6 +441,9 @@ def main() -> None:
         gflops = f"{row['gflops']:.0f}" if "gflops" in row else ""
         frac = f"{row['fraction_of_peak']:.0%}" if "fraction_of_peak" in row else ""
         print(f"| {row['method']} | {row['batch']} | {row['updates_per_s']:.2f} | {ratio} | {gflops} | {frac} |")
+    if JAX_ROW in by_name:
+        print(f"\nagainst {JAX_ROW} (the authors' stack, same rounds): "
+              + ", ".join(f"{r['method']} {r['vs_jax']:.2f}x" for r in rows if "vs_jax" in r))
     sampler = sampler_rates(data, batch=args.batch or 1280, window_batch=args.batch or 2048, n=4,
                             seconds=min(args.seconds, 2.0))
     consumption = {"transitions_per_s": max((r["updates_per_s"] * r["batch"] for r in rows
