@@ -12,7 +12,11 @@ tens of MB is far past it.
 
 from __future__ import annotations
 
+import json
+import os
 import platform
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -114,6 +118,36 @@ def matmul_gflops(dtype: torch.dtype, m: int, k: int, n: int, *, seconds: float 
         spent += elapsed
         best = max(best, repetitions * 2 * m * k * n / elapsed / 1e9)
     return best
+
+
+NUMPY_MATMUL = """
+import json, sys, time
+import numpy as np
+m, k, n, seconds = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]), float(sys.argv[4])
+a, b = np.random.randn(m, k).astype(np.float32), np.random.randn(k, n).astype(np.float32)
+out = np.empty((m, n), np.float32)
+np.matmul(a, b, out=out)
+best, spent = 0.0, 0.0
+while spent < seconds:
+    start = time.perf_counter()
+    for _ in range(10):
+        np.matmul(a, b, out=out)
+    elapsed = time.perf_counter() - start
+    spent += elapsed
+    best = max(best, 10 * 2 * m * k * n / elapsed / 1e9)
+blas = np.show_config(mode="dicts")["Build Dependencies"]["blas"]
+print(json.dumps({"gflops": best, "blas": f"{blas.get('name')} {blas.get('version')}"}))
+"""
+
+
+def numpy_matmul_gflops(m: int, k: int, n: int, *, threads: int, seconds: float = 1.0) -> dict[str, float | str]:
+    """``{"gflops", "blas"}``: float32 ``[m, k] @ [k, n]`` through numpy's BLAS (OpenBLAS in its wheels) on
+    ``threads`` threads, in a child process, so that its thread pool never shares the cores with the caller's."""
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": str(threads), "MKL_NUM_THREADS": str(threads),
+           "OMP_NUM_THREADS": str(threads)}
+    done = subprocess.run([sys.executable, "-c", NUMPY_MATMUL, str(m), str(k), str(n), str(seconds)], env=env,
+                          capture_output=True, text=True, check=True, timeout=60 + 10 * seconds)
+    return json.loads(done.stdout)
 
 
 def copy_gbps(megabytes: float, *, seconds: float = 0.5, device: torch.device | str = "cpu") -> float:

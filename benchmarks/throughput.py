@@ -16,7 +16,9 @@ one process, a step after CQL's gigabyte-sized ones ran up to 2x slower here). A
 row runs with ``matmul_precision=medium`` (float32 networks, bfloat16 products); by default the
 ``:bf16`` and ``:matmul-medium`` rows are left out on a device without bfloat16 products, where
 they would time reference kernels or a second fp32 row (name them to time them anyway). The same run
-measures the fp32, bf16 and medium matrix-multiply peaks, the memory-copy bandwidth, the analytic
+measures the fp32, bf16 and medium matrix-multiply peaks (each row's fraction is of PyTorch's own
+fp32 product; the same product through numpy's BLAS, ``fp32_layer_numpy``, is recorded beside it, as
+it can be faster), the memory-copy bandwidth, the analytic
 FLOPs of a TD3+BC and a CQL update (``flops.py``) and the sampler's transitions/s and windows/s.
 Prints tables and writes ``benchmarks/results/throughput-<date>.json``.
 
@@ -51,6 +53,7 @@ from flops import (
     cql_update_flops,
     embedding_update_flops,
     matmul_gflops,
+    numpy_matmul_gflops,
     synchronize,
     td3bc_update_flops,
 )
@@ -402,7 +405,11 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     data = synthetic_transitions(50 * EPISODE * TASKS)
     peaks = matmul_peaks(device, seconds=args.peak_seconds)
-    if JAX_ROW in workers:  # the same product by XLA's own kernels, which need not be the roof's (MKL's)
+    other_blas = None
+    if device.type == "cpu":  # the same product by numpy's BLAS, which need not be PyTorch's (MKL's)
+        numpy_product = numpy_matmul_gflops(1280, 256, 256, threads=args.threads, seconds=args.peak_seconds)
+        peaks["fp32_layer_numpy"], other_blas = numpy_product["gflops"], numpy_product["blas"]
+    if JAX_ROW in workers:  # and by XLA's own kernels
         peaks["fp32_layer_xla"] = workers[JAX_ROW].matmul(args.peak_seconds)
     print("matmul GFLOP/s: " + ", ".join(f"{k} {v:.0f}" for k, v in peaks.items()), flush=True)
     bandwidth = {"copy_2.5MB": copy_gbps(2.5, seconds=args.peak_seconds / 2, device=device),  # one activation
@@ -462,7 +469,7 @@ def main() -> None:
     tmp.write_text(json.dumps({
         "rows": rows, "matmul_gflops": peaks, "copy_gbps": bandwidth, "sampler": sampler, "consumption": consumption,
         "threads": args.threads, "rounds": args.rounds, "seconds": args.seconds, "cpu_count": os.cpu_count(),
-        "machine": platform.machine(), "cpu": cpu, "torch_device": str(device),
+        "machine": platform.machine(), "cpu": cpu, "torch_device": str(device), "numpy_blas": other_blas,
         "gpu": torch.cuda.get_device_name(device) if device.type == "cuda" else None,
         "package_versions": package_versions(), "date": stamp,
     }, indent=2))

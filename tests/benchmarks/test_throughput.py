@@ -56,6 +56,8 @@ def test_benchmark_prints_tables_and_writes_json(tmp_path):
     else:
         assert "fraction_of_peak" not in bf16 and bf16["gflops"] > 0
     assert report["matmul_gflops"]["fp32_layer"] > 0 and report["sampler"]["windows_per_s"] > 0
+    assert report["matmul_gflops"]["fp32_layer_numpy"] > 0 and report["numpy_blas"].split()[0]  # e.g. scipy-openblas
+    assert "fp32_layer_numpy" in done.stdout.split("matmul GFLOP/s: ")[1].splitlines()[0]
     assert ("bf16_square_1024" in report["matmul_gflops"]) == report["cpu"]["bf16_products"]
     assert "memory copy GB/s: copy_2.5MB" in done.stdout and report["copy_gbps"]["copy_64MB"] > 0
     assert report["torch_device"] == "cpu" and report["gpu"] is None
