@@ -386,6 +386,8 @@ def main() -> None:
     if args.jax_python is not None and shutil.which(args.jax_python) is None:
         parser.error(f"--jax-python: got {args.jax_python!r}, expected an executable Python interpreter that has "
                      "jax and optax")
+    if args.jax_python is not None and device.type != "cpu":
+        parser.error(f"--jax-python: the JAX row runs on the CPU, so it is no reference for --device {device}")
     cpu = {"model": cpu_model(), "capability": torch.backends.cpu.get_cpu_capability(),
            "bf16_products": has_bf16_products(torch.device("cpu"))}
     print(f"CPU: {cpu['model']} ({cpu['capability']}, {'with' if cpu['bf16_products'] else 'no'} bfloat16 "
