@@ -20,7 +20,9 @@ import argparse
 import datetime
 import json
 import os
+import shlex
 import statistics
+import sys
 from pathlib import Path
 
 import torch
@@ -105,7 +107,8 @@ def main() -> None:
               f"{op['ms_per_update'] / total:.1%} | {op['calls_per_update']:.0f} |")
     stamp = datetime.datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
     report |= {"cpu": cpu_model(), "cpu_count": os.cpu_count(), "threads": args.threads,
-               "package_versions": package_versions(), "date": stamp}
+               "package_versions": package_versions(), "date": stamp,
+               "command": "python benchmarks/profile_step.py " + shlex.join(sys.argv[1:])}
     args.output_dir.mkdir(parents=True, exist_ok=True)
     out = args.output_dir / f"profile-{args.method.replace(':', '-')}-{stamp}.json"
     tmp = out.with_name(f".{out.name}.tmp")

@@ -37,9 +37,11 @@ import json
 import multiprocessing
 import os
 import platform
+import shlex
 import shutil
 import statistics
 import subprocess
+import sys
 import time
 import traceback
 from collections.abc import Callable
@@ -474,6 +476,7 @@ def main() -> None:
         "machine": platform.machine(), "cpu": cpu, "torch_device": str(device), "numpy_blas": other_blas,
         "gpu": torch.cuda.get_device_name(device) if device.type == "cuda" else None,
         "package_versions": package_versions(), "date": stamp,
+        "command": "python benchmarks/throughput.py " + shlex.join(sys.argv[1:]),
     }, indent=2))
     tmp.replace(out)
     print(f"\nwrote {out}")

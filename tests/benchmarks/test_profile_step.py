@@ -22,6 +22,7 @@ def test_profile_reports_the_products_share_and_the_fraction_of_the_roof(tmp_pat
     (result,) = tmp_path.glob(f"profile-{method}-*.json")
     report = json.loads(result.read_text())
     assert report["method"] == method and report["batch"] == 32 and len(report["blocks"]) == 2
+    assert report["command"].startswith(f"python benchmarks/profile_step.py --method {method} --batch 32 ")
     assert 0 < report["products_ms_per_update"] < report["profiled_ms_per_update"]
     assert report["products_share"] == report["products_ms_per_update"] / report["profiled_ms_per_update"]
     assert report["fraction_of_roof"] == pytest.approx(report["gflops"] / report["roof_gflops"])

@@ -61,6 +61,7 @@ def test_benchmark_prints_tables_and_writes_json(tmp_path):
     assert ("bf16_square_1024" in report["matmul_gflops"]) == report["cpu"]["bf16_products"]
     assert "memory copy GB/s: copy_2.5MB" in done.stdout and report["copy_gbps"]["copy_64MB"] > 0
     assert report["torch_device"] == "cpu" and report["gpu"] is None
+    assert report["command"].startswith("python benchmarks/throughput.py --methods td3bc td3bc:bf16 ")
     assert report["cpu"] == {"model": cpu_model(), "capability": torch.backends.cpu.get_cpu_capability(),
                              "bf16_products": torch.ops.mkldnn._is_mkldnn_bf16_supported()}
     assert done.stdout.startswith(f"CPU: {cpu_model()} ({report['cpu']['capability']}, ")
