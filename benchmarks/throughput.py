@@ -275,7 +275,7 @@ class JaxRowProcess:
         self.name = JAX_ROW
         cpus = sorted(os.sched_getaffinity(0))[:threads]
         command = [python, str(Path(__file__).with_name("jax_td3bc.py")), "--serve", "--warmup", str(warmup),
-                   "--batch", str(batch_override or 1280)]
+                   *(["--batch", str(batch_override)] if batch_override else [])]  # else its own, the paper's
         self._process = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
                                          preexec_fn=lambda: os.sched_setaffinity(0, cpus))
 
