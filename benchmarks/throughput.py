@@ -18,8 +18,11 @@ row runs with ``matmul_precision=medium`` (float32 networks, bfloat16 products);
 they would time reference kernels or a second fp32 row (name them to time them anyway). The same run
 measures the fp32, bf16 and medium matrix-multiply peaks (each row's fraction is of PyTorch's own
 fp32 product; the same product through numpy's BLAS, ``fp32_layer_numpy``, is recorded beside it, as
-it can be faster), the memory-copy bandwidth, the analytic
-FLOPs of a TD3+BC and a CQL update (``flops.py``) and the sampler's transitions/s and windows/s.
+it can be faster). The layer-shape roof a row is a fraction of is measured again before every round
+(``roof_rounds``), and a row's fraction is the median over rounds of its rate over that round's roof,
+so a machine that drifts within a run moves both sides of the ratio. Also recorded: the memory-copy
+bandwidth, the analytic FLOPs of a TD3+BC and a CQL update (``flops.py``) and the sampler's
+transitions/s and windows/s.
 Prints tables and writes ``benchmarks/results/throughput-<date>.json``.
 
     python benchmarks/throughput.py                         # everything, about 15 minutes on 2 cores
@@ -77,6 +80,7 @@ from srtd_torchrl.versions import package_versions
 
 OBS, ACT, TASKS, EPISODE = 39, 4, 10, 200
 LATENT = 4  # SRTD's agent conditions on z (appendix Table 3: latent 4)
+LAYER_SHAPE = (1280, 256, 256)  # the roof's product: a paper batch through a 256-wide hidden layer
 RESULTS = Path(__file__).resolve().parent / "results"
 VARIANTS = {  # row -> (conf/method entry, extra overrides)
     "td3bc": ("td3bc", []),
@@ -346,6 +350,18 @@ def peak_key(name: str) -> str:
     return "bf16_layer" if "bf16" in name else "fp32_medium_layer" if "matmul-medium" in name else "fp32_layer"
 
 
+def layer_peak(key: str, device: torch.device, *, seconds: float) -> float:
+    """GFLOP/s of the layer-shape product (1280x256 @ 256x256) that :func:`peak_key` ``key`` names."""
+    if key == "fp32_medium_layer":
+        torch.set_float32_matmul_precision("medium")  # float32 operands, bfloat16 products
+        try:
+            return matmul_gflops(torch.float32, *LAYER_SHAPE, seconds=seconds, device=device)
+        finally:
+            torch.set_float32_matmul_precision("highest")
+    dtype = torch.bfloat16 if key == "bf16_layer" else torch.float32
+    return matmul_gflops(dtype, *LAYER_SHAPE, seconds=seconds, device=device)
+
+
 def matmul_peaks(device: torch.device, *, seconds: float) -> dict[str, float]:
     """fp32, bf16 and medium-precision matmul GFLOP/s at 1024² and at the layer shape (1280x256 @ 256x256).
 
@@ -353,14 +369,19 @@ def matmul_peaks(device: torch.device, *, seconds: float) -> dict[str, float]:
     about 3 s per 1024³ product on a 2-core Zen 2, to say what the layer shape already says.
     """
     peaks = {"fp32_square_1024": matmul_gflops(torch.float32, 1024, 1024, 1024, seconds=seconds, device=device),
-             "fp32_layer": matmul_gflops(torch.float32, 1280, 256, 256, seconds=seconds, device=device)}
+             "fp32_layer": layer_peak("fp32_layer", device, seconds=seconds)}
     if has_bf16_products(device):
         peaks["bf16_square_1024"] = matmul_gflops(torch.bfloat16, 1024, 1024, 1024, seconds=seconds, device=device)
-    peaks["bf16_layer"] = matmul_gflops(torch.bfloat16, 1280, 256, 256, seconds=seconds, device=device)
-    torch.set_float32_matmul_precision("medium")  # float32 operands, bfloat16 products
-    peaks["fp32_medium_layer"] = matmul_gflops(torch.float32, 1280, 256, 256, seconds=seconds, device=device)
-    torch.set_float32_matmul_precision("highest")
+    peaks["bf16_layer"] = layer_peak("bf16_layer", device, seconds=seconds)
+    peaks["fp32_medium_layer"] = layer_peak("fp32_medium_layer", device, seconds=seconds)
     return peaks
+
+
+def fraction_keys(names: list[str], device: torch.device) -> list[str]:
+    """The peaks that rows ``names`` are fractions of: those with a FLOP count, bf16 ones only where the
+    device has bfloat16 products (elsewhere the bf16 "peak" is a reference kernel's)."""
+    keys = {peak_key(name) for name in names if row_flops(name, 1) is not None}
+    return sorted(key for key in keys if key != "bf16_layer" or has_bf16_products(device))
 
 
 def main() -> None:
@@ -372,7 +393,8 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=4.0, help="timed seconds per row per round")
     parser.add_argument("--warmup", type=int, default=3, help="untimed updates per row before round 1")
     parser.add_argument("--peak-seconds", type=float, default=1.0,
-                        help="timed seconds per matrix-multiply peak (half that per copy bandwidth)")
+                        help="timed seconds per matrix-multiply peak, the rows' roofs once more per round (half "
+                             "that per copy bandwidth)")
     parser.add_argument("--threads", type=int, default=torch.get_num_threads())
     parser.add_argument("--batch", type=int, default=None, help="override the paper batch sizes (1280; SRTD 2048)")
     parser.add_argument("--output-dir", type=Path, default=RESULTS, help="where the JSON goes")
@@ -411,7 +433,7 @@ def main() -> None:
     peaks = matmul_peaks(device, seconds=args.peak_seconds)
     other_blas = None
     if device.type == "cpu":  # the same product by numpy's BLAS, which need not be PyTorch's (MKL's)
-        numpy_product = numpy_matmul_gflops(1280, 256, 256, threads=args.threads, seconds=args.peak_seconds)
+        numpy_product = numpy_matmul_gflops(*LAYER_SHAPE, threads=args.threads, seconds=args.peak_seconds)
         peaks["fp32_layer_numpy"], other_blas = numpy_product["gflops"], numpy_product["blas"]
     if JAX_ROW in workers:  # and by XLA's own kernels
         peaks["fp32_layer_xla"] = workers[JAX_ROW].matmul(args.peak_seconds)
@@ -420,11 +442,14 @@ def main() -> None:
                  "copy_64MB": copy_gbps(64, seconds=args.peak_seconds / 2, device=device)}  # past this CPU's L2
     print("memory copy GB/s: " + ", ".join(f"{k} {v:.1f}" for k, v in bandwidth.items()), flush=True)
     rates: dict[str, list[float]] = {name: [] for name in workers}
+    roof_rounds: list[dict[str, float]] = []  # measured again before every round: a drifting machine drifts both
     for round_ in range(args.rounds):
+        roof_rounds.append({key: layer_peak(key, device, seconds=args.peak_seconds)
+                            for key in fraction_keys(list(workers), device)})
         for name, worker in workers.items():
             rates[name].append(worker.time(args.seconds))
-        print(f"round {round_ + 1}/{args.rounds}: " + ", ".join(f"{k} {v[-1]:.2f}" for k, v in rates.items()),
-              flush=True)
+        print(f"round {round_ + 1}/{args.rounds}: " + ", ".join(f"{k} {v[-1]:.2f}" for k, v in rates.items())
+              + " | roof " + ", ".join(f"{k} {v:.0f}" for k, v in roof_rounds[-1].items()), flush=True)
     for worker in workers.values():
         worker.close()
     rows = []
@@ -433,10 +458,12 @@ def main() -> None:
                "rounds": rates[name]}
         flops = row_flops(name, batch)
         if flops is not None:
-            peak = peaks[peak_key(name)]
             row |= {"gflop_per_update": flops / 1e9, "gflops": flops * row["updates_per_s"] / 1e9}
-            if "bf16" not in name or has_bf16_products(device):  # else the bf16 "peak" is a reference kernel's
-                row["fraction_of_peak"] = row["gflops"] / peak
+            key = peak_key(name)
+            if key in fraction_keys([name], device):  # each round's rate over the roof measured just before it
+                fractions = [flops * rate / 1e9 / roof[key]
+                             for rate, roof in zip(rates[name], roof_rounds, strict=True)]
+                row |= {"fraction_of_peak": statistics.median(fractions), "fraction_rounds": fractions}
         rows.append(row)
     by_name = {r["method"]: r["updates_per_s"] for r in rows}
     for row in rows:
@@ -471,7 +498,8 @@ def main() -> None:
     out = args.output_dir / f"throughput-{stamp}.json"
     tmp = out.with_name(f".{out.name}.tmp")
     tmp.write_text(json.dumps({
-        "rows": rows, "matmul_gflops": peaks, "copy_gbps": bandwidth, "sampler": sampler, "consumption": consumption,
+        "rows": rows, "matmul_gflops": peaks, "roof_rounds": roof_rounds, "copy_gbps": bandwidth, "sampler": sampler,
+        "consumption": consumption,
         "threads": args.threads, "rounds": args.rounds, "seconds": args.seconds, "cpu_count": os.cpu_count(),
         "machine": platform.machine(), "cpu": cpu, "torch_device": str(device), "numpy_blas": other_blas,
         "gpu": torch.cuda.get_device_name(device) if device.type == "cuda" else None,

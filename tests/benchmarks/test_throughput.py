@@ -1,6 +1,7 @@
 """The throughput benchmark runs (tiny sizes) and writes its tables and JSON; it asserts no speed."""
 
 import json
+import statistics
 import subprocess
 import sys
 from pathlib import Path
@@ -22,6 +23,12 @@ from flops import (  # noqa: E402
 )
 
 
+def each_rounds_fraction(row: dict, report: dict, roof: str) -> list[float]:
+    """A row's GFLOP/s in each round over the roof measured before that round."""
+    return [row["gflop_per_update"] * rate / roofs[roof]
+            for rate, roofs in zip(row["rounds"], report["roof_rounds"], strict=True)]
+
+
 def test_benchmark_prints_tables_and_writes_json(tmp_path):
     done = subprocess.run(
         [sys.executable, str(ROOT / "benchmarks" / "throughput.py"), "--methods", "td3bc", "td3bc:bf16", "td3bc:matmul-medium", "td3bc_torchrl",
@@ -41,7 +48,10 @@ def test_benchmark_prints_tables_and_writes_json(tmp_path):
     assert rows["td3bc"]["gflop_per_update"] > 0
     pretrain = rows["srtd_pretrain"]
     assert pretrain["gflops"] == pytest.approx(pretrain["gflop_per_update"] * pretrain["updates_per_s"])
-    assert pretrain["fraction_of_peak"] == pretrain["gflops"] / report["matmul_gflops"]["fp32_layer"]
+    roofs = ["bf16_layer"] * report["cpu"]["bf16_products"] + ["fp32_layer", "fp32_medium_layer"]
+    assert [sorted(roof) for roof in report["roof_rounds"]] == [roofs] * 2  # the rows' roofs, once per round
+    assert pretrain["fraction_rounds"] == pytest.approx(each_rounds_fraction(pretrain, report, "fp32_layer"))
+    assert pretrain["fraction_of_peak"] == statistics.median(pretrain["fraction_rounds"])
     assert rows["cql"]["gflop_per_update"] > rows["td3bc"]["gflop_per_update"]
     assert {r["method"]: r.get("baseline") for r in rows.values()} == {
         "td3bc": "td3bc_torchrl", "td3bc:bf16": "td3bc_torchrl", "td3bc:matmul-medium": "td3bc_torchrl", "td3bc_torchrl": "td3bc_torchrl", "plain_td3bc": "td3bc_torchrl",
@@ -49,12 +59,14 @@ def test_benchmark_prints_tables_and_writes_json(tmp_path):
         "softmod_td3bc": "softmod_td3bc_torchrl", "softmod_td3bc_torchrl": "softmod_td3bc_torchrl"}
     assert rows["cql"]["vs_baseline"] == rows["cql"]["updates_per_s"] / rows["cql_torchrl"]["updates_per_s"]
     medium = rows["td3bc:matmul-medium"]
-    assert medium["fraction_of_peak"] == medium["gflops"] / report["matmul_gflops"]["fp32_medium_layer"]
+    assert medium["fraction_rounds"] == pytest.approx(each_rounds_fraction(medium, report, "fp32_medium_layer"))
     bf16 = rows["td3bc:bf16"]  # a fraction of a bf16 peak only where bf16 products are the hardware's
     if report["cpu"]["bf16_products"]:
-        assert bf16["fraction_of_peak"] == bf16["gflops"] / report["matmul_gflops"]["bf16_layer"]
+        assert bf16["fraction_rounds"] == pytest.approx(each_rounds_fraction(bf16, report, "bf16_layer"))
     else:
         assert "fraction_of_peak" not in bf16 and bf16["gflops"] > 0
+        assert all("bf16_layer" not in roof for roof in report["roof_rounds"])
+    assert "| roof fp32_layer " in done.stdout.split("round 1/2: ")[1].splitlines()[0]
     assert report["matmul_gflops"]["fp32_layer"] > 0 and report["sampler"]["windows_per_s"] > 0
     assert report["matmul_gflops"]["fp32_layer_numpy"] > 0 and report["numpy_blas"].split()[0]  # e.g. scipy-openblas
     assert "fp32_layer_numpy" in done.stdout.split("matmul GFLOP/s: ")[1].splitlines()[0]
