@@ -18,6 +18,9 @@ Random actions, one env at a time, after a warm-up episode. Prints a table and w
 
 from __future__ import annotations
 
+import srtd_torchrl  # noqa: F401  (first: the package's OpenMP wait policy, as training has it, before torch loads)
+
+# isort: split
 import argparse
 import datetime
 import json

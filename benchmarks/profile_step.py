@@ -6,7 +6,8 @@ few updates with ``torch.profiler``. It reports the step's GFLOP/s and fraction 
 roof measured in the same run, the share of the step's time spent in matrix products and the
 rate those products ran at (the analytic FLOPs over their time), and the ops that take the rest.
 The products' rate bounds what removing the rest could give: a step whose products run at 87%
-of the roof cannot pass 87% however little else it does. Prints a table and writes
+of the roof cannot pass 87% however little else it does. Like ``throughput.py``, it runs under the
+OpenMP wait policy that training runs with. Prints a table and writes
 ``benchmarks/results/profile-<row>-<date>.json``.
 
     python benchmarks/profile_step.py --method td3bc
@@ -16,6 +17,9 @@ of the roof cannot pass 87% however little else it does. Prints a table and writ
 
 from __future__ import annotations
 
+import srtd_torchrl  # noqa: F401  (first: the package's OpenMP wait policy, as training has it, before torch loads)
+
+# isort: split
 import argparse
 import datetime
 import json
@@ -45,6 +49,7 @@ from torch.profiler import ProfilerActivity, profile
 
 from srtd_torchrl.config import CONFIG_MODULE
 from srtd_torchrl.device import set_flush_denormal
+from srtd_torchrl.threads import wait_settings
 from srtd_torchrl.versions import package_versions
 
 PRODUCTS = ("aten::mm", "aten::bmm", "aten::addmm", "aten::baddbmm", "aten::addmm_", "aten::baddbmm_",
@@ -106,7 +111,7 @@ def main() -> None:
         print(f"| {key}{' (product)' if key in PRODUCTS else ''} | {op['ms_per_update']:.2f} | "
               f"{op['ms_per_update'] / total:.1%} | {op['calls_per_update']:.0f} |")
     stamp = datetime.datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
-    report |= {"cpu": cpu_model(), "cpu_count": os.cpu_count(), "threads": args.threads,
+    report |= {"cpu": cpu_model(), "cpu_count": os.cpu_count(), "threads": args.threads, "openmp_wait": wait_settings(),
                "package_versions": package_versions(), "date": stamp,
                "command": "python benchmarks/profile_step.py " + shlex.join(sys.argv[1:])}
     args.output_dir.mkdir(parents=True, exist_ok=True)

@@ -23,7 +23,10 @@ it can be faster). The layer-shape roof a row is a fraction of is measured again
 so a machine that drifts within a run moves both sides of the ratio. Also recorded: the memory-copy
 bandwidth, the analytic FLOPs of a TD3+BC and a CQL update (``flops.py``) and the sampler's
 transitions/s and windows/s.
-Prints tables and writes ``benchmarks/results/throughput-<date>.json``.
+The rows run under the OpenMP wait policy every command sets (``srtd_torchrl/threads.py``: idle
+threads sleep, unless ``OMP_WAIT_POLICY`` or ``GOMP_SPINCOUNT`` is set), so they time the step as
+training runs it; ``OMP_WAIT_POLICY=ACTIVE python benchmarks/throughput.py ...`` times it with
+spinning threads. Prints tables and writes ``benchmarks/results/throughput-<date>.json``.
 
     python benchmarks/throughput.py                         # everything, about 15 minutes on 2 cores
     python benchmarks/throughput.py --methods td3bc td3bc:bf16 td3bc_torchrl --rounds 5
@@ -34,6 +37,9 @@ Prints tables and writes ``benchmarks/results/throughput-<date>.json``.
 
 from __future__ import annotations
 
+import srtd_torchrl  # noqa: F401  (first: the package's OpenMP wait policy, as training has it, before torch loads)
+
+# isort: split
 import argparse
 import datetime
 import json
@@ -75,6 +81,7 @@ from srtd_torchrl.device import has_bf16_products, resolve_device, set_flush_den
 from srtd_torchrl.embedding import EmbeddingLearner
 from srtd_torchrl.errors import SrtdError
 from srtd_torchrl.stages import build_stages
+from srtd_torchrl.threads import wait_settings
 from srtd_torchrl.train import build_method
 from srtd_torchrl.versions import package_versions
 
@@ -500,7 +507,8 @@ def main() -> None:
     tmp.write_text(json.dumps({
         "rows": rows, "matmul_gflops": peaks, "roof_rounds": roof_rounds, "copy_gbps": bandwidth, "sampler": sampler,
         "consumption": consumption,
-        "threads": args.threads, "rounds": args.rounds, "seconds": args.seconds, "cpu_count": os.cpu_count(),
+        "threads": args.threads, "openmp_wait": wait_settings(), "rounds": args.rounds, "seconds": args.seconds,
+        "cpu_count": os.cpu_count(),
         "machine": platform.machine(), "cpu": cpu, "torch_device": str(device), "numpy_blas": other_blas,
         "gpu": torch.cuda.get_device_name(device) if device.type == "cuda" else None,
         "package_versions": package_versions(), "date": stamp,

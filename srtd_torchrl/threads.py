@@ -49,6 +49,12 @@ def wait_passively() -> None:
         os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
 
 
+def wait_settings() -> dict[str, str | None]:
+    """The wait-policy variables of this process's environment, as OpenMP read them if torch loaded after
+    they were set (a benchmark records them beside its timings)."""
+    return {name: os.environ.get(name) for name in POLICY_VARIABLES}
+
+
 def usable_cores() -> int:
     """The cores this process may run on: its CPU affinity, capped by ``SLURM_CPUS_PER_TASK`` when set."""
     try:

@@ -3,9 +3,6 @@
 import copy
 import importlib.metadata
 import os
-import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 import torch
@@ -14,24 +11,10 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import open_dict
 
-import srtd_torchrl.threads as threads_module
 from srtd_torchrl.config import CONFIG_MODULE
 from srtd_torchrl.errors import SrtdError
 from srtd_torchrl.threads import jobs_at_once, resolve_threads, set_threads, usable_cores, wait_passively
-
-ROOT = Path(__file__).resolve().parents[1]
-# Run in a fresh interpreter: report OMP_WAIT_POLICY at the moment anything first imports torch, then stop.
-SPY = """
-import importlib, os, sys
-class Spy:
-    def find_spec(self, name, path=None, target=None):
-        if name == "torch":
-            print("at torch import:", os.environ.get("OMP_WAIT_POLICY"), flush=True)
-            os._exit(0)
-sys.meta_path.insert(0, Spy())
-importlib.import_module(sys.argv[1])
-print("torch never imported", flush=True)
-"""
+from tests.torch_import_spy import policy_at_torch_import
 
 
 @pytest.fixture
@@ -50,14 +33,6 @@ def no_thread_variables(monkeypatch):
 def entry_point_modules() -> list[str]:
     scripts = importlib.metadata.distribution("srtd-torchrl").entry_points.select(group="console_scripts")
     return sorted({script.module for script in scripts})
-
-
-def policy_at_torch_import(module: str, **env: str) -> str:
-    clean = {k: v for k, v in os.environ.items() if k not in threads_module.POLICY_VARIABLES}
-    done = subprocess.run([sys.executable, "-c", SPY, module], capture_output=True, text=True, timeout=120,
-                          env=clean | env, cwd=ROOT)
-    assert done.returncode == 0, done.stderr[-2000:]
-    return done.stdout.strip().splitlines()[-1]
 
 
 def test_every_command_waits_passively_from_before_torch_loads():

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 
+from srtd_torchrl.threads import wait_settings
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -23,6 +25,7 @@ def test_profile_reports_the_products_share_and_the_fraction_of_the_roof(tmp_pat
     report = json.loads(result.read_text())
     assert report["method"] == method and report["batch"] == 32 and len(report["blocks"]) == 2
     assert report["command"].startswith(f"python benchmarks/profile_step.py --method {method} --batch 32 ")
+    assert report["openmp_wait"] == wait_settings()
     assert 0 < report["products_ms_per_update"] < report["profiled_ms_per_update"]
     assert report["products_share"] == report["products_ms_per_update"] / report["profiled_ms_per_update"]
     assert report["fraction_of_roof"] == pytest.approx(report["gflops"] / report["roof_gflops"])

@@ -10,6 +10,9 @@ import pytest
 import torch
 from tensordict import TensorDict
 
+from srtd_torchrl.threads import wait_settings
+from tests.torch_import_spy import policy_at_torch_import
+
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
@@ -73,10 +76,19 @@ def test_benchmark_prints_tables_and_writes_json(tmp_path):
     assert ("bf16_square_1024" in report["matmul_gflops"]) == report["cpu"]["bf16_products"]
     assert "memory copy GB/s: copy_2.5MB" in done.stdout and report["copy_gbps"]["copy_64MB"] > 0
     assert report["torch_device"] == "cpu" and report["gpu"] is None
+    assert report["openmp_wait"] == wait_settings()  # the policy the rows ran under, as this process passed it on
     assert report["command"].startswith("python benchmarks/throughput.py --methods td3bc td3bc:bf16 ")
     assert report["cpu"] == {"model": cpu_model(), "capability": torch.backends.cpu.get_cpu_capability(),
                              "bf16_products": torch.ops.mkldnn._is_mkldnn_bf16_supported()}
     assert done.stdout.startswith(f"CPU: {cpu_model()} ({report['cpu']['capability']}, ")
+
+
+@pytest.mark.parametrize("script", ["throughput", "profile_step", "env_steps"])
+def test_a_benchmark_times_under_the_wait_policy_that_training_runs_with(script):
+    # OpenMP reads the policy once, when torch loads: a script that loaded torch first timed spinning waits
+    assert policy_at_torch_import(script, path=ROOT / "benchmarks") == "at torch import: PASSIVE"
+    assert policy_at_torch_import(script, path=ROOT / "benchmarks", OMP_WAIT_POLICY="ACTIVE") == \
+        "at torch import: ACTIVE"
 
 
 def test_by_default_reduced_precision_rows_are_left_out_where_there_are_no_bfloat16_products(monkeypatch):
