@@ -3,12 +3,14 @@
 Each training process runs the project's fused TD3+BC step (``conf/method/td3bc``, the paper's
 3x256 networks) on the synthetic MT10-shaped data of ``throughput.py``, with sampling in the loop,
 at each ``--batches`` size (256 is ``scale=small``'s, 1280 the paper's). Two settings of the OpenMP
-runtime are compared, each in fresh processes:
+runtime are compared, and any spin counts asked for, each in fresh processes:
 
 * ``spin``: PyTorch's own defaults, as every command ran before ``srtd_torchrl.threads``: a thread
   per core and idle threads that spin (``GOMP_SPINCOUNT=300000``, libgomp's count when no policy is
   set);
-* ``package``: what the commands set now: ``OMP_WAIT_POLICY=PASSIVE`` and ``threads=auto``.
+* ``package``: what the commands set now: ``OMP_WAIT_POLICY=PASSIVE`` and ``threads=auto``;
+* ``spin<N>`` for each ``--spin-counts N``: ``GOMP_SPINCOUNT=N`` and ``threads=auto``, idle threads
+  that spin ``N`` turns before they sleep (what a user's ``GOMP_SPINCOUNT`` gives every command).
 
 Scenarios, timed in interleaved rounds (every cell once per round; the median round is reported):
 
@@ -31,6 +33,7 @@ speed it has alone. Prints a table and writes
 
     python benchmarks/contention.py                     # batches 256 and 1280, 3 rounds: about 8 minutes
     python benchmarks/contention.py --batches 256 --rounds 1 --seconds 3
+    python benchmarks/contention.py --scenarios alone pair --spin-counts 100 300 1000
 """
 
 from __future__ import annotations
@@ -40,6 +43,7 @@ import datetime
 import json
 import os
 import platform
+import shlex
 import signal
 import statistics
 import subprocess
@@ -82,16 +86,22 @@ def serve(batch: int) -> None:
         print(REPLY + json.dumps({"updates_per_s": rate, "threads": used}), flush=True)
 
 
-def openmp_env(setting: str) -> dict[str, str]:
+def openmp_env(variables: dict[str, str]) -> dict[str, str]:
+    """This process's environment with its OpenMP variables replaced by a setting's ``variables``."""
     env = {k: v for k, v in os.environ.items() if k not in OPENMP_VARIABLES}
-    return env | SETTINGS[setting][0]
+    return env | variables
+
+
+def with_spin_counts(counts: list[int]) -> dict[str, tuple[dict[str, str], str]]:
+    """:data:`SETTINGS` and a ``spin<N>`` setting per count: idle threads spin ``N`` turns, then sleep."""
+    return SETTINGS | {f"spin{n}": ({"GOMP_SPINCOUNT": str(n)}, "auto") for n in counts}
 
 
 class Worker:
     """One training process of a setting; idle (blocked on its pipe) unless asked to time a block."""
 
-    def __init__(self, setting: str, batch: int) -> None:
-        self._process = subprocess.Popen([sys.executable, __file__, "--serve", str(batch)], env=openmp_env(setting),
+    def __init__(self, setting: str, batch: int, variables: dict[str, str]) -> None:
+        self._process = subprocess.Popen([sys.executable, __file__, "--serve", str(batch)], env=openmp_env(variables),
                                          stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
         if self._reply() != "ready":
             raise RuntimeError(f"a {setting} worker at batch {batch} failed to start")
@@ -117,13 +127,13 @@ class Worker:
 class Collector:
     """``srtd-collect behavior=sac`` on one task, stopped (SIGSTOP) except while a cell beside it is timed."""
 
-    def __init__(self, setting: str, root: Path, threads: str) -> None:
+    def __init__(self, setting: str, root: Path, threads: str, variables: dict[str, str]) -> None:
         state = root / ".collect" / "mt10" / COLLECTOR_TASK / "sac-seed0" / "state.json"
         overrides = [f"data_root={root}", "behavior=sac", "scale=small", f"tasks={COLLECTOR_TASK}", "qualities=MR",
                      f"threads={threads}", "scale.sac.total_steps=10000000", "scale.sac.checkpoint_every=300",
                      "scale.sac.hyperparameters.learning_starts=200", "hydra.run.dir=" + str(root / "hydra")]
         self._process = subprocess.Popen([sys.executable, "-m", "data_collection.collect", *overrides],
-                                         env=openmp_env(setting), stdout=subprocess.DEVNULL,
+                                         env=openmp_env(variables), stdout=subprocess.DEVNULL,
                                          stderr=subprocess.DEVNULL)
         while not state.exists():  # its first checkpoint is past learning_starts: SAC is training
             if self._process.poll() is not None:
@@ -169,25 +179,31 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds (median reported)")
     parser.add_argument("--seconds", type=float, default=5.0, help="timed seconds per cell per round")
     parser.add_argument("--scenarios", nargs="+", choices=SCENARIOS, default=list(SCENARIOS))
+    parser.add_argument("--spin-counts", type=int, nargs="*", default=[], metavar="N",
+                        help="also time spin<N>: GOMP_SPINCOUNT=N (idle threads spin N turns, then sleep)")
     parser.add_argument("--output-dir", type=Path, default=RESULTS, help="where the JSON goes")
     parser.add_argument("--serve", type=int, help=argparse.SUPPRESS)  # a worker's batch (internal)
     args = parser.parse_args()
     if args.serve is not None:
         return serve(args.serve)
+    if any(n < 0 for n in args.spin_counts):
+        parser.error(f"--spin-counts: got {args.spin_counts}, expected counts >= 0")
+    settings = with_spin_counts(args.spin_counts)
     cores = usable_cores()
     print(f"CPU: {cpu_model()}, {cores} usable cores; scenarios {', '.join(args.scenarios)}", flush=True)
     rates: dict[tuple[str, int, str], list[float]] = {}
     with tempfile.TemporaryDirectory(prefix="contention-") as scratch:
-        workers = {(s, b): [Worker(s, b), Worker(s, b)] for s in SETTINGS for b in args.batches}
+        workers = {(s, b): [Worker(s, b, variables), Worker(s, b, variables)]
+                   for s, (variables, _) in settings.items() for b in args.batches}
         collectors = {}
         if "beside_collection" in args.scenarios:
-            collectors = {s: Collector(s, Path(scratch) / s, "auto" if s == "package" else str(cores))
-                          for s in SETTINGS}
+            collectors = {s: Collector(s, Path(scratch) / s, "auto" if threads == "auto" else str(cores), variables)
+                          for s, (variables, threads) in settings.items()}
         try:
             for round_ in range(args.rounds):
                 for batch in args.batches:
                     for scenario in args.scenarios:
-                        for setting, (_, threads) in SETTINGS.items():
+                        for setting, (_, threads) in settings.items():
                             rate = time_cell(scenario, workers[setting, batch], collectors.get(setting),
                                              threads="auto" if threads == "auto" else str(cores), cores=cores,
                                              seconds=args.seconds)
@@ -203,26 +219,27 @@ def main() -> None:
     for batch in args.batches:
         for scenario in args.scenarios:
             row = {"batch": batch, "scenario": scenario}
-            for setting in SETTINGS:
+            for setting in settings:
                 median = statistics.median(rates[setting, batch, scenario])
                 alone = statistics.median(rates[setting, batch, "alone"]) if "alone" in args.scenarios else None
                 row[setting] = {"updates_per_s": median, "rounds": rates[setting, batch, scenario],
                                 "of_alone": median / alone if alone else None}
             rows.append(row)
-    print("\n| batch | scenario | spin: updates/s | of its alone | package: updates/s | of its alone |")
-    print("|---|---|---|---|---|---|")
+    print("\n| batch | scenario | " + " | ".join(f"{s}: updates/s | of its alone" for s in settings) + " |")
+    print("|---|---|" + "---|---|" * len(settings))
     for row in rows:
         cells = [f"{row[s]['updates_per_s']:.1f} | " + (f"{row[s]['of_alone']:.0%}" if row[s]["of_alone"] else "")
-                 for s in SETTINGS]
+                 for s in settings]
         print(f"| {row['batch']} | {row['scenario']} | " + " | ".join(cells) + " |")
     stamp = datetime.datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
     args.output_dir.mkdir(parents=True, exist_ok=True)
     out = args.output_dir / f"contention-{stamp}.json"
     tmp = out.with_name(f".{out.name}.tmp")
-    tmp.write_text(json.dumps({"rows": rows, "settings": {k: v[0] for k, v in SETTINGS.items()}, "cores": cores,
+    tmp.write_text(json.dumps({"rows": rows, "settings": {k: v[0] for k, v in settings.items()}, "cores": cores,
                                "rounds": args.rounds, "seconds": args.seconds, "cpu": cpu_model(),
                                "machine": platform.machine(), "package_versions": package_versions(),
-                               "date": stamp}, indent=2))
+                               "date": stamp,
+                               "command": "python benchmarks/contention.py " + shlex.join(sys.argv[1:])}, indent=2))
     tmp.replace(out)
     print(f"\nwrote {out}")
 
