@@ -12,7 +12,8 @@ Two settings keep a shared machine from collapsing:
 * **The wait policy.** :func:`wait_passively` sets ``OMP_WAIT_POLICY=PASSIVE`` (idle threads
   sleep at once) unless the user chose a policy (``OMP_WAIT_POLICY`` or ``GOMP_SPINCOUNT`` set).
   OpenMP reads it once, when PyTorch loads its runtime, so ``srtd_torchrl/__init__.py`` calls it
-  before anything imports torch. A Python session that imported torch earlier keeps its policy.
+  before anything imports torch. A Python session that imported torch earlier keeps its policy
+  (the import says so with a :class:`LateWaitPolicyWarning`).
   ``OMP_WAIT_POLICY=ACTIVE`` brings the spinning back, for a machine that runs nothing else.
 * **The thread count**, ``threads`` in ``conf/train.yaml``, ``conf/collect.yaml`` and
   ``conf/run.yaml`` (``--threads`` for the plain CLIs). ``auto`` gives this process its share of
@@ -37,6 +38,8 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
+import warnings
 
 AUTO = "auto"
 POLICY_VARIABLES = ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT")  # either one is the user's choice of policy
@@ -44,9 +47,20 @@ POLICY_VARIABLES = ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT")  # either one is the us
 
 def wait_passively() -> None:
     """Idle OpenMP threads of this process (and of its children) sleep instead of spinning, unless a
-    policy was chosen in the environment. Takes effect only if PyTorch is not yet imported."""
-    if not any(name in os.environ for name in POLICY_VARIABLES):
-        os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
+    policy was chosen in the environment. Takes effect only if PyTorch is not yet imported; if it is,
+    only the children get the policy, and a warning says so (this process keeps libgomp's spinning)."""
+    if any(name in os.environ for name in POLICY_VARIABLES):
+        return
+    os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
+    if "torch" in sys.modules:
+        warnings.warn("srtd_torchrl was imported after torch, so this process's OpenMP threads keep spinning "
+                      "while idle (only its child processes wait passively); beside another job that can slow "
+                      "it many times over. Import srtd_torchrl before torch, or set OMP_WAIT_POLICY before "
+                      "starting Python (see srtd_torchrl/threads.py).", LateWaitPolicyWarning, stacklevel=2)
+
+
+class LateWaitPolicyWarning(UserWarning):
+    """The package set its wait policy after torch had loaded OpenMP, too late for this process."""
 
 
 def wait_settings() -> dict[str, str | None]:

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import srtd_torchrl  # noqa: F401  (first: the test process waits passively too, as every command does)
+
+# isort: split
 from pathlib import Path
 
 import pytest

@@ -3,6 +3,8 @@
 import copy
 import importlib.metadata
 import os
+import subprocess
+import sys
 
 import pytest
 import torch
@@ -13,7 +15,15 @@ from omegaconf import open_dict
 
 from srtd_torchrl.config import CONFIG_MODULE
 from srtd_torchrl.errors import SrtdError
-from srtd_torchrl.threads import jobs_at_once, resolve_threads, set_threads, usable_cores, wait_passively
+from srtd_torchrl.threads import (
+    POLICY_VARIABLES,
+    LateWaitPolicyWarning,
+    jobs_at_once,
+    resolve_threads,
+    set_threads,
+    usable_cores,
+    wait_passively,
+)
 from tests.torch_import_spy import policy_at_torch_import
 
 
@@ -49,13 +59,30 @@ def test_a_policy_the_user_chose_is_kept():
     assert policy_at_torch_import("srtd_torchrl.train", GOMP_SPINCOUNT="10000") == "at torch import: None"
 
 
+def late_import_warnings(code: str, **env: str) -> list[str]:
+    """The LateWaitPolicyWarning lines a fresh interpreter prints running ``code`` (no policy variable set but
+    ``env``'s)."""
+    clean = {k: v for k, v in os.environ.items() if k not in POLICY_VARIABLES}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=clean | env)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return [line for line in done.stderr.splitlines() if "LateWaitPolicyWarning" in line]
+
+
+def test_importing_the_package_after_torch_says_that_this_process_keeps_spinning():
+    (warning,) = late_import_warnings("import torch, srtd_torchrl")
+    assert "Import srtd_torchrl before torch, or set OMP_WAIT_POLICY" in warning
+    assert late_import_warnings("import srtd_torchrl, torch") == []
+    assert late_import_warnings("import torch, srtd_torchrl", OMP_WAIT_POLICY="ACTIVE") == []  # the user's choice
+
+
 def test_wait_passively_sets_only_an_unset_policy(monkeypatch):
     monkeypatch.delenv("OMP_WAIT_POLICY", raising=False)
     monkeypatch.setenv("GOMP_SPINCOUNT", "5")
     wait_passively()
     assert "OMP_WAIT_POLICY" not in os.environ
     monkeypatch.delenv("GOMP_SPINCOUNT")
-    wait_passively()
+    with pytest.warns(LateWaitPolicyWarning):  # this test process loaded torch first: only its children get it
+        wait_passively()
     assert os.environ["OMP_WAIT_POLICY"] == "PASSIVE"
 
 
