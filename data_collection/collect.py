@@ -16,6 +16,7 @@ Examples::
 from __future__ import annotations
 
 import logging
+import shutil
 from collections.abc import Callable
 from functools import partial
 from pathlib import Path
@@ -35,6 +36,7 @@ from data_collection.stream import EpisodeStream
 from srtd_torchrl.config import HYDRA_CONFIG_PATH
 from srtd_torchrl.config_checks import COLLECT_SETTINGS, check_settings
 from srtd_torchrl.data import DatasetMetadata, DatasetStore, format_listing
+from srtd_torchrl.data.dataset import TEMP_MARK
 from srtd_torchrl.data.format import QUALITIES
 from srtd_torchrl.envs import Suite, get_suite
 from srtd_torchrl.envs.suites import env_settings
@@ -112,9 +114,18 @@ def collect_task(task: str, *, qualities: list[str], seed: int, suite: Suite, st
                        "target_episodes": int(cfg.scale.episodes[quality]),
                        "dataset_rules": OmegaConf.to_container(cfg.scale.datasets)},
             )
+            _remove_killed_writes(store.path(suite.name, task, quality))
             dataset = store.write(episodes, meta)
             log.info("%s %s: %d episodes, %d transitions", task, quality,
                      dataset.metadata.num_episodes, dataset.metadata.num_transitions)
+
+
+def _remove_killed_writes(dataset: Path) -> None:
+    """Delete the unfinished ``.<quality>.tmp-*`` folders of ``dataset``: a killed collector's writes of it. Only
+    the holder of the task's lock writes the task's datasets, so none of them is a live write."""
+    for leftover in dataset.parent.glob(f".{dataset.name}{TEMP_MARK}*"):
+        log.info("%s: removing an unfinished write a killed collector left (%s)", dataset, leftover.name)
+        shutil.rmtree(leftover, ignore_errors=True)
 
 
 def _policy_factory(behavior: str, task: str, work_dir: Path, action_dim: int, *, correlation: float = 0.0

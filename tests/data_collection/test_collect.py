@@ -89,6 +89,16 @@ def test_finished_tasks_are_skipped(collect_cfg):
     assert (store.path("mt10", "reach-v3", "MR") / "dataset.json").stat().st_mtime_ns == stamp
 
 
+def test_a_killed_collectors_unfinished_write_is_removed_when_the_dataset_is_written(collect_cfg, tmp_path):
+    killed_write = tmp_path / "data" / "mt10" / "reach-v3" / ".MR.tmp-deadbeef"  # what a SIGKILL mid-write leaves
+    (killed_write / "data").mkdir(parents=True)
+    other = tmp_path / "data" / "mt10" / "reach-v3" / ".ME.tmp-deadbeef"  # a quality this run does not write
+    other.mkdir()
+    store = run_collection(collect_cfg("behavior=scripted", "tasks=reach-v3", "qualities=MR"))
+    assert store.exists("mt10", "reach-v3", "MR") and not killed_write.exists()
+    assert store.unfinished() == [other]
+
+
 def test_one_task_and_one_quality_may_be_named_without_brackets(collect_cfg):
     store = run_collection(collect_cfg("behavior=scripted", "tasks=reach-v3", "qualities=MR"))
     assert [(e.task, e.quality) for e in store.entries()] == [("reach-v3", "MR")]
