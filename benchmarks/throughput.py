@@ -449,10 +449,10 @@ def main() -> None:
                  "copy_64MB": copy_gbps(64, seconds=args.peak_seconds / 2, device=device)}  # past this CPU's L2
     print("memory copy GB/s: " + ", ".join(f"{k} {v:.1f}" for k, v in bandwidth.items()), flush=True)
     rates: dict[str, list[float]] = {name: [] for name in workers}
+    roof_keys = fraction_keys(list(workers), device)
     roof_rounds: list[dict[str, float]] = []  # measured again before every round: a drifting machine drifts both
     for round_ in range(args.rounds):
-        roof_rounds.append({key: layer_peak(key, device, seconds=args.peak_seconds)
-                            for key in fraction_keys(list(workers), device)})
+        roof_rounds.append({key: layer_peak(key, device, seconds=args.peak_seconds) for key in roof_keys})
         for name, worker in workers.items():
             rates[name].append(worker.time(args.seconds))
         print(f"round {round_ + 1}/{args.rounds}: " + ", ".join(f"{k} {v[-1]:.2f}" for k, v in rates.items())
@@ -467,7 +467,7 @@ def main() -> None:
         if flops is not None:
             row |= {"gflop_per_update": flops / 1e9, "gflops": flops * row["updates_per_s"] / 1e9}
             key = peak_key(name)
-            if key in fraction_keys([name], device):  # each round's rate over the roof measured just before it
+            if key in roof_keys:  # each round's rate over the roof measured just before it
                 fractions = [flops * rate / 1e9 / roof[key]
                              for rate, roof in zip(rates[name], roof_rounds, strict=True)]
                 row |= {"fraction_of_peak": statistics.median(fractions), "fraction_rounds": fractions}

@@ -3,8 +3,6 @@
 import copy
 import importlib.metadata
 import os
-import subprocess
-import sys
 
 import pytest
 import torch
@@ -16,7 +14,6 @@ from omegaconf import open_dict
 from srtd_torchrl.config import CONFIG_MODULE
 from srtd_torchrl.errors import SrtdError
 from srtd_torchrl.threads import (
-    POLICY_VARIABLES,
     LateWaitPolicyWarning,
     jobs_at_once,
     resolve_threads,
@@ -24,7 +21,7 @@ from srtd_torchrl.threads import (
     usable_cores,
     wait_passively,
 )
-from tests.torch_import_spy import policy_at_torch_import
+from tests.torch_import_spy import policy_at_torch_import, run_without_a_policy
 
 
 @pytest.fixture
@@ -62,10 +59,7 @@ def test_a_policy_the_user_chose_is_kept():
 def late_import_warnings(code: str, **env: str) -> list[str]:
     """The LateWaitPolicyWarning lines a fresh interpreter prints running ``code`` (no policy variable set but
     ``env``'s)."""
-    clean = {k: v for k, v in os.environ.items() if k not in POLICY_VARIABLES}
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=clean | env)
-    assert done.returncode == 0, done.stderr[-2000:]
-    return [line for line in done.stderr.splitlines() if "LateWaitPolicyWarning" in line]
+    return [line for line in run_without_a_policy(code, **env).stderr.splitlines() if "LateWaitPolicyWarning" in line]
 
 
 def test_importing_the_package_after_torch_says_that_this_process_keeps_spinning():

@@ -23,11 +23,18 @@ print("torch never imported", flush=True)
 """
 
 
+def run_without_a_policy(code: str, *args: str, **env: str) -> subprocess.CompletedProcess:
+    """Run ``python -c code *args`` in a fresh interpreter with the user's policy variables cleared and ``env`` set;
+    it must succeed."""
+    clean = {k: v for k, v in os.environ.items() if k not in threads_module.POLICY_VARIABLES}
+    done = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=120,
+                          env=clean | env, cwd=ROOT)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return done
+
+
 def policy_at_torch_import(module: str, *, path: Path | None = None, **env: str) -> str:
     """``"at torch import: <policy>"`` for importing ``module`` (from ``path`` if given) with the user's policy
     variables cleared and ``env`` set."""
-    clean = {k: v for k, v in os.environ.items() if k not in threads_module.POLICY_VARIABLES}
-    done = subprocess.run([sys.executable, "-c", SPY, module, *([str(path)] if path else [])], capture_output=True,
-                          text=True, timeout=120, env=clean | env, cwd=ROOT)
-    assert done.returncode == 0, done.stderr[-2000:]
+    done = run_without_a_policy(SPY, module, *([str(path)] if path else []), **env)
     return done.stdout.strip().splitlines()[-1]
