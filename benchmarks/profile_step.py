@@ -6,8 +6,10 @@ few updates with ``torch.profiler``. It reports the step's GFLOP/s and fraction 
 roof measured in the same run, the share of the step's time spent in matrix products and the
 rate those products ran at (the analytic FLOPs over their time), and the ops that take the rest.
 The products' rate bounds what removing the rest could give: a step whose products run at 87%
-of the roof cannot pass 87% however little else it does. Like ``throughput.py``, it runs under the
-OpenMP wait policy that training runs with. Prints a table and writes
+of the roof cannot pass 87% however little else it does. The embedding networks' MLPs in row blocks
+(``srtd_torchrl/modules/row_threads.py``) count as products, their bias and ReLU passes with them.
+Like ``throughput.py``, it runs under the OpenMP wait policy that training runs with. Prints a table
+and writes
 ``benchmarks/results/profile-<row>-<date>.json``.
 
     python benchmarks/profile_step.py --method td3bc
@@ -53,7 +55,8 @@ from srtd_torchrl.threads import wait_settings
 from srtd_torchrl.versions import package_versions
 
 PRODUCTS = ("aten::mm", "aten::bmm", "aten::addmm", "aten::baddbmm", "aten::addmm_", "aten::baddbmm_",
-            "aten::addbmm", "aten::matmul_out", "aten::_addmm_activation")  # ops whose self time is a GEMM
+            "aten::addbmm", "aten::matmul_out", "aten::_addmm_activation",  # ops whose self time is a GEMM
+            "_RowBlocksMLP", "_RowBlocksMLPBackward")  # an MLP's products on threads, with its bias and ReLU passes
 
 
 def op_times(prof: profile, updates: int) -> dict[str, dict[str, float]]:

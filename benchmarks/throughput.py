@@ -7,7 +7,8 @@ buffer inside the loop, as in training. The references: ``plain_td3bc`` / ``plai
 and CQL hand-written in plain PyTorch, ``plain_td3bc.py`` / ``plain_cql.py``) and
 ``td3bc_torchrl`` / ``cql_torchrl`` (the straightforward loop over TorchRL's ``TD3BCLoss`` /
 ``CQLLoss``; ``softmod_td3bc_torchrl`` / ``softmod_torchrl`` run them with Soft-Mod networks);
-each row's ratio is against the TorchRL loop of its family. With ``--jax-python``, the row
+each row's ratio is against the TorchRL loop of its family (SRTD pre-training's, against the same step
+with its row blocks left to PyTorch's kernels, ``srtd_pretrain:torch-rows``). With ``--jax-python``, the row
 ``jax_td3bc`` (``jax_td3bc.py``: the same TD3+BC fully jitted in JAX, the authors' stack, run by an
 interpreter that has jax) joins the rounds, and each TD3+BC row gets its ratio to it. Rows are timed in
 interleaved rounds (every row once per round; the median round is reported), so a machine whose
@@ -120,7 +121,8 @@ VARIANTS = {  # row -> (conf/method entry, extra overrides)
     "softmod_td3bc_torchrl": ("td3bc_torchrl", ["+body@method.agent.body=softmod"]),
 }
 SRTD_EMBEDDING = {"n": 4, "latent_dim": LATENT, "skill_hidden": (256, 256, 256), "task_hidden": (256, 256)}  # srtd.yaml
-PRETRAIN_ROWS = {"srtd_pretrain": [], "srtd_pretrain:matmul-medium": ["matmul_precision=medium"]}  # row -> overrides
+PRETRAIN_ROWS = {"srtd_pretrain": [], "srtd_pretrain:torch-rows": ["method.stages.embedding.row_blocks=false"],
+                 "srtd_pretrain:matmul-medium": ["matmul_precision=medium"]}  # row -> overrides
 PLAIN_ROWS = {"plain_td3bc": PlainTD3BC, "plain_cql": PlainCQL}  # row -> the plain-PyTorch learner
 ROWS = [*VARIANTS, *PLAIN_ROWS, *PRETRAIN_ROWS]
 JAX_ROW = "jax_td3bc"  # jax_td3bc.py in its own interpreter: --jax-python
@@ -133,7 +135,8 @@ BASELINES = {"td3bc_torchrl": TD3BC_ROWS,  # TorchRL loop -> the rows it is for 
              "cql_torchrl": (*CQL_ROWS, "cql_torchrl", "cds", "cql:ftz", "cql:saturated", "cql:saturated+ftz"),
              "softmod_td3bc_torchrl": ("softmod_td3bc", "softmod_td3bc:bf16", "softmod_td3bc:matmul-medium",
                                        "softmod_td3bc_torchrl"),
-             "softmod_torchrl": ("softmod", "softmod:bf16", "softmod_torchrl")}
+             "softmod_torchrl": ("softmod", "softmod:bf16", "softmod_torchrl"),
+             "srtd_pretrain:torch-rows": tuple(PRETRAIN_ROWS)}  # the embedding step on PyTorch's own kernels
 
 
 def synthetic_transitions(n: int, seed: int = 0) -> TensorDict:
@@ -479,7 +482,7 @@ def main() -> None:
             row["baseline"], row["vs_baseline"] = base, row["updates_per_s"] / by_name[base]
         if JAX_ROW in by_name and row["method"] in TD3BC_ROWS and TD3BC_ROWS[row["method"]] == TASKS:
             row["vs_jax"] = row["updates_per_s"] / by_name[JAX_ROW]
-    print("\n| row | batch | updates/s | vs its TorchRL loop | GFLOP/s | of matmul peak |")
+    print("\n| row | batch | updates/s | vs its baseline | GFLOP/s | of matmul peak |")
     print("|---|---|---|---|---|---|")
     for row in rows:
         ratio = f"{row['vs_baseline']:.2f}x ({row['baseline']})" if "baseline" in row else "n/a"

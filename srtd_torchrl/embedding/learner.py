@@ -47,6 +47,9 @@ class EmbeddingLearner(Learner):
         kernel_scale: kernel constant scale.
         residual_task_decoder: ``p_theta`` predicts ``s' - s`` instead of ``s'`` (not the paper's;
             see :class:`~srtd_torchrl.modules.embeddings.TaskDecoder`).
+        row_blocks: run the networks' training batches in row blocks, one per thread, on numpy's
+            one-thread BLAS (:mod:`~srtd_torchrl.modules.row_threads`; 1.2x per update on the
+            benchmarks' CPU); ``False`` leaves them to PyTorch's kernels. Either rounds differently.
     """
 
     def __init__(
@@ -54,10 +57,11 @@ class EmbeddingLearner(Learner):
         skill_hidden: Widths = (256, 256, 256), task_hidden: Widths = (256, 256), lr: Positive = 1e-4,
         weight_decay: NonNegative = 1e-3, mmd_weight: NonNegative = 100.0, sr_weight: NonNegative = 1e-2,
         kernel: Annotated[str, OneOf(KERNELS)] = "imq", kernel_scale: Positive = 2.0,
-        residual_task_decoder: bool = False,
+        residual_task_decoder: bool = False, row_blocks: bool = True,
     ) -> None:
         super().__init__()
-        sizes = dict(observation_dim=observation_dim, action_dim=action_dim, latent_dim=latent_dim)
+        sizes = dict(observation_dim=observation_dim, action_dim=action_dim, latent_dim=latent_dim,
+                     row_blocks=row_blocks)
         prior = dict(mmd_weight=mmd_weight, kernel=kernel, kernel_scale=kernel_scale)
         self.n, self.latent_dim, self.sr_weight = n, latent_dim, float(sr_weight)
         self.task_encoder = TaskEncoder(**sizes, n=n, hidden=tuple(task_hidden))

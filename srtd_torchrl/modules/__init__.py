@@ -11,6 +11,7 @@ from srtd_torchrl.modules.body_ensemble import BodyEnsemble
 from srtd_torchrl.modules.ensemble import EnsembleMLP
 from srtd_torchrl.modules.mlp import ConcatMLP, he_init, make_mlp, mlp_body
 from srtd_torchrl.modules.normalization import NORMALIZATIONS, ObservationNormalizer, make_normalizer
+from srtd_torchrl.modules.row_threads import mlp_over_row_blocks
 from srtd_torchrl.modules.softmod import SoftModularBody
 
 __all__ = [
@@ -28,5 +29,6 @@ __all__ = [
     "make_normalizer",
     "make_qvalue",
     "mlp_body",
+    "mlp_over_row_blocks",
     "make_tanh_gaussian_actor",
 ]

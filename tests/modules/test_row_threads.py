@@ -1,0 +1,113 @@
+"""An MLP run in row blocks on threads gives PyTorch's values and gradients, and only where it applies."""
+
+import pytest
+import torch
+from torch import nn
+
+from srtd_torchrl.modules import row_threads
+from srtd_torchrl.modules.mlp import make_mlp
+from srtd_torchrl.modules.row_threads import mlp_over_row_blocks
+
+
+@pytest.fixture
+def threads():
+    """Set the thread count for one test and put it back after."""
+    before = torch.get_num_threads()
+    yield torch.set_num_threads
+    torch.set_num_threads(before)
+
+
+def values_and_gradients(run, net: nn.Module, x: torch.Tensor) -> list[torch.Tensor]:
+    x = x.detach().requires_grad_(x.requires_grad)
+    net.zero_grad(set_to_none=True)
+    y = run(x)
+    (y.sin().sum()).backward()
+    return [y.detach(), *([x.grad] if x.requires_grad else []), *(p.grad for p in net.parameters())]
+
+
+@pytest.mark.parametrize("count", [1, 2, 3])
+@pytest.mark.parametrize("input_grad", [True, False])
+def test_values_and_gradients_are_pytorch_s(threads, count, input_grad):
+    threads(count)
+    torch.manual_seed(0)
+    net = make_mlp(43, 4, hidden=(32, 32, 32))
+    x = torch.randn(3 * 700 + 5, 43).requires_grad_(input_grad)  # blocks cut into parts and a remainder
+    blocks = values_and_gradients(lambda v: mlp_over_row_blocks(net, v, min_block_rows=500), net, x)
+    reference = values_and_gradients(net, net, x)
+    assert len(blocks) == len(reference) == 1 + input_grad + 8
+    for got, expected in zip(blocks, reference, strict=True):  # float32 rounding of sums over 2,105 rows
+        torch.testing.assert_close(got, expected, rtol=1e-5, atol=1e-5 * float(expected.abs().max()))
+
+
+def test_the_blocks_run_and_repeat_exactly(threads, monkeypatch):
+    threads(2)
+    monkeypatch.setattr(row_threads, "PART_ROWS", 256)  # several parts per block
+    torch.manual_seed(0)
+    net = make_mlp(6, 3, hidden=(16, 16))
+    x = torch.randn(2000, 6, requires_grad=True)
+    y = mlp_over_row_blocks(net, x, min_block_rows=1000)
+    assert type(y.grad_fn).__name__ == "_RowBlocksMLPBackward"
+    first = values_and_gradients(lambda v: mlp_over_row_blocks(net, v, min_block_rows=1000), net, x)
+    again = values_and_gradients(lambda v: mlp_over_row_blocks(net, v, min_block_rows=1000), net, x)
+    assert all(torch.equal(a, b) for a, b in zip(first, again, strict=True))
+
+
+@pytest.mark.parametrize("case", ["few rows", "not an MLP", "float64", "medium precision", "autocast"])
+def test_pytorch_runs_what_the_blocks_do_not_apply_to(threads, case):
+    threads(2)
+    torch.manual_seed(0)
+    net = make_mlp(6, 3, hidden=(16,)) if case != "not an MLP" else nn.Sequential(nn.Linear(6, 16), nn.Tanh(),
+                                                                                  nn.Linear(16, 3))
+    x = torch.randn(1999 if case == "few rows" else 4000, 6)
+    if case == "float64":
+        net, x = net.double(), x.double()
+    before = torch.get_float32_matmul_precision()
+    if case == "medium precision":
+        torch.set_float32_matmul_precision("medium")
+    try:
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=case == "autocast"):
+            y = mlp_over_row_blocks(net, x.requires_grad_(), min_block_rows=1000)
+    finally:
+        torch.set_float32_matmul_precision(before)
+    assert type(y.grad_fn).__name__ != "_RowBlocksMLPBackward"
+
+
+def test_a_failing_block_raises_in_the_caller_and_the_pool_still_works():
+    ran = []
+
+    def fail():
+        raise RuntimeError("a block failed")
+
+    with pytest.raises(RuntimeError, match="a block failed"):
+        row_threads._POOL.run([lambda: ran.append("here"), fail])
+    row_threads._POOL.run([lambda: ran.append("here"), lambda: ran.append("helper")])
+    assert sorted(ran) == ["helper", "here", "here"]
+
+
+def test_the_embedding_learner_s_losses_and_gradients_do_not_depend_on_it(threads):
+    from tensordict import TensorDict
+
+    from srtd_torchrl.embedding import EmbeddingLearner
+
+    threads(2)
+    sizes = dict(observation_dim=5, action_dim=2, n=2, skill_hidden=(16, 16), task_hidden=(16,))
+    g = torch.Generator().manual_seed(0)
+    batch, width = 600, 4  # the skill decoder's 2,400 rows are blocks of 1,200 on two threads
+    td = TensorDict({"observation": torch.randn(batch, width, 5, generator=g),
+                     "action": torch.rand(batch, width, 2, generator=g) * 2 - 1,
+                     "window_mask": torch.ones(batch, width, dtype=torch.bool),
+                     "quality": torch.rand(batch, width, 1, generator=g),
+                     "next": {"observation": torch.randn(batch, width, 5, generator=g),
+                              "reward": torch.randn(batch, width, 1, generator=g)}}, [batch, width])
+    results = []
+    for row_blocks in (True, False):
+        torch.manual_seed(0)
+        learner = EmbeddingLearner(**sizes, row_blocks=row_blocks)
+        torch.manual_seed(1)  # the MMD's prior draws
+        losses = learner.loss_module(td)
+        sum(losses[k] for k in losses.keys() if k.startswith("loss_")).backward()
+        results.append(([losses[k].detach() for k in sorted(losses.keys())],
+                        [p.grad for p in learner.loss_module.parameters()]))
+    (blocks, block_grads), (reference, reference_grads) = results
+    for got, expected in zip([*blocks, *block_grads], [*reference, *reference_grads], strict=True):
+        torch.testing.assert_close(got, expected, rtol=1e-4, atol=1e-5)
