@@ -43,13 +43,20 @@ def remove_writers_leftovers(folder: Path) -> list[Path]:
     return removed
 
 
+def writer_pid(temporary: Path) -> int | None:
+    """The process id in a temporary's name: ``.<name>.tmp-<pid>``, or ``.<name>.tmp-<pid>-<tag>`` (a dataset's)."""
+    pid = temporary.name.rpartition(".tmp-")[2].split("-")[0]
+    return int(pid) if pid.isdigit() and int(pid) > 0 else None
+
+
 def written_by_a_running_process(temporary: Path) -> bool:
-    """Whether another process of this machine that runs now wrote ``temporary`` (its name ends ``.tmp-<pid>``)."""
-    pid = temporary.name.rpartition(".tmp-")[2]
-    if not pid.isdigit() or int(pid) == os.getpid():
+    """Whether another process of this machine that runs now wrote ``temporary`` (its name carries the writer's pid,
+    :func:`writer_pid`)."""
+    pid = writer_pid(temporary)
+    if pid is None or pid == os.getpid():
         return False
     try:
-        os.kill(int(pid), 0)  # signal 0: only asks whether the process exists
+        os.kill(pid, 0)  # signal 0: only asks whether the process exists
     except ProcessLookupError:
         return False
     except PermissionError:  # it exists, under another user

@@ -4,7 +4,7 @@ Commands:
     ``srtd-data list ROOT [--verify]``  one line per dataset (counts, source, policy quality)
     ``srtd-data check ROOT``            load and fully validate every dataset; exit 1 if any fails
     ``srtd-data mix ROOT MIX``          which task gets which quality, and whether it is in ROOT
-    ``srtd-data clean ROOT``            delete temporary folders left by interrupted writes
+    ``srtd-data clean ROOT``            delete what interrupted writes left (a running writer's stays)
 
 ``MIX`` is a name from ``conf/dataset/`` (``mr5_rp3_me2``) or a spec (``"MR 5, RP 3, ME 2"``,
 with ``--suite``). Bad input prints one ``file: key: problem`` line and exits with status 2.
@@ -14,8 +14,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
-from srtd_torchrl.atomic import remove_writers_leftovers
+from srtd_torchrl.atomic import remove_writers_leftovers, writer_pid, written_by_a_running_process
 from srtd_torchrl.data.dataset import remove_stale_temporaries
 from srtd_torchrl.data.mix import MixSpec
 from srtd_torchrl.data.named_mixes import named_mix
@@ -40,7 +41,7 @@ def _parser() -> argparse.ArgumentParser:
     mix.add_argument("--suite", default="mt10", help="suite of a spec given inline (default mt10)")
     clean = sub.add_parser("clean", help="delete what interrupted writes left: unfinished datasets in a store, and "
                            "under any folder (a store, a run, an export's folder, a Minari root) the temporary "
-                           "files and export staging folders of writers no longer running")
+                           "files and export staging folders, of writers no longer running")
     clean.add_argument("root")
     return parser
 
@@ -62,7 +63,7 @@ def _run(args: argparse.Namespace) -> int:
                 print(f"\n{found.root}:")
             print(format_listing(entries) if entries else f"no datasets under {found.root}")
             for path in found.unfinished():
-                print(f"unfinished write (ignored, remove with `srtd-data clean`): {path}")
+                print(_unfinished_line(path))
             problems |= any(e.problem for e in entries)
         return 1 if args.command == "check" and problems else 0
     if args.command == "mix":
@@ -76,7 +77,15 @@ def _run(args: argparse.Namespace) -> int:
     removed = [p for folder in store.root.glob("*/*") if folder.is_dir() for p in remove_stale_temporaries(folder)]
     removed += remove_writers_leftovers(store.root)
     print(f"removed {len(removed)} temporary file(s) and folder(s)")
+    for path in store.unfinished():  # what is left is a running writer's
+        print(_unfinished_line(path))
     return 0
+
+
+def _unfinished_line(path: Path) -> str:
+    if written_by_a_running_process(path):
+        return f"being written by running process {writer_pid(path)} (left alone): {path}"
+    return f"unfinished write (ignored, remove with `srtd-data clean`): {path}"
 
 
 @exit_on_bad_input("srtd-data")

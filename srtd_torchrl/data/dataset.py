@@ -2,8 +2,9 @@
 
 A dataset is written into a hidden temporary folder next to its destination, validated,
 checksummed, and renamed into place in one step; ``dataset.json`` is the last file written
-inside it. A killed writer therefore leaves at most a hidden ``.<name>.tmp-*`` folder, which
-no loader accepts and :func:`remove_stale_temporaries` cleans.
+inside it. A killed writer therefore leaves at most a hidden ``.<name>.tmp-<pid>-<tag>`` folder,
+which no loader accepts and :func:`remove_stale_temporaries` cleans once no process of that id
+runs (the folder of a writer at work stays).
 
 Example:
     >>> import tempfile, torch
@@ -137,7 +138,7 @@ def write_dataset(
     )
     validate_tensors(data, metadata, path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}{TEMP_MARK}{uuid.uuid4().hex[:8]}")
+    tmp = path.with_name(f".{path.name}{TEMP_MARK}{os.getpid()}-{uuid.uuid4().hex[:8]}")  # whose write it is
     try:
         data.memmap(tmp / DATA_DIR)
         write_json_atomic(tmp / DATASET_JSON, metadata.to_dict())
@@ -176,7 +177,8 @@ def remove_stale_temporaries(folder: str | Path) -> list[Path]:
     """Delete what killed writers left directly under ``folder``.
 
     That is unfinished ``.<name>.tmp-*`` folders, and ``.<name>.replaced-*`` copies whose
-    replacement ``<name>`` is complete. A replaced copy without its replacement is restored.
+    replacement ``<name>`` is complete. A replaced copy without its replacement is restored. A
+    temporary whose writer runs now (its name's process id, on this machine) is its writer's and stays.
     """
     folder = Path(folder)
     removed = []
@@ -187,7 +189,7 @@ def remove_stale_temporaries(folder: str | Path) -> list[Path]:
             shutil.rmtree(child, ignore_errors=True)
             removed.append(child)
     for child in sorted(folder.glob(f".*{TEMP_MARK}*")):
-        if child.is_file() and written_by_a_running_process(child):  # temporary_sibling's, of a writer at work
+        if written_by_a_running_process(child):  # a dataset's or temporary_sibling's, of a writer at work
             continue
         shutil.rmtree(child, ignore_errors=True) if child.is_dir() else child.unlink()
         removed.append(child)

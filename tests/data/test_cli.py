@@ -36,11 +36,36 @@ def test_bad_mix_exits_2_with_one_line(store, capsys):
     assert len(err) == 1 and "adds up to 6, expected 10" in err[0]
 
 
+def gone_pid() -> int:
+    """The id of a process that has exited."""
+    return int(subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
+                              text=True).stdout)
+
+
 def test_clean_removes_temporaries(store, written, capsys):
-    (written.path.parent / ".ME.tmp-1").mkdir()
+    (written.path.parent / f".ME.tmp-{gone_pid()}-0a1b2c3d").mkdir()  # a killed writer's
+    (written.path.parent / ".RP.tmp-0a1b2c3d").mkdir()  # named before temporaries carried their writer's pid
     assert main(["clean", str(store.root)]) == 0
-    assert "removed 1" in capsys.readouterr().out
+    assert "removed 2" in capsys.readouterr().out
     assert store.unfinished() == []
+
+
+def test_clean_leaves_a_dataset_that_a_running_process_writes(store, written, capsys):
+    running = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        live = written.path.parent / f".ME.tmp-{running.pid}-0a1b2c3d"
+        (live / "data").mkdir(parents=True)
+        assert main(["list", str(store.root)]) == 0
+        assert f"being written by running process {running.pid} (left alone): {live}" in capsys.readouterr().out
+        assert main(["clean", str(store.root)]) == 0
+        out = capsys.readouterr().out
+        assert "removed 0" in out and f"being written by running process {running.pid}" in out
+        assert (live / "data").is_dir()
+    finally:
+        running.kill()
+        running.wait()
+    assert main(["clean", str(store.root)]) == 0  # its writer gone, it is a leftover like any other
+    assert "removed 1" in capsys.readouterr().out and not live.exists()
 
 
 def test_console_script_is_installed(tmp_path):
@@ -51,8 +76,7 @@ def test_console_script_is_installed(tmp_path):
 
 
 def test_clean_removes_what_gone_writers_left_anywhere_under_the_folder(tmp_path, capsys):
-    gone = int(subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
-                              text=True).stdout)
+    gone = gone_pid()
     running = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
     try:
         run = tmp_path / "outputs" / "run"

@@ -165,7 +165,10 @@ def test_flipped_bytes_are_caught_by_the_checksum(written):
 def test_half_written_folder_is_never_loaded_and_is_cleaned(tmp_path, written, monkeypatch):
     import srtd_torchrl.data.dataset as module
 
-    def killed(*args, **kwargs):
+    temporaries = []
+
+    def killed(tmp, path):
+        temporaries.append(tmp.name)
         raise KeyboardInterrupt("killed between writing and renaming")
 
     monkeypatch.setattr(module, "_swap_into_place", killed)
@@ -173,6 +176,7 @@ def test_half_written_folder_is_never_loaded_and_is_cleaned(tmp_path, written, m
     with pytest.raises(KeyboardInterrupt):
         write_dataset(target, [synthetic_episode(4, seed=1)], metadata_for("reach-v3", "RP"))
     assert not target.exists()
+    assert temporaries[0].startswith(f".RP.tmp-{os.getpid()}-")  # whose write it was, for `srtd-data clean`
     # a SIGKILL would leave the temporary folder; recreate that state and check both paths
     leftover = written.path.parent / ".RP.tmp-deadbeef"
     shutil.copytree(written.path, leftover)
