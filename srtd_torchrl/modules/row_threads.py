@@ -25,6 +25,7 @@ Example:
 
 from __future__ import annotations
 
+import os
 import queue
 import threading
 from collections.abc import Callable, Sequence
@@ -135,28 +136,43 @@ def _parts(rows: slice) -> list[slice]:
 
 
 class _ThreadPool:
-    """Persistent helper threads; :meth:`run` runs the first call here and the others on helpers."""
+    """Persistent helper threads; :meth:`run` runs the first call here and the others on helpers.
+
+    A forked child starts with no helpers (threads do not survive a fork) and makes its own.
+    """
 
     def __init__(self) -> None:
         self._helpers: list[tuple[queue.SimpleQueue, queue.SimpleQueue]] = []
         self._lock = threading.Lock()
         self._blas_limit = None
+        os.register_at_fork(after_in_child=self._forget_helpers)
+
+    def _forget_helpers(self) -> None:
+        self._helpers, self._lock = [], threading.Lock()
 
     def run(self, calls: Sequence[Callable[[], None]]) -> None:
+        """Run ``calls`` at once, the first one here; raise the first error any of them raised."""
         with self._lock:  # one caller at a time: the helpers serve one set of blocks
             if self._blas_limit is None:
                 self._blas_limit = threadpool_limits(1, user_api="blas")
             while len(self._helpers) < len(calls) - 1:
                 self._helpers.append(self._start_helper())
-            for (jobs, _), call in zip(self._helpers, calls[1:], strict=False):
-                jobs.put(call)
-            error = None
+            started, error = [], None
             try:
+                for (jobs, done), call in zip(self._helpers, calls[1:], strict=False):
+                    jobs.put(call)
+                    started.append(done)
                 calls[0]()
-            except BaseException as err:  # still collect the helpers' blocks before raising
+            except BaseException as err:  # the helpers' blocks are still collected first
                 error = err
-            for (_, done), _call in zip(self._helpers, calls[1:], strict=False):
-                error = done.get() or error
+            for done in started:  # every started block's answer, so none is left for the next call
+                while True:
+                    try:
+                        answer = done.get()
+                        break
+                    except BaseException as err:  # an interrupt while waiting: wait on, raise it after
+                        error = error or err
+                error = error or answer
             if error is not None:
                 raise error
 

@@ -111,3 +111,39 @@ def test_the_embedding_learner_s_losses_and_gradients_do_not_depend_on_it(thread
     (blocks, block_grads), (reference, reference_grads) = results
     for got, expected in zip([*blocks, *block_grads], [*reference, *reference_grads], strict=True):
         torch.testing.assert_close(got, expected, rtol=1e-4, atol=1e-5)
+
+
+def test_without_gradients_it_gives_the_values(threads):
+    threads(2)
+    torch.manual_seed(0)
+    net = make_mlp(6, 3, hidden=(16, 16))
+    x = torch.randn(3000, 6)
+    with torch.no_grad():
+        y = mlp_over_row_blocks(net, x, min_block_rows=1000)
+        torch.testing.assert_close(y, net(x), rtol=1e-5, atol=1e-5)
+    assert not y.requires_grad
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="needs fork")
+def test_a_forked_child_makes_its_own_helpers(threads):
+    import os
+
+    threads(2)
+    torch.manual_seed(0)
+    net = make_mlp(6, 3, hidden=(16,))
+    x = torch.randn(3000, 6)
+    expected = mlp_over_row_blocks(net, x, min_block_rows=1000).detach()  # the parent's helpers exist now
+    child = os.fork()
+    if child == 0:  # the parent's helper threads are not here: with them the call would wait forever
+        ok = torch.allclose(mlp_over_row_blocks(net, x, min_block_rows=1000), expected)
+        os._exit(0 if ok else 1)
+    for _ in range(600):
+        pid, status = os.waitpid(child, os.WNOHANG)
+        if pid:
+            break
+        __import__("time").sleep(0.05)
+    else:
+        os.kill(child, 9)
+        os.waitpid(child, 0)
+        pytest.fail("the forked child hung on the parent's helpers")
+    assert os.waitstatus_to_exitcode(status) == 0
