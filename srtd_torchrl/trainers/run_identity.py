@@ -3,11 +3,11 @@
 ``srtd-train`` resumes a run folder from its checkpoints, so a rerun into the folder must be the
 same run. The first session writes ``run.json`` before any stage writes anything: the run's
 identity (every resolved setting of the config but those in :data:`NOT_IDENTITY`: the update
-budget, logging, checkpoint cadence, where the store lives, the threads and the zero-shot
-evaluation, the stage cache), the files Hydra wrote into ``.hydra/`` for its last accepted session, and one line
-per session. A later
-session with other settings is refused before any work, naming each key that differs with both
-values, and ``.hydra/``, which Hydra has already overwritten by then, is written back as it was.
+budget, logging, checkpoint cadence, where the store lives, the threads, the embedding's row blocks,
+the zero-shot evaluation, the stage cache), the files Hydra wrote into ``.hydra/`` for its last
+accepted session, and one line per session. A later session with other settings is refused
+before any work, naming each key that differs with both values, and ``.hydra/``, which Hydra has
+already overwritten by then, is written back as it was.
 A larger update budget trains a finished run further; each session's budget is in ``sessions``.
 
 Example:
@@ -34,6 +34,7 @@ from srtd_torchrl.errors import SrtdError
 RUN_FILE = "run.json"
 NOT_IDENTITY = ("scale.train.updates", "scale.train.log_every", "scale.train.checkpoint_every",
                 "scale.embedding.log_every", "scale.embedding.checkpoint_every", "logger", "data_root", "threads",
+                "method.stages.embedding.row_blocks",  # how the products run, as `threads`: rounding, not the run
                 "zero_shot", "stage_cache")  # keys (and the keys under them) that a resumed run may change
 STARTED_WORK = ("checkpoint.pt", "embedding")  # what a run folder holds once a session has trained in it
 

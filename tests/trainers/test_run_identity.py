@@ -131,3 +131,11 @@ def test_an_old_method_record_with_another_setting_still_differs_in_todays_key()
     recorded = {**{k: v for k, v in today.items() if not k.startswith("method.")}, **old}
     assert differences(in_todays_terms(recorded, today), today) == [
         "method.agent.loss.alpha: was 1.0, now 2.5", "method.stages.embedding.n: was 8, now 4"]
+
+
+def test_the_embedding_s_row_blocks_are_how_it_runs_not_which_run_it_is():
+    # like `threads`, they change the rounding only; a run recorded before they existed resumes
+    with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
+        on, off = (run_identity(compose("train", overrides=["method=srtd", "scale=smoke", *extra]))
+                   for extra in ([], ["method.stages.embedding.row_blocks=false"]))
+    assert on == off and not any("row_blocks" in key for key in on)
