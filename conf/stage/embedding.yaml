@@ -14,4 +14,4 @@ kernel: imq                      # authors' code: inverse multiquadric
 kernel_scale: 2.0                # authors' code: C = 2 * latent_dim * 2
 residual_task_decoder: false     # true: p_theta predicts s' - s, not s' (not the paper's; README, Table 1)
 row_blocks: true                 # training batches' rows in blocks, one per thread, on numpy's one-thread BLAS
-                                 # (1.2x per update here; false: PyTorch's kernels; benchmarks/README.md)
+                                 # (1.2-1.3x per update here; false: PyTorch's kernels; benchmarks/README.md)

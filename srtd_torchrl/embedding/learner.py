@@ -48,7 +48,7 @@ class EmbeddingLearner(Learner):
         residual_task_decoder: ``p_theta`` predicts ``s' - s`` instead of ``s'`` (not the paper's;
             see :class:`~srtd_torchrl.modules.embeddings.TaskDecoder`).
         row_blocks: run the networks' training batches in row blocks, one per thread, on numpy's
-            one-thread BLAS (:mod:`~srtd_torchrl.modules.row_threads`; 1.2x per update on the
+            one-thread BLAS (:mod:`~srtd_torchrl.modules.row_threads`; 1.2-1.3x per update on the
             benchmarks' CPU); ``False`` leaves them to PyTorch's kernels. Either rounds differently.
     """
 
