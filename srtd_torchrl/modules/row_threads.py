@@ -35,6 +35,7 @@ import numpy as np
 import torch
 from threadpoolctl import threadpool_limits
 from torch import nn
+from torch.autograd.function import once_differentiable
 
 MIN_BLOCK_ROWS = 1024  # fewer rows per thread and PyTorch's own kernels run the MLP (benchmarks/README.md)
 PART_ROWS = 1024  # a thread takes its block through every layer this many rows at a time (1 MB activations)
@@ -97,6 +98,7 @@ class _RowBlocksMLP(torch.autograd.Function):
         return outputs[-1]
 
     @staticmethod
+    @once_differentiable  # numpy's products build no graph: a second derivative is refused, not wrong
     def backward(ctx, grad_output: torch.Tensor):
         layers = len(ctx.saved_tensors) // 2
         inputs = [t.detach().numpy() for t in ctx.saved_tensors[:layers]]  # x, then the ReLUs' outputs

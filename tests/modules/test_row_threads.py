@@ -147,3 +147,12 @@ def test_a_forked_child_makes_its_own_helpers(threads):
         os.waitpid(child, 0)
         pytest.fail("the forked child hung on the parent's helpers")
     assert os.waitstatus_to_exitcode(status) == 0
+
+
+def test_a_second_derivative_is_refused(threads):
+    threads(2)
+    net = make_mlp(6, 3, hidden=(16,))
+    x = torch.randn(3000, 6, requires_grad=True)
+    (grad,) = torch.autograd.grad(mlp_over_row_blocks(net, x, min_block_rows=1000).square().sum(), x, create_graph=True)
+    with pytest.raises(RuntimeError, match="once_differentiable"):
+        grad.sum().backward()
