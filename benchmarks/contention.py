@@ -188,8 +188,9 @@ def main() -> None:
         return serve(args.serve)
     if any(n < 0 for n in args.spin_counts):
         parser.error(f"--spin-counts: got {args.spin_counts}, expected counts >= 0")
-    settings = with_spin_counts(args.spin_counts)
     cores = usable_cores()
+    settings = {name: (variables, threads if threads == "auto" else str(cores))  # the threads argument, resolved
+                for name, (variables, threads) in with_spin_counts(args.spin_counts).items()}
     print(f"CPU: {cpu_model()}, {cores} usable cores; scenarios {', '.join(args.scenarios)}", flush=True)
     rates: dict[tuple[str, int, str], list[float]] = {}
     with tempfile.TemporaryDirectory(prefix="contention-") as scratch:
@@ -197,7 +198,7 @@ def main() -> None:
                    for s, (variables, _) in settings.items() for b in args.batches}
         collectors = {}
         if "beside_collection" in args.scenarios:
-            collectors = {s: Collector(s, Path(scratch) / s, "auto" if threads == "auto" else str(cores), variables)
+            collectors = {s: Collector(s, Path(scratch) / s, threads, variables)
                           for s, (variables, threads) in settings.items()}
         try:
             for round_ in range(args.rounds):
@@ -205,8 +206,7 @@ def main() -> None:
                     for scenario in args.scenarios:
                         for setting, (_, threads) in settings.items():
                             rate = time_cell(scenario, workers[setting, batch], collectors.get(setting),
-                                             threads="auto" if threads == "auto" else str(cores), cores=cores,
-                                             seconds=args.seconds)
+                                             threads=threads, cores=cores, seconds=args.seconds)
                             rates.setdefault((setting, batch, scenario), []).append(rate)
                 print(f"round {round_ + 1}/{args.rounds} done", flush=True)
         finally:
