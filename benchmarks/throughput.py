@@ -95,20 +95,23 @@ VARIANTS = {  # row -> (conf/method entry, extra overrides)
     "td3bc:bf16": ("td3bc", ["method.agent.precision=bf16"]),
     "td3bc:bf16+compile": ("td3bc", ["method.agent.precision=bf16", "method.agent.compile=true"]),
     "td3bc:matmul-medium": ("td3bc", ["matmul_precision=medium"]),
+    "td3bc:torch-rows": ("td3bc", ["method.agent.row_blocks=false"]),  # PyTorch's kernels for every batch
     "srtd_agent": ("srtd", []),
     "srtd_agent:bf16": ("srtd", ["method.agent.precision=bf16"]),
     "srtd_agent:matmul-medium": ("srtd", ["matmul_precision=medium"]),
     "td3bc_torchrl": ("td3bc_torchrl", []),
     "cql": ("cql", []),
-    "cql:bf16": ("cql", ["method.agent.precision=bf16"]),
-    "cql:matmul-medium": ("cql", ["matmul_precision=medium"]),
+    "cql:bf16": ("cql", ["method.agent.precision=bf16", "method.agent.loss.chunk_rows=1024"]),  # PyTorch's kernels
+    "cql:matmul-medium": ("cql", ["matmul_precision=medium", "method.agent.loss.chunk_rows=1024"]),
+    "cql:torch-rows": ("cql", ["method.agent.row_blocks=false", "method.agent.loss.chunk_rows=1024"]),
     "cql_torchrl": ("cql_torchrl", []),
     "cql:ftz": ("cql", ["flush_denormal=true"]),
     "cql:saturated": ("cql", []),  # the policy's output layer scaled up, see saturate_policy
     "cql:saturated+ftz": ("cql", ["flush_denormal=true"]),
     "cds": ("cds", []),
     "pcgrad": ("pcgrad", []),
-    "pcgrad:batched": ("pcgrad", ["method.agent.gradient_mode=batched"]),  # whole-batch task gradients
+    # whole-batch task gradients, one vmapped backward (which row blocks cannot run under)
+    "pcgrad:batched": ("pcgrad", ["method.agent.gradient_mode=batched", "method.agent.row_blocks=false"]),
     "pcgrad:bf16": ("pcgrad", ["method.agent.precision=bf16"]),
     "pcgrad:matmul-medium": ("pcgrad", ["matmul_precision=medium"]),
     "pcgrad_torchrl": ("pcgrad_torchrl", []),
@@ -127,9 +130,10 @@ PLAIN_ROWS = {"plain_td3bc": PlainTD3BC, "plain_cql": PlainCQL}  # row -> the pl
 ROWS = [*VARIANTS, *PLAIN_ROWS, *PRETRAIN_ROWS]
 JAX_ROW = "jax_td3bc"  # jax_td3bc.py in its own interpreter: --jax-python
 TD3BC_ROWS = {"td3bc": TASKS, "td3bc:bf16": TASKS, "td3bc:bf16+compile": TASKS, "td3bc:matmul-medium": TASKS,
-              "td3bc_torchrl": TASKS, "plain_td3bc": TASKS, JAX_ROW: TASKS, "srtd_agent": LATENT,
-              "srtd_agent:bf16": LATENT, "srtd_agent:matmul-medium": LATENT}  # row -> context size
-CQL_ROWS = ("cql", "cql:bf16", "cql:matmul-medium", "plain_cql")  # rows whose update is the reference CQL(H) math
+              "td3bc:torch-rows": TASKS, "td3bc_torchrl": TASKS, "plain_td3bc": TASKS, JAX_ROW: TASKS,
+              "srtd_agent": LATENT, "srtd_agent:bf16": LATENT, "srtd_agent:matmul-medium": LATENT}  # row -> context
+CQL_ROWS = ("cql", "cql:bf16", "cql:matmul-medium", "cql:torch-rows",  # rows whose update is the reference CQL(H) math
+            "plain_cql")
 BASELINES = {"td3bc_torchrl": TD3BC_ROWS,  # TorchRL loop -> the rows it is for (the JAX row's ratio is vs_jax)
              "pcgrad_torchrl": ("pcgrad", "pcgrad:batched", "pcgrad:bf16", "pcgrad:matmul-medium", "pcgrad_torchrl"),
              "cql_torchrl": (*CQL_ROWS, "cql_torchrl", "cds", "cql:ftz", "cql:saturated", "cql:saturated+ftz"),

@@ -13,6 +13,7 @@ agent:
   gamma: 0.99
   tau: 0.005
   precision: fp32                 # bf16: autocast critics on bfloat16 (CPUs with AMX or AVX512-BF16, GPUs), float32 losses
+  row_blocks: true                # float32 CPU batches on numpy's one-thread BLAS in row blocks (modules/row_threads.py)
   loss:                           # swap with method.agent.loss._target_=your_module.YourLoss (a FusedCQLLoss subclass)
     _target_: srtd_torchrl.objectives.FusedCQLLoss
     _partial_: true
@@ -25,4 +26,4 @@ agent:
     with_lagrange: false
     lagrange_thresh: 5.0
     deterministic_backup: true
-    chunk_rows: 1024              # critic rows per batched call, cache-sized for a CPU (null: one call, for a GPU)
+    chunk_rows: 4096              # critic rows per call (null: one call, for a GPU); on PyTorch's kernels 1024 is faster

@@ -9,3 +9,6 @@ defaults:
   - _self_
 
 name: softmod
+agent:
+  loss:
+    chunk_rows: 1024             # its critics run on PyTorch's kernels (row blocks take plain MLPs only)

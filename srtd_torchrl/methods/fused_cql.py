@@ -57,6 +57,8 @@ class FusedCQL(OfflineMethod):
         body: the networks' body factory (default: an MLP with ``hidden``, critics as one
             ``EnsembleMLP``); e.g. a partial of :class:`~srtd_torchrl.modules.SoftModularBody`
             for Soft Modularization, whose twin critics are then one vmapped ``BodyEnsemble``.
+        row_blocks: the default MLP networks in row blocks on numpy's BLAS, as in
+            :class:`~srtd_torchrl.methods.FusedTD3BC`.
     """
 
     def __init__(
@@ -74,10 +76,11 @@ class FusedCQL(OfflineMethod):
         normalizer: ObservationNormalizer | None = None,
         precision: Annotated[str, OneOf(tuple(PRECISIONS))] = "fp32",
         body: BodyFactory | None = None,
+        row_blocks: bool = True,
     ) -> None:
         super().__init__()
         sizes = dict(observation_dim=observation_dim, context_dim=context_dim, action_dim=action_dim,
-                     hidden=tuple(hidden), normalizer=normalizer, body=body)
+                     hidden=tuple(hidden), normalizer=normalizer, body=body, row_blocks=row_blocks)
         self.actor = make_tanh_gaussian_actor(**sizes)
         critics = make_ensemble_qvalue(**sizes)
         self.loss_module = loss(actor_network=self.actor, qvalue_network=critics, gamma=gamma, precision=precision)

@@ -57,6 +57,9 @@ class FusedTD3BC(DelayedActorMethod):
         body: the networks' body factory (default: an MLP with ``hidden``, critics as one
             ``EnsembleMLP``); e.g. a partial of :class:`~srtd_torchrl.modules.SoftModularBody`,
             whose twin critics are then one vmapped ``BodyEnsemble``.
+        row_blocks: run the default MLP networks' float32 CPU batches of 512 rows per thread or more on
+            numpy's one-thread BLAS, in row blocks (:mod:`srtd_torchrl.modules.row_threads`; another ``body``
+            runs on PyTorch's kernels). Changes the rounding, not the math.
     """
 
     def __init__(
@@ -75,10 +78,11 @@ class FusedTD3BC(DelayedActorMethod):
         precision: Annotated[str, OneOf(tuple(PRECISIONS))] = "fp32",
         compile: bool = False,
         body: BodyFactory | None = None,
+        row_blocks: bool = True,
     ) -> None:
         super().__init__()
         sizes = dict(observation_dim=observation_dim, context_dim=context_dim, action_dim=action_dim,
-                     hidden=tuple(hidden), normalizer=normalizer, body=body)
+                     hidden=tuple(hidden), normalizer=normalizer, body=body, row_blocks=row_blocks)
         self.actor = make_deterministic_actor(**sizes)
         critics = make_ensemble_qvalue(**sizes)
         self.loss_module = loss(actor_network=self.actor, qvalue_network=critics, gamma=gamma, precision=precision)

@@ -221,7 +221,9 @@ class FusedPCGradTD3BC(PCGradSteps, FusedTD3BC):
     """PCGrad over per-task TD3+BC losses on the fused step (``method=pcgrad``).
 
     Takes :class:`~srtd_torchrl.methods.FusedTD3BC`'s arguments (``precision="bf16"`` too, not
-    ``compile``); the loss is a ``FusedTD3BCLoss`` with ``reduction="none"``, whose per-sample
+    ``compile``; ``row_blocks`` in the split and loop modes: ``"batched"``'s one vmapped backward runs
+    PyTorch's kernels, which numpy's products cannot run under); the loss is a
+    ``FusedTD3BCLoss`` with ``reduction="none"``, whose per-sample
     actor losses carry each sample's own BC term. Appendix B.2: 6x160 networks, otherwise Table 1.
 
     Keyword Args:
@@ -231,10 +233,10 @@ class FusedPCGradTD3BC(PCGradSteps, FusedTD3BC):
 
     def __init__(self, *, loss: Callable[..., LossModule] = DEFAULT_FUSED_PCGRAD_LOSS,
                  hidden: Widths = (160,) * 6, gradient_mode: GradientMode = "split", seed: NonNegativeInt = 0,
-                 compile: bool = False, **kwargs) -> None:
+                 compile: bool = False, row_blocks: bool = True, **kwargs) -> None:
         if compile:
             raise ValueError("compile: PCGrad's per-task sub-batches change shape every update; use compile=False")
-        super().__init__(loss=loss, hidden=hidden, **kwargs)
+        super().__init__(loss=loss, hidden=hidden, row_blocks=row_blocks and gradient_mode != "batched", **kwargs)
         self._init_pcgrad(gradient_mode=gradient_mode, seed=seed)
 
 

@@ -36,8 +36,9 @@ def _action_spec(action_dim: int) -> Bounded:
     return Bounded(low=-1.0, high=1.0, shape=(action_dim,))
 
 
-def _body(body: BodyFactory | None, hidden: Sequence[int]) -> BodyFactory:
-    return body if body is not None else partial(mlp_body, hidden=tuple(hidden))
+def _body(body: BodyFactory | None, hidden: Sequence[int], row_blocks: bool) -> BodyFactory:
+    """``body``, or the default MLP body (in row blocks with ``row_blocks``; another body runs as it is)."""
+    return body if body is not None else partial(mlp_body, hidden=tuple(hidden), row_blocks=row_blocks)
 
 
 class _Tanh(nn.Module):
@@ -51,10 +52,14 @@ class _Tanh(nn.Module):
 
 def make_deterministic_actor(
     *, observation_dim: int, context_dim: int, action_dim: int, hidden: Sequence[int] = (256, 256, 256),
-    normalizer: ObservationNormalizer | None = None, body: BodyFactory | None = None,
+    normalizer: ObservationNormalizer | None = None, body: BodyFactory | None = None, row_blocks: bool = False,
 ) -> TensorDictModule:
-    """``action = tanh(body(observation, task_context))`` (TD3+BC's actor; a 3x256 MLP in appendix Table 1)."""
-    net = _body(body, hidden)(input_dim=observation_dim, context_dim=context_dim, output_dim=action_dim,
+    """``action = tanh(body(observation, task_context))`` (TD3+BC's actor; a 3x256 MLP in appendix Table 1).
+
+    ``row_blocks``: the default MLP body runs training batches on numpy's one-thread BLAS in row blocks
+    (:func:`~srtd_torchrl.modules.row_threads.mlp_over_row_blocks`), as do the two factories below.
+    """
+    net = _body(body, hidden, row_blocks)(input_dim=observation_dim, context_dim=context_dim, output_dim=action_dim,
                               normalizer=normalizer)
     return TensorDictModule(_Tanh(net), in_keys=["observation", TASK_CONTEXT], out_keys=["action"])
 
@@ -64,14 +69,15 @@ def make_qvalue(
     normalizer: ObservationNormalizer | None = None, body: BodyFactory | None = None,
 ) -> TensorDictModule:
     """``state_action_value = body(observation, task_context, action)``."""
-    net = _body(body, hidden)(input_dim=observation_dim + action_dim, context_dim=context_dim, output_dim=1,
-                              normalizer=normalizer)
+    net = _body(body, hidden, row_blocks=False)(input_dim=observation_dim + action_dim, context_dim=context_dim,
+                                                output_dim=1, normalizer=normalizer)
     return TensorDictModule(net, in_keys=["observation", TASK_CONTEXT, "action"], out_keys=["state_action_value"])
 
 
 def make_ensemble_qvalue(
     *, observation_dim: int, context_dim: int, action_dim: int, hidden: Sequence[int] = (256, 256, 256),
     normalizer: ObservationNormalizer | None = None, body: BodyFactory | None = None, members: int = 2,
+    row_blocks: bool = False,
 ) -> EnsembleMLP | BodyEnsemble:
     """``members`` critics ``body(observation, task_context, action)`` as one network, ``[members, *batch, 1]``.
 
@@ -80,17 +86,17 @@ def make_ensemble_qvalue(
     """
     if body is None:
         return EnsembleMLP(members=members, in_features=observation_dim + context_dim + action_dim, out_features=1,
-                           hidden=tuple(hidden), normalizer=normalizer)
+                           hidden=tuple(hidden), normalizer=normalizer, row_blocks=row_blocks)
     return BodyEnsemble(body=body, members=members, input_dim=observation_dim + action_dim, context_dim=context_dim,
                         output_dim=1, normalizer=normalizer)
 
 
 def make_tanh_gaussian_actor(
     *, observation_dim: int, context_dim: int, action_dim: int, hidden: Sequence[int] = (256, 256, 256),
-    normalizer: ObservationNormalizer | None = None, body: BodyFactory | None = None,
+    normalizer: ObservationNormalizer | None = None, body: BodyFactory | None = None, row_blocks: bool = False,
 ) -> ProbabilisticActor:
     """A tanh-squashed Gaussian policy (CQL's actor): the body gives loc and a softplus scale."""
-    net = _body(body, hidden)(input_dim=observation_dim, context_dim=context_dim, output_dim=2 * action_dim,
+    net = _body(body, hidden, row_blocks)(input_dim=observation_dim, context_dim=context_dim, output_dim=2 * action_dim,
                               normalizer=normalizer)
     params = TensorDictSequential(
         TensorDictModule(net, in_keys=["observation", TASK_CONTEXT], out_keys=["policy_params"]),

@@ -6,7 +6,8 @@ stacked (``[K, in, out]``), so every layer is one ``torch.baddbmm`` over all mem
 elementwise ReLU. A one-unit output layer (a critic's Q-value) is an elementwise product and
 sum instead: as a one-column ``baddbmm`` it took 2.5x longer, forward and backward, at a paper
 critic's ``[2, 1280, 256]`` on a 2-core AVX2 EPYC. Each member is He-initialized on its own,
-exactly like K separate MLPs.
+exactly like K separate MLPs. With ``row_blocks`` a large enough float32 CPU batch runs on numpy's
+one-thread BLAS instead (:func:`~srtd_torchrl.modules.row_threads.ensemble_over_row_blocks`).
 
 Example:
     >>> import torch
@@ -25,6 +26,7 @@ import torch
 from torch import nn
 
 from srtd_torchrl.modules.normalization import ObservationNormalizer
+from srtd_torchrl.modules.row_threads import ensemble_over_row_blocks, row_blocks_apply
 
 
 def ensemble_linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
@@ -54,13 +56,15 @@ class EnsembleMLP(nn.Module):
         out_features: output size of each member.
         hidden: hidden layer sizes.
         normalizer: applied to the first input (the observation) first, when given.
+        row_blocks: run float32 CPU batches in row blocks on numpy's one-thread BLAS where
+            :func:`~srtd_torchrl.modules.row_threads.row_blocks_apply` holds (PyTorch's kernels otherwise).
     """
 
     def __init__(self, *, members: int, in_features: int, out_features: int, hidden: Sequence[int],
-                 normalizer: ObservationNormalizer | None = None) -> None:
+                 normalizer: ObservationNormalizer | None = None, row_blocks: bool = False) -> None:
         super().__init__()
         sizes = [in_features, *hidden, out_features]
-        self.members = members
+        self.members, self.row_blocks = members, row_blocks
         self.normalizer = normalizer
         self.weights = nn.ParameterList()
         self.biases = nn.ParameterList()
@@ -83,12 +87,16 @@ class EnsembleMLP(nn.Module):
         x = torch.cat([first, *rest], dim=-1)
         batch_shape = x.shape[:-1]
         k = self.members if members is None else members
-        x = x.reshape(1, -1, x.shape[-1]).expand(k, -1, -1)
-        last = len(self.weights) - 1
-        for i, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
-            weight, bias = first_members(weight, k), first_members(bias, k)
-            if detach:
-                weight, bias = weight.detach(), bias.detach()
+        weights = [first_members(w, k) for w in self.weights]
+        biases = [first_members(b, k) for b in self.biases]
+        if detach:
+            weights, biases = [w.detach() for w in weights], [b.detach() for b in biases]
+        x = x.reshape(-1, x.shape[-1])
+        if self.row_blocks and row_blocks_apply(x, [*weights, *biases]):
+            return ensemble_over_row_blocks(x, weights, biases).reshape(k, *batch_shape, -1)
+        x = x.unsqueeze(0).expand(k, -1, -1)
+        last = len(weights) - 1
+        for i, (weight, bias) in enumerate(zip(weights, biases, strict=True)):
             x = ensemble_linear(x, weight, bias)
             if i < last:
                 x = torch.relu_(x)

@@ -16,6 +16,7 @@ from torch import nn
 from torchrl.modules import MLP
 
 from srtd_torchrl.modules.normalization import ObservationNormalizer
+from srtd_torchrl.modules.row_threads import mlp_over_row_blocks
 
 
 def he_init(module: nn.Module) -> nn.Module:
@@ -46,18 +47,23 @@ class ConcatMLP(nn.Module):
     Keyword Args:
         normalizer: applied to the first input (the observation, given the second: the task context)
             first, when given.
+        row_blocks: run ``net`` through :func:`~srtd_torchrl.modules.row_threads.mlp_over_row_blocks`
+            (numpy's one-thread BLAS on blocks of rows, where that applies).
     """
 
-    def __init__(self, net: nn.Module, *, normalizer: ObservationNormalizer | None = None) -> None:
+    def __init__(self, net: nn.Module, *, normalizer: ObservationNormalizer | None = None,
+                 row_blocks: bool = False) -> None:
         super().__init__()
         self.net = net
         self.normalizer = normalizer
+        self.row_blocks = row_blocks
 
     def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
         first, *rest = inputs
         if self.normalizer is not None:
             first = self.normalizer(first, rest[0])
-        return self.net(torch.cat([first, *rest], dim=-1))
+        x = torch.cat([first, *rest], dim=-1)
+        return mlp_over_row_blocks(self.net, x) if self.row_blocks else self.net(x)
 
 
 BodyFactory = Callable[..., nn.Module]
@@ -65,6 +71,7 @@ BodyFactory = Callable[..., nn.Module]
 
 
 def mlp_body(*, input_dim: int, context_dim: int, output_dim: int, hidden: Sequence[int] = (256, 256, 256),
-             normalizer: ObservationNormalizer | None = None) -> ConcatMLP:
+             normalizer: ObservationNormalizer | None = None, row_blocks: bool = False) -> ConcatMLP:
     """The default body of actors and critics: an MLP over ``observation ++ task_context ++ rest``."""
-    return ConcatMLP(make_mlp(input_dim + context_dim, output_dim, hidden=hidden), normalizer=normalizer)
+    return ConcatMLP(make_mlp(input_dim + context_dim, output_dim, hidden=hidden), normalizer=normalizer,
+                     row_blocks=row_blocks)

@@ -11,6 +11,13 @@ numpy releases the GIL while it runs them). The threads meet twice per call, not
 layer's weight gradient is the sum of the parts' products, so the rounding differs from PyTorch's at
 float32 level; a run stays reproducible for a given thread count.
 
+:func:`ensemble_over_row_blocks` does the same for the stacked members of an
+:class:`~srtd_torchrl.modules.EnsembleMLP` (the fused losses' twin critics), each thread taking its
+rows through every member. A batch needs ``MIN_BLOCK_ROWS`` rows per thread: the fused TD3+BC step at
+the paper's batch (640 rows per thread on two) ran 1.09x faster in blocks on the Zen 2 EPYC, and
+1.09x on one thread, as each job of a two-job ``local_parallel`` sweep trains; TD3+BC at batch 256 on
+one thread gained nothing.
+
 Calling it limits numpy's BLAS to one thread per call for the rest of the process (two threads
 calling a two-thread OpenBLAS at once would share its one pool).
 
@@ -37,7 +44,7 @@ from threadpoolctl import threadpool_limits
 from torch import nn
 from torch.autograd.function import once_differentiable
 
-MIN_BLOCK_ROWS = 1024  # fewer rows per thread and PyTorch's own kernels run the MLP (benchmarks/README.md)
+MIN_BLOCK_ROWS = 512  # fewer rows per thread and PyTorch's own kernels run the MLP (benchmarks/README.md)
 PART_ROWS = 1024  # a thread takes its block through every layer this many rows at a time (1 MB activations)
 
 
@@ -45,16 +52,36 @@ def mlp_over_row_blocks(net: nn.Module, x: torch.Tensor, *, min_block_rows: int 
     """``net(x)`` for ``x`` ``[rows, features]``, in row blocks on threads where that applies.
 
     ``net`` is a sequence of ``nn.Linear`` layers with a ReLU after each but the last (a TorchRL
-    ``MLP`` from :func:`~srtd_torchrl.modules.mlp.make_mlp`). Anything else, and float32 CPU inputs
-    with fewer than ``min_block_rows`` rows per thread, a float32 matmul precision other than
-    ``"highest"``, or autocast, go through ``net(x)`` itself.
+    ``MLP`` from :func:`~srtd_torchrl.modules.mlp.make_mlp`). Anything else, and inputs that
+    :func:`row_blocks_apply` refuses, go through ``net(x)`` itself.
     """
     layers = _linear_layers(net)
-    threads = torch.get_num_threads()
-    if layers is None or not _applies(x, layers) or x.shape[0] < threads * min_block_rows:
+    params = [] if layers is None else [p for layer in layers for p in (layer.weight, layer.bias)]
+    if layers is None or not row_blocks_apply(x, params, min_block_rows=min_block_rows):
         return net(x)
-    params = [p for layer in layers for p in (layer.weight, layer.bias)]
-    return _RowBlocksMLP.apply(x.contiguous(), threads, *params)
+    return _RowBlocksMLP.apply(x.contiguous(), torch.get_num_threads(), False, *params)
+
+
+def ensemble_over_row_blocks(x: torch.Tensor, weights: Sequence[torch.Tensor], biases: Sequence[torch.Tensor]
+                             ) -> torch.Tensor:
+    """``K`` stacked ReLU MLPs on one ``x`` ``[rows, in]``, in row blocks: ``[K, rows, out]``.
+
+    ``weights[i]`` is ``[K, in_i, out_i]`` and ``biases[i]`` ``[K, 1, out_i]``, as in
+    :class:`~srtd_torchrl.modules.EnsembleMLP`, which calls this where :func:`row_blocks_apply` holds.
+    Each thread takes its rows through every member.
+    """
+    params = [p for pair in zip(weights, biases, strict=True) for p in pair]
+    return _RowBlocksMLP.apply(x.contiguous(), torch.get_num_threads(), True, *params)
+
+
+def row_blocks_apply(x: torch.Tensor, params: Sequence[torch.Tensor], *, min_block_rows: int = MIN_BLOCK_ROWS
+                     ) -> bool:
+    """Whether an MLP with ``params`` runs ``x`` in row blocks: float32 CPU tensors, matmul precision
+    ``"highest"``, no autocast or compiling, and ``min_block_rows`` rows for each thread."""
+    return (x.dim() == 2 and x.shape[0] >= torch.get_num_threads() * min_block_rows
+            and all(t.device.type == "cpu" and t.dtype == torch.float32 for t in (x, *params))
+            and torch.get_float32_matmul_precision() == "highest" and not torch.is_autocast_enabled("cpu")
+            and not torch.compiler.is_compiling())
 
 
 def _linear_layers(net: nn.Module) -> list[nn.Linear] | None:
@@ -67,64 +94,84 @@ def _linear_layers(net: nn.Module) -> list[nn.Linear] | None:
     return linears
 
 
-def _applies(x: torch.Tensor, layers: Sequence[nn.Linear]) -> bool:
-    tensors = [x, *(p for layer in layers for p in (layer.weight, layer.bias))]
-    return (x.dim() == 2 and all(t.device.type == "cpu" and t.dtype == torch.float32 for t in tensors)
-            and torch.get_float32_matmul_precision() == "highest" and not torch.is_autocast_enabled("cpu")
-            and not torch.compiler.is_compiling())
+def _members(t: torch.Tensor, stacked: bool) -> np.ndarray:
+    """``t`` as a numpy ``[K, ...]`` view: itself for a stack, with a leading axis of one for one network."""
+    array = t.detach().numpy()
+    return array if stacked else array[None]
 
 
 class _RowBlocksMLP(torch.autograd.Function):
+    """The MLP of ``params``: ``nn.Linear``'s ``[out, in]`` weights and ``[out]`` biases (``stacked=False``),
+    or ``[K, in, out]`` and ``[K, 1, out]`` stacks of ``K`` members (``stacked=True``)."""
+
     @staticmethod
-    def forward(ctx, x: torch.Tensor, threads: int, *params: torch.Tensor) -> torch.Tensor:
-        weights = [w.detach().numpy() for w in params[0::2]]
-        biases = [b.detach().numpy() for b in params[1::2]]
-        outputs = [torch.empty(x.shape[0], w.shape[0], dtype=torch.float32) for w in weights]
-        inputs = [x.detach().numpy(), *(o.numpy() for o in outputs[:-1])]
-        last = len(weights) - 1
+    def forward(ctx, x: torch.Tensor, threads: int, stacked: bool, *params: torch.Tensor) -> torch.Tensor:
+        weights = [_members(w, True) if stacked else w.detach().numpy().T[None] for w in params[0::2]]  # [K, in, out]
+        biases = [_members(b, stacked) for b in params[1::2]]
+        members = weights[0].shape[0]
+        outputs = [torch.empty(*([members] if stacked else []), x.shape[0], w.shape[2], dtype=torch.float32)
+                   for w in weights]
+        out_np = [_members(o, stacked) for o in outputs]
+        x_np, last = x.detach().numpy(), len(weights) - 1
 
         def block(rows: slice) -> None:
             for part in _parts(rows):  # every layer on PART_ROWS rows, while they are in cache
-                for i, (weight, bias, out) in enumerate(zip(weights, biases, outputs, strict=True)):
-                    h = out.numpy()[part]
-                    np.matmul(inputs[i][part], weight.T, out=h)
-                    h += bias
-                    if i < last:
-                        np.maximum(h, _zeros(*h.shape), out=h)  # the ReLU; against a scalar 0 it took 7x as long
+                for k in range(members):
+                    h = x_np[part]
+                    for i, (weight, bias, out) in enumerate(zip(weights, biases, out_np, strict=True)):
+                        inp, h = h, out[k, part]
+                        np.matmul(inp, weight[k], out=h)
+                        h += bias[k]
+                        if i < last:
+                            np.maximum(h, _zeros(*h.shape), out=h)  # the ReLU; against a scalar 0 it took 7x as long
 
         _POOL.run([lambda rows=rows: block(rows) for rows in _blocks(x.shape[0], threads)])
-        ctx.threads = threads
+        ctx.threads, ctx.stacked = threads, stacked
         ctx.save_for_backward(x, *outputs[:-1], *params[0::2])
         return outputs[-1]
 
     @staticmethod
     @once_differentiable  # numpy's products build no graph: a second derivative is refused, not wrong
     def backward(ctx, grad_output: torch.Tensor):
-        layers = len(ctx.saved_tensors) // 2
-        inputs = [t.detach().numpy() for t in ctx.saved_tensors[:layers]]  # x, then the ReLUs' outputs
-        weights = [w.detach().numpy() for w in ctx.saved_tensors[layers:]]
-        grad = grad_output.contiguous().numpy()
-        blocks = _blocks(grad.shape[0], ctx.threads)
-        grad_weights = [np.zeros((len(blocks), *w.shape), np.float32) for w in weights]
-        grad_biases = [np.zeros((len(blocks), w.shape[0]), np.float32) for w in weights]
-        grad_x = torch.empty(inputs[0].shape, dtype=torch.float32) if ctx.needs_input_grad[0] else None
+        stacked, layers = ctx.stacked, len(ctx.saved_tensors) // 2
+        x_np = ctx.saved_tensors[0].detach().numpy()
+        activations = [_members(t, stacked) for t in ctx.saved_tensors[1:layers]]  # the ReLUs' outputs
+        own = [w.detach().numpy() for w in ctx.saved_tensors[layers:]]  # each weight in its own layout
+        weights = [w.transpose(0, 2, 1) if stacked else w[None] for w in own]  # [K, out, in]
+        grad = _members(grad_output.contiguous(), stacked)
+        members, blocks = grad.shape[0], _blocks(grad.shape[1], ctx.threads)
+        want_params = any(ctx.needs_input_grad[3:])
+        grad_weights = [np.zeros((len(blocks), *w.shape), np.float32) for w in own] if want_params else []
+        grad_biases = [np.zeros((len(blocks), members, w.shape[1]), np.float32) for w in weights] if want_params else []
+        grad_x = np.empty((members, *x_np.shape), np.float32) if ctx.needs_input_grad[0] else None
 
-        def block(k: int, rows: slice) -> None:
-            products = [np.empty(w.shape, np.float32) for w in weights]
+        def block(j: int, rows: slice) -> None:
+            products = [np.empty(w.shape[-2:], np.float32) for w in own]
             for part in _parts(rows):
-                g = grad[part]
-                for i in range(layers - 1, -1, -1):
-                    grad_weights[i][k] += np.matmul(g.T, inputs[i][part], out=products[i])
-                    grad_biases[i][k] += g.sum(0)
-                    if i > 0:
-                        g = np.matmul(g, weights[i])
-                        g *= inputs[i][part] > 0.0  # the ReLU's backward: its output is this layer's input
-                    elif grad_x is not None:
-                        np.matmul(g, weights[0], out=grad_x.numpy()[part])
+                for k in range(members):
+                    g = grad[k, part]
+                    for i in range(layers - 1, -1, -1):
+                        inp = x_np[part] if i == 0 else activations[i - 1][k, part]
+                        if want_params:  # in the weight's own layout: a stack's [in, out], nn.Linear's [out, in]
+                            if stacked:
+                                grad_weights[i][j, k] += np.matmul(inp.T, g, out=products[i])
+                            else:
+                                grad_weights[i][j] += np.matmul(g.T, inp, out=products[i])
+                            grad_biases[i][j, k] += g.sum(0)
+                        if i > 0:
+                            g = np.matmul(g, weights[i][k])
+                            g *= inp > 0.0  # the ReLU's backward: its output is this layer's input
+                        elif grad_x is not None:
+                            np.matmul(g, weights[0][k], out=grad_x[k, part])
 
-        _POOL.run([lambda k=k, rows=rows: block(k, rows) for k, rows in enumerate(blocks)])
-        grads = [torch.from_numpy(g.sum(0)) for pair in zip(grad_weights, grad_biases, strict=True) for g in pair]
-        return grad_x, None, *grads
+        _POOL.run([lambda j=j, rows=rows: block(j, rows) for j, rows in enumerate(blocks)])
+        grads: list[torch.Tensor | None] = [None] * (2 * layers)
+        if want_params:
+            bias_grads = [g.sum(0)[:, None] if stacked else g.sum(0)[0] for g in grad_biases]
+            grads = [torch.from_numpy(g) for pair in zip((g.sum(0) for g in grad_weights), bias_grads, strict=True)
+                     for g in pair]
+        x_grad = None if grad_x is None else torch.from_numpy(grad_x.sum(0) if members > 1 else grad_x[0])
+        return x_grad, None, None, *grads
 
 
 @functools.cache

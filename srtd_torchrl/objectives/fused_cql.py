@@ -92,7 +92,9 @@ class FusedCQLLoss(EnsembleCriticLoss):
         precision: ``"fp32"`` or ``"bf16"`` (critics under autocast; the policy and losses in float32).
         chunk_rows: about how many ``(s, a)`` rows go through the critics per batched call, or
             ``None`` for all ``B (1 + 3N)`` in one (what a GPU wants). The values do not depend
-            on it; on a CPU, calls whose activations stay in cache run faster than one big call.
+            on it. On a CPU, critics in row blocks (``EnsembleMLP(row_blocks=True)``, which keep their
+            own parts in cache) ran fastest at 4,096 or more, PyTorch's kernels at 1,024
+            (``benchmarks/README.md``).
     """
 
     def __init__(
@@ -101,7 +103,7 @@ class FusedCQLLoss(EnsembleCriticLoss):
         alpha_init: Positive = 1.0, fixed_alpha: bool = False, target_entropy: str | float = "auto",
         with_lagrange: bool = False, lagrange_thresh: float = 5.0, deterministic_backup: bool = True,
         loss_function: Annotated[str, OneOf(DISTANCE_LOSSES)] = "l2", gamma: Fraction = 0.99, precision: str = "fp32",
-        chunk_rows: PositiveInt | None = 1024,
+        chunk_rows: PositiveInt | None = 4096,
     ) -> None:
         super().__init__(actor_network, precision=precision)
         self.actor_network = actor_network

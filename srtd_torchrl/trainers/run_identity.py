@@ -34,7 +34,8 @@ from srtd_torchrl.errors import SrtdError
 RUN_FILE = "run.json"
 NOT_IDENTITY = ("scale.train.updates", "scale.train.log_every", "scale.train.checkpoint_every",
                 "scale.embedding.log_every", "scale.embedding.checkpoint_every", "logger", "data_root", "threads",
-                "method.stages.embedding.row_blocks",  # how the products run, as `threads`: rounding, not the run
+                # how the products run, as `threads`: the rounding, not the run
+                "method.stages.embedding.row_blocks", "method.agent.row_blocks", "method.agent.loss.chunk_rows",
                 "zero_shot", "stage_cache")  # keys (and the keys under them) that a resumed run may change
 STARTED_WORK = ("checkpoint.pt", "embedding")  # what a run folder holds once a session has trained in it
 
@@ -101,9 +102,10 @@ def method_in_stages(recorded: dict[str, Any]) -> dict[str, Any]:
 
 def in_todays_terms(recorded: dict[str, Any], current: dict[str, Any]) -> dict[str, Any]:
     """``recorded`` settings (a run's or a collection's) as this version writes them: the method's keys moved
-    to its agent and stages (:func:`method_in_stages`), :data:`EARLIER_VALUES` renamed, and the
-    :data:`ADDED_LATER` settings that ``current`` has filled in with what was used before them."""
-    recorded = method_in_stages(recorded)
+    to its agent and stages (:func:`method_in_stages`), the :data:`NOT_IDENTITY` ones left out,
+    :data:`EARLIER_VALUES` renamed, and the :data:`ADDED_LATER` settings that ``current`` has filled in
+    with what was used before them."""
+    recorded = flat_settings(method_in_stages(recorded), skip=NOT_IDENTITY)  # as an earlier version kept some
     upgraded = {key: value for key, value in ADDED_LATER.items() if key in current and key not in recorded}
     for key, value in recorded.items():
         renamed = EARLIER_VALUES.get(key, {})

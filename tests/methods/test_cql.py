@@ -9,6 +9,7 @@ from srtd_torchrl.modules import BodyEnsemble, SoftModularBody
 from srtd_torchrl.objectives import FusedCQLLoss
 from tests.methods.critic_init import assert_independently_he_initialized
 from tests.methods.reduced_precision import MODES, train_in
+from tests.methods.row_blocks import assert_row_blocks_take_pytorch_s_steps
 from tests.methods.test_td3bc import make_batch
 
 LOSSES = {CQL: partial(CQLLoss, loss_function="l2"), FusedCQL: FusedCQLLoss}
@@ -92,6 +93,15 @@ def test_each_critic_starts_he_initialized_on_its_own(cls):
     torch.manual_seed(0)
     method = cls(observation_dim=3, context_dim=2, action_dim=2, hidden=(128, 128), loss=LOSSES[cls])
     assert_independently_he_initialized(method, 128)
+
+
+def test_networks_in_row_blocks_take_pytorch_s_steps(monkeypatch):
+    def build(row_blocks):
+        torch.manual_seed(0)
+        return FusedCQL(observation_dim=3, context_dim=2, action_dim=2, hidden=(32, 32),
+                        loss=partial(FusedCQLLoss, num_random=3), row_blocks=row_blocks)
+
+    assert_row_blocks_take_pytorch_s_steps(build, make_batch(n=600), monkeypatch)  # 600 rows: blocks on one thread
 
 
 def test_soft_modular_critics_train_on_the_fused_loss_each_he_initialized():

@@ -7,6 +7,7 @@ from srtd_torchrl.methods import TD3BC, FusedTD3BC
 from srtd_torchrl.modules import BodyEnsemble, SoftModularBody
 from tests.methods.critic_init import assert_independently_he_initialized
 from tests.methods.reduced_precision import MODES, train_in
+from tests.methods.row_blocks import assert_row_blocks_take_pytorch_s_steps
 from tests.methods.test_td3bc import make as make_td3bc
 from tests.methods.test_td3bc import make_batch
 from tests.objectives.torchrl_pairs import assert_same_td3bc_weights, copy_td3bc_weights
@@ -93,6 +94,10 @@ def test_compiled_losses_give_the_eager_values():
         c = compiled.update(data)
     torch.testing.assert_close(c["loss_qvalue"], e["loss_qvalue"], rtol=1e-4, atol=1e-5)
     torch.testing.assert_close(c["loss_actor"], e["loss_actor"], rtol=1e-4, atol=1e-5)
+
+
+def test_networks_in_row_blocks_take_pytorch_s_steps(monkeypatch):
+    assert_row_blocks_take_pytorch_s_steps(make, make_batch(n=600), monkeypatch)  # 600 rows: blocks on one thread
 
 
 def test_soft_modular_networks_train_on_the_fused_loss_each_critic_he_initialized():

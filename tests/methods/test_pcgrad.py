@@ -7,6 +7,7 @@ from torchrl.objectives import TD3BCLoss
 from srtd_torchrl.methods import FusedPCGradTD3BC, PCGradTD3BC
 from srtd_torchrl.methods.pcgrad import per_task_gradients, project_conflicting, split_by_task
 from srtd_torchrl.objectives import FusedTD3BCLoss, PerSampleTD3BCLoss
+from tests.methods.row_blocks import assert_row_blocks_take_pytorch_s_steps
 from tests.methods.test_td3bc import make_batch
 
 GEN = torch.Generator
@@ -42,6 +43,26 @@ METHODS = {FusedPCGradTD3BC: partial(FusedTD3BCLoss, reduction="none"),
 def _method(mode, cls=PCGradTD3BC, **kwargs):
     torch.manual_seed(0)
     return cls(observation_dim=3, context_dim=2, action_dim=2, hidden=(16, 16), gradient_mode=mode, **kwargs)
+
+
+@pytest.mark.parametrize("mode", ["split", "loop"])
+def test_fused_pcgrad_in_row_blocks_takes_pytorch_s_steps(mode, monkeypatch):
+    batch = make_batch(n=1200)  # two tasks of 600 rows: blocks on one thread in every task's backward
+    batch["task_id"] = torch.arange(1200) % 2
+    assert_row_blocks_take_pytorch_s_steps(partial(_method, mode, FusedPCGradTD3BC), batch, monkeypatch)
+
+
+def test_batched_fused_pcgrad_runs_its_networks_on_pytorch_s_kernels():
+    method = _method("batched", FusedPCGradTD3BC, row_blocks=True)  # its one vmapped backward cannot run numpy
+    assert not method.loss_module.qvalue_network.row_blocks and not method.actor.module.body.row_blocks
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        batch = make_batch(n=1200)
+        batch["task_id"] = torch.arange(1200) % 2
+        assert torch.isfinite(method.update(batch)["loss_qvalue"])
+    finally:
+        torch.set_num_threads(before)
 
 
 def test_split_by_task_keeps_every_row_once_grouped_by_task():
@@ -128,3 +149,4 @@ def test_pcgrad_refuses_reduced_losses_split_without_actor_terms_and_compile():
         FusedPCGradTD3BC(**sizes, gradient_mode="vmap")
     with pytest.raises(ValueError, match="compile: PCGrad"):
         FusedPCGradTD3BC(**sizes, compile=True)
+

@@ -4,9 +4,9 @@ import pytest
 import torch
 from torch import nn
 
-from srtd_torchrl.modules import row_threads
+from srtd_torchrl.modules import EnsembleMLP, row_threads
 from srtd_torchrl.modules.mlp import make_mlp
-from srtd_torchrl.modules.row_threads import mlp_over_row_blocks
+from srtd_torchrl.modules.row_threads import MIN_BLOCK_ROWS, mlp_over_row_blocks
 
 
 @pytest.fixture
@@ -25,6 +25,14 @@ def values_and_gradients(run, net: nn.Module, x: torch.Tensor) -> list[torch.Ten
     return [y.detach(), *([x.grad] if x.requires_grad else []), *(p.grad for p in net.parameters())]
 
 
+def in_blocks(y: torch.Tensor) -> bool:
+    """Whether the row blocks' function made ``y`` (or a view of it)."""
+    node = y.grad_fn
+    while type(node).__name__ in ("ViewBackward0", "ReshapeAliasBackward0", "UnsafeViewBackward0"):
+        node = node.next_functions[0][0]
+    return type(node).__name__ == "_RowBlocksMLPBackward"
+
+
 @pytest.mark.parametrize("count", [1, 2, 3])
 @pytest.mark.parametrize("input_grad", [True, False])
 def test_values_and_gradients_are_pytorch_s(threads, count, input_grad):
@@ -37,6 +45,44 @@ def test_values_and_gradients_are_pytorch_s(threads, count, input_grad):
     assert len(blocks) == len(reference) == 1 + input_grad + 8
     for got, expected in zip(blocks, reference, strict=True):  # float32 rounding of sums over 2,105 rows
         torch.testing.assert_close(got, expected, rtol=1e-5, atol=1e-5 * float(expected.abs().max()))
+
+
+@pytest.mark.parametrize("count", [1, 2])
+@pytest.mark.parametrize("out_features", [1, 3])
+@pytest.mark.parametrize("members, detach", [(None, False), (1, False), (None, True)], ids=["all", "first", "detached"])
+def test_an_ensemble_s_values_and_gradients_are_pytorch_s(threads, count, out_features, members, detach):
+    threads(count)
+    torch.manual_seed(0)
+    sizes = dict(members=2, in_features=7, out_features=out_features, hidden=(32, 32))
+    blocks, reference = EnsembleMLP(**sizes, row_blocks=True), EnsembleMLP(**sizes)
+    for bias in blocks.biases:  # each member's own (they start at zero)
+        torch.nn.init.normal_(bias)
+    reference.load_state_dict(blocks.state_dict())
+    rows = 2 * 1024 + 5  # on two threads, two blocks of more than a part (PART_ROWS) each
+    inputs = [torch.randn(rows, 5), torch.randn(rows, 2)]
+    results = []
+    for net in (blocks, reference):
+        net.zero_grad(set_to_none=True)
+        leaves = [x.detach().requires_grad_() for x in inputs]
+        y = net(*leaves, members=members, detach=detach)
+        y.sin().sum().backward()
+        grads = [p.grad for p in net.parameters()]
+        results.append((in_blocks(y), [y.detach(), *(x.grad for x in leaves), *grads]))
+    (ran_in_blocks, got), (reference_in_blocks, expected) = results
+    assert ran_in_blocks and not reference_in_blocks
+    assert [g is None for g in got] == [g is None for g in expected] == [False] * 3 + [detach] * 6
+    for a, b in zip(got, expected, strict=True):
+        if b is not None:
+            torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-5 * float(b.abs().max()))
+
+
+@pytest.mark.parametrize("count", [1, 2])
+def test_blocks_run_from_min_block_rows_per_thread(threads, count):
+    threads(count)
+    net = make_mlp(6, 3, hidden=(16,))
+    for rows, expected in ((count * MIN_BLOCK_ROWS - 1, False), (count * MIN_BLOCK_ROWS, True)):
+        y = mlp_over_row_blocks(net, torch.randn(rows, 6, requires_grad=True))
+        assert in_blocks(y) == expected
 
 
 def test_the_blocks_run_and_repeat_exactly(threads, monkeypatch):
