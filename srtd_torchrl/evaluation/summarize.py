@@ -90,7 +90,7 @@ def _check_shape(result: dict[str, Any], path: Path) -> None:
 def pooled_settings(result: dict[str, Any]) -> dict[str, Any]:
     """What must be equal for runs to share a cell: the recorded config less :data:`NOT_POOLED` (a method
     recorded before ``agent`` and ``stages`` in today's keys), and the updates."""
-    settings = method_in_stages(flat_settings(result.get("config", {}), skip=NOT_POOLED))
+    settings = flat_settings(method_in_stages(flat_settings(result.get("config", {}))), skip=NOT_POOLED)
     return settings | ({"updates": result["updates"]} if "updates" in result else {})
 
 

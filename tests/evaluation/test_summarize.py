@@ -73,10 +73,12 @@ def test_a_cell_pools_only_runs_that_differ_in_their_seed(tmp_path):
 def test_a_run_recorded_before_agent_and_stages_pools_with_todays(tmp_path):
     def method(config):
         return {"_target_": "srtd_torchrl.methods.FusedTD3BC", **config}
+    # how the products ran (row blocks, the critics' calls) may differ within a cell, in old keys as in new
     for name, seed, recorded in (("old", 0, {"name": "td3bc", "conditioning": "one_hot",
-                                             **method({"loss": {"alpha": 0.25}})}),
+                                             **method({"loss": {"alpha": 0.25, "chunk_rows": 1024}})}),
                                  ("new", 1, {"name": "td3bc", "conditioning": "one_hot", "stages": {},
-                                             "agent": method({"loss": {"alpha": 0.25}})}),
+                                             "agent": method({"row_blocks": True,
+                                                              "loss": {"alpha": 0.25, "chunk_rows": 4096}})}),
                                  ("other", 2, {"name": "td3bc", "conditioning": "one_hot", "stages": {},
                                                "agent": method({"loss": {"alpha": 2.5}})})):
         write_run(tmp_path, name, seed=seed, success=0.1 * (seed + 1))
