@@ -43,6 +43,9 @@ import warnings
 
 AUTO = "auto"
 POLICY_VARIABLES = ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT")  # either one is the user's choice of policy
+LONG_SPIN = 10_000  # idle turns beyond which a spinning thread holds a core other threads of the process need
+_SPIN_SUFFIXES = {"k": 10**3, "m": 10**6, "g": 10**9, "t": 10**12}  # GOMP_SPINCOUNT's, as libgomp reads them
+_late_policy = False  # torch had loaded OpenMP, with its default spinning, before wait_passively ran
 
 
 def wait_passively() -> None:
@@ -53,6 +56,8 @@ def wait_passively() -> None:
         return
     os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
     if "torch" in sys.modules:
+        global _late_policy
+        _late_policy = True
         warnings.warn("srtd_torchrl was imported after torch, so this process's OpenMP threads keep spinning "
                       "while idle (only its child processes wait passively); beside another job that can slow "
                       "it many times over. Import srtd_torchrl before torch, or set OMP_WAIT_POLICY before "
@@ -67,6 +72,30 @@ def wait_settings() -> dict[str, str | None]:
     """The wait-policy variables of this process's environment, as OpenMP read them if torch loaded after
     they were set (a benchmark records them beside its timings)."""
     return {name: os.environ.get(name) for name in POLICY_VARIABLES}
+
+
+def idle_threads_spin() -> bool:
+    """Whether this process's idle OpenMP threads spin more than ``LONG_SPIN`` turns before they sleep:
+    ``OMP_WAIT_POLICY=ACTIVE``, a larger (or infinite) ``GOMP_SPINCOUNT``, no policy at all (libgomp spins
+    300,000 turns), or the package's policy set after torch had loaded. Such a thread holds its core while
+    the process's other threads (the row blocks' helpers) wait for it."""
+    if _late_policy:
+        return True
+    count = os.environ.get("GOMP_SPINCOUNT")
+    if count is not None:
+        return _spin_turns(count) > LONG_SPIN
+    return os.environ.get("OMP_WAIT_POLICY", "").strip().lower() != "passive"
+
+
+def _spin_turns(count: str) -> float:
+    """``GOMP_SPINCOUNT`` as a number of turns (``infinite``, or a count with an optional k/M/G/T suffix);
+    a value libgomp would not read counts as its default 300,000."""
+    text = count.strip().lower()
+    if text in ("infinite", "infinity"):
+        return float("inf")
+    scale = _SPIN_SUFFIXES.get(text[-1:], 1)
+    digits = text[:-1] if scale != 1 else text
+    return int(digits) * scale if digits.isdigit() else 300_000
 
 
 def usable_cores() -> int:

@@ -11,10 +11,12 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import open_dict
 
+from srtd_torchrl import threads
 from srtd_torchrl.config import CONFIG_MODULE
 from srtd_torchrl.errors import SrtdError
 from srtd_torchrl.threads import (
     LateWaitPolicyWarning,
+    idle_threads_spin,
     jobs_at_once,
     resolve_threads,
     set_threads,
@@ -70,6 +72,7 @@ def test_importing_the_package_after_torch_says_that_this_process_keeps_spinning
 
 
 def test_wait_passively_sets_only_an_unset_policy(monkeypatch):
+    monkeypatch.setattr(threads, "_late_policy", threads._late_policy)  # put back after the late call below
     monkeypatch.delenv("OMP_WAIT_POLICY", raising=False)
     monkeypatch.setenv("GOMP_SPINCOUNT", "5")
     wait_passively()
@@ -78,6 +81,23 @@ def test_wait_passively_sets_only_an_unset_policy(monkeypatch):
     with pytest.warns(LateWaitPolicyWarning):  # this test process loaded torch first: only its children get it
         wait_passively()
     assert os.environ["OMP_WAIT_POLICY"] == "PASSIVE"
+    assert idle_threads_spin()  # the environment says passive, but this process's OpenMP read no policy
+
+
+@pytest.mark.parametrize("variables, spins", [
+    ({"OMP_WAIT_POLICY": "PASSIVE"}, False), ({"OMP_WAIT_POLICY": "passive"}, False),
+    ({"OMP_WAIT_POLICY": "ACTIVE"}, True), ({}, True), ({"GOMP_SPINCOUNT": "1000"}, False),
+    ({"GOMP_SPINCOUNT": "10k"}, False), ({"GOMP_SPINCOUNT": "300000"}, True), ({"GOMP_SPINCOUNT": "1M"}, True),
+    ({"GOMP_SPINCOUNT": "infinite"}, True), ({"GOMP_SPINCOUNT": "lots"}, True),
+    ({"OMP_WAIT_POLICY": "PASSIVE", "GOMP_SPINCOUNT": "300000"}, True),
+])
+def test_idle_threads_spin_as_libgomp_reads_the_policy(monkeypatch, variables, spins):
+    monkeypatch.setattr(threads, "_late_policy", False)
+    for name in ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT"):
+        monkeypatch.delenv(name, raising=False)
+    for name, value in variables.items():
+        monkeypatch.setenv(name, value)
+    assert idle_threads_spin() == spins
 
 
 def test_usable_cores_are_the_affinity_capped_by_slurm(monkeypatch, no_thread_variables):

@@ -44,6 +44,8 @@ from threadpoolctl import threadpool_limits
 from torch import nn
 from torch.autograd.function import once_differentiable
 
+from srtd_torchrl.threads import idle_threads_spin
+
 MIN_BLOCK_ROWS = 512  # fewer rows per thread and PyTorch's own kernels run the MLP (benchmarks/README.md)
 PART_ROWS = 1024  # a thread takes its block through every layer this many rows at a time (1 MB activations)
 
@@ -77,8 +79,11 @@ def ensemble_over_row_blocks(x: torch.Tensor, weights: Sequence[torch.Tensor], b
 def row_blocks_apply(x: torch.Tensor, params: Sequence[torch.Tensor], *, min_block_rows: int = MIN_BLOCK_ROWS
                      ) -> bool:
     """Whether an MLP with ``params`` runs ``x`` in row blocks: float32 CPU tensors, matmul precision
-    ``"highest"``, no autocast or compiling, and ``min_block_rows`` rows for each thread."""
-    return (x.dim() == 2 and x.shape[0] >= torch.get_num_threads() * min_block_rows
+    ``"highest"``, no autocast or compiling, ``min_block_rows`` rows for each thread, and, on several
+    threads, OpenMP threads that sleep when idle (a spinning one holds the core a helper needs: the
+    fused TD3+BC step ran at 0.58x under libgomp's 300,000 turns; :func:`~srtd_torchrl.threads.idle_threads_spin`)."""
+    threads = torch.get_num_threads()
+    return (x.dim() == 2 and x.shape[0] >= threads * min_block_rows and (threads == 1 or not idle_threads_spin())
             and all(t.device.type == "cpu" and t.dtype == torch.float32 for t in (x, *params))
             and torch.get_float32_matmul_precision() == "highest" and not torch.is_autocast_enabled("cpu")
             and not torch.compiler.is_compiling())

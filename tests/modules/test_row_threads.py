@@ -85,6 +85,16 @@ def test_blocks_run_from_min_block_rows_per_thread(threads, count):
         assert in_blocks(y) == expected
 
 
+def test_spinning_openmp_threads_keep_several_threads_on_pytorch_s_kernels(threads, monkeypatch):
+    # a spinning OpenMP thread holds the core a helper needs (benchmarks/README.md: 0.58x); one thread has none
+    monkeypatch.delenv("GOMP_SPINCOUNT", raising=False)
+    monkeypatch.setenv("OMP_WAIT_POLICY", "ACTIVE")
+    net = make_mlp(6, 3, hidden=(16,))
+    for count, expected in ((2, False), (1, True)):
+        threads(count)
+        assert in_blocks(mlp_over_row_blocks(net, torch.randn(2 * MIN_BLOCK_ROWS, 6, requires_grad=True))) == expected
+
+
 def test_the_blocks_run_and_repeat_exactly(threads, monkeypatch):
     threads(2)
     monkeypatch.setattr(row_threads, "PART_ROWS", 256)  # several parts per block
