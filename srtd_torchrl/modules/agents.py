@@ -57,10 +57,11 @@ def make_deterministic_actor(
     """``action = tanh(body(observation, task_context))`` (TD3+BC's actor; a 3x256 MLP in appendix Table 1).
 
     ``row_blocks``: the default MLP body runs training batches on numpy's one-thread BLAS in row blocks
-    (:func:`~srtd_torchrl.modules.row_threads.mlp_over_row_blocks`), as do the two factories below.
+    (:func:`~srtd_torchrl.modules.row_threads.mlp_over_row_blocks`), as in :func:`make_ensemble_qvalue`
+    and :func:`make_tanh_gaussian_actor`.
     """
-    net = _body(body, hidden, row_blocks)(input_dim=observation_dim, context_dim=context_dim, output_dim=action_dim,
-                              normalizer=normalizer)
+    net = _body(body, hidden, row_blocks)(input_dim=observation_dim, context_dim=context_dim,
+                                          output_dim=action_dim, normalizer=normalizer)
     return TensorDictModule(_Tanh(net), in_keys=["observation", TASK_CONTEXT], out_keys=["action"])
 
 
@@ -96,8 +97,8 @@ def make_tanh_gaussian_actor(
     normalizer: ObservationNormalizer | None = None, body: BodyFactory | None = None, row_blocks: bool = False,
 ) -> ProbabilisticActor:
     """A tanh-squashed Gaussian policy (CQL's actor): the body gives loc and a softplus scale."""
-    net = _body(body, hidden, row_blocks)(input_dim=observation_dim, context_dim=context_dim, output_dim=2 * action_dim,
-                              normalizer=normalizer)
+    net = _body(body, hidden, row_blocks)(input_dim=observation_dim, context_dim=context_dim,
+                                          output_dim=2 * action_dim, normalizer=normalizer)
     params = TensorDictSequential(
         TensorDictModule(net, in_keys=["observation", TASK_CONTEXT], out_keys=["policy_params"]),
         TensorDictModule(NormalParamExtractor(scale_mapping="biased_softplus_1.0"), in_keys=["policy_params"],
