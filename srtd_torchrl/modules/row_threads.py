@@ -58,10 +58,11 @@ def mlp_over_row_blocks(net: nn.Module, x: torch.Tensor, *, min_block_rows: int 
     :func:`row_blocks_apply` refuses, go through ``net(x)`` itself.
     """
     layers = _linear_layers(net)
-    params = [] if layers is None else [p for layer in layers for p in (layer.weight, layer.bias)]
-    if layers is None or not row_blocks_apply(x, params, min_block_rows=min_block_rows):
-        return net(x)
-    return _RowBlocksMLP.apply(x.contiguous(), torch.get_num_threads(), False, *params)
+    if layers is not None:
+        params = [p for layer in layers for p in (layer.weight, layer.bias)]
+        if row_blocks_apply(x, params, min_block_rows=min_block_rows):
+            return _RowBlocksMLP.apply(x.contiguous(), torch.get_num_threads(), False, *params)
+    return net(x)
 
 
 def ensemble_over_row_blocks(x: torch.Tensor, weights: Sequence[torch.Tensor], biases: Sequence[torch.Tensor]
@@ -111,7 +112,7 @@ class _RowBlocksMLP(torch.autograd.Function):
 
     @staticmethod
     def forward(ctx, x: torch.Tensor, threads: int, stacked: bool, *params: torch.Tensor) -> torch.Tensor:
-        weights = [_members(w, True) if stacked else w.detach().numpy().T[None] for w in params[0::2]]  # [K, in, out]
+        weights = [w.detach().numpy() if stacked else w.detach().numpy().T[None] for w in params[0::2]]  # [K, in, out]
         biases = [_members(b, stacked) for b in params[1::2]]
         members = weights[0].shape[0]
         outputs = [torch.empty(*([members] if stacked else []), x.shape[0], w.shape[2], dtype=torch.float32)
