@@ -165,10 +165,10 @@ class _RowBlocksMLP(torch.autograd.Function):
                                 grad_weights[i][j] += np.matmul(g.T, inp, out=products[i])
                             grad_biases[i][j, k] += g.sum(0)
                         if i > 0:
-                            g = np.matmul(g, weights[i][k])
+                            g = _times_weight(g, weights[i][k])
                             g *= inp > 0.0  # the ReLU's backward: its output is this layer's input
                         elif grad_x is not None:
-                            np.matmul(g, weights[0][k], out=grad_x[k, part])
+                            _times_weight(g, weights[0][k], out=grad_x[k, part])
 
         _POOL.run([lambda j=j, rows=rows: block(j, rows) for j, rows in enumerate(blocks)])
         grads: list[torch.Tensor | None] = [None] * (2 * layers)
@@ -178,6 +178,14 @@ class _RowBlocksMLP(torch.autograd.Function):
                      for g in pair]
         x_grad = None if grad_x is None else torch.from_numpy(grad_x.sum(0) if members > 1 else grad_x[0])
         return x_grad, None, None, *grads
+
+
+def _times_weight(g: np.ndarray, weight: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """``g @ weight`` for ``g`` ``[rows, out]`` and ``weight`` ``[out, in]``; a one-wide output (a critic's
+    last layer) as the outer product it is, which BLAS's ``K = 1`` product ran 20x slower, to the same bits."""
+    if weight.shape[0] == 1:
+        return np.multiply(g, weight, out=out)
+    return np.matmul(g, weight, out=out)
 
 
 @functools.cache

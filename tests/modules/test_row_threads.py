@@ -76,6 +76,19 @@ def test_an_ensemble_s_values_and_gradients_are_pytorch_s(threads, count, out_fe
             torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-5 * float(b.abs().max()))
 
 
+def test_a_one_wide_layer_s_input_gradient_is_blas_s_product_to_the_bit():
+    """The critic's last layer goes back as an outer product (BLAS's ``K = 1`` product was 20x slower)."""
+    import numpy as np
+
+    rng = np.random.default_rng(0)
+    g, weight = rng.standard_normal((640, 1), np.float32), rng.standard_normal((1, 256), np.float32)
+    out = np.empty((640, 256), np.float32)
+    assert np.array_equal(row_threads._times_weight(g, weight, out=out), np.matmul(g, weight))
+    assert np.array_equal(out, np.matmul(g, weight))
+    wide = rng.standard_normal((640, 3), np.float32), rng.standard_normal((3, 256), np.float32)
+    assert np.array_equal(row_threads._times_weight(*wide), np.matmul(*wide))
+
+
 @pytest.mark.parametrize("count", [1, 2])
 def test_blocks_run_from_min_block_rows_per_thread(threads, count):
     threads(count)
