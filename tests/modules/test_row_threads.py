@@ -1,5 +1,6 @@
 """An MLP run in row blocks on threads gives PyTorch's values and gradients, and only where it applies."""
 
+import numpy as np
 import pytest
 import torch
 from torch import nn
@@ -78,8 +79,6 @@ def test_an_ensemble_s_values_and_gradients_are_pytorch_s(threads, count, out_fe
 
 def test_a_one_wide_layer_s_input_gradient_is_blas_s_product_to_the_bit():
     """The critic's last layer goes back as an outer product (BLAS's ``K = 1`` product was 20x slower)."""
-    import numpy as np
-
     rng = np.random.default_rng(0)
     g, weight = rng.standard_normal((640, 1), np.float32), rng.standard_normal((1, 256), np.float32)
     out = np.empty((640, 256), np.float32)
