@@ -18,6 +18,8 @@ from tensordict.nn import TensorDictModuleBase
 from torch import nn
 from torchrl.objectives import LossModule
 
+from srtd_torchrl.modules.row_threads import row_block_step
+
 
 class Learner(nn.Module, ABC):
     """Anything the trainer can train: a ``loss_module``, optimizers and an update rule.
@@ -48,8 +50,10 @@ class Learner(nn.Module, ABC):
         """One gradient step on ``batch``; returns the detached losses."""
 
     def update(self, batch: TensorDictBase) -> TensorDict:
-        """One update: losses as a TensorDict of detached scalars."""
-        losses = self._update(batch)
+        """One update: losses as a TensorDict of detached scalars. Once a network runs in row blocks, the
+        rest of the update leaves the cores to them (:func:`~srtd_torchrl.modules.row_threads.row_block_step`)."""
+        with row_block_step():
+            losses = self._update(batch)
         self._updates_done += 1
         self.num_updates.fill_(self._updates_done)
         return TensorDict({k: v.detach() for k, v in losses.items()}, batch_size=[])

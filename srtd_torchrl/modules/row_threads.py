@@ -21,6 +21,14 @@ one thread gained nothing.
 Calling it limits numpy's BLAS to one thread per call for the rest of the process (two threads
 calling a two-thread OpenBLAS at once would share its one pool).
 
+Inside :func:`row_block_step` (every :meth:`~srtd_torchrl.methods.base.Learner.update` opens one), the
+first MLP that runs in row blocks hands the cores to them for the rest of the update: PyTorch's own ops
+(the losses, the optimizer, the MMD, the sampler's gathers) then run on one thread, and the row blocks on
+the count the update started with, which comes back at its end. Those ops are elementwise or small at
+these sizes, and each one on two OpenMP threads that sleep between ops paid for waking one: 65 us for a
+40,000-float multiply on the 2-core Zen 4 EPYC VM of ``benchmarks/README.md`` (5 us on one thread), and
+an MMD of 2048 latents took 30-38 ms on two threads against 20-26 ms on one.
+
 Example:
     >>> import torch
     >>> from srtd_torchrl.modules.mlp import make_mlp
@@ -32,11 +40,13 @@ Example:
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
 import queue
 import threading
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from typing import TypeVar
 
 import numpy as np
 import torch
@@ -46,6 +56,7 @@ from torch.autograd.function import once_differentiable
 
 from srtd_torchrl.threads import idle_threads_spin
 
+T, R = TypeVar("T"), TypeVar("R")
 MIN_BLOCK_ROWS = 512  # fewer rows per thread and PyTorch's own kernels run the MLP (benchmarks/README.md)
 PART_ROWS = 1024  # a thread takes its block through every layer this many rows at a time (1 MB activations)
 
@@ -61,7 +72,7 @@ def mlp_over_row_blocks(net: nn.Module, x: torch.Tensor, *, min_block_rows: int 
     if layers is not None:
         params = [p for layer in layers for p in (layer.weight, layer.bias)]
         if row_blocks_apply(x, params, min_block_rows=min_block_rows):
-            return _RowBlocksMLP.apply(x.contiguous(), torch.get_num_threads(), False, *params)
+            return _RowBlocksMLP.apply(x.contiguous(), _take_cores(), False, *params)
     return net(x)
 
 
@@ -74,7 +85,7 @@ def ensemble_over_row_blocks(x: torch.Tensor, weights: Sequence[torch.Tensor], b
     Each thread takes its rows through every member.
     """
     params = [p for pair in zip(weights, biases, strict=True) for p in pair]
-    return _RowBlocksMLP.apply(x.contiguous(), torch.get_num_threads(), True, *params)
+    return _RowBlocksMLP.apply(x.contiguous(), _take_cores(), True, *params)
 
 
 def row_blocks_apply(x: torch.Tensor, params: Sequence[torch.Tensor], *, min_block_rows: int = MIN_BLOCK_ROWS
@@ -83,11 +94,99 @@ def row_blocks_apply(x: torch.Tensor, params: Sequence[torch.Tensor], *, min_blo
     ``"highest"``, no autocast or compiling, ``min_block_rows`` rows for each thread, and, on several
     threads, OpenMP threads that sleep when idle (a spinning one holds the core a helper needs: the
     fused TD3+BC step ran at 0.58x under libgomp's 300,000 turns; :func:`~srtd_torchrl.threads.idle_threads_spin`)."""
-    threads = torch.get_num_threads()
+    threads = block_threads()
     return (x.dim() == 2 and x.shape[0] >= threads * min_block_rows and (threads == 1 or not idle_threads_spin())
             and all(t.device.type == "cpu" and t.dtype == torch.float32 for t in (x, *params))
             and torch.get_float32_matmul_precision() == "highest" and not torch.is_autocast_enabled("cpu")
             and not torch.compiler.is_compiling())
+
+
+class _Step:
+    """An update in progress: PyTorch's thread count when it began, and whether the row blocks took the cores."""
+
+    def __init__(self, threads: int) -> None:
+        self.threads, self.handed_over = threads, False
+
+
+_step: _Step | None = None  # one update at a time per process, as the pool serves one caller at a time
+
+
+@contextlib.contextmanager
+def row_block_step() -> Iterator[None]:
+    """One training update in which the row blocks, from their first call on, own the cores.
+
+    From the first MLP run in row blocks to the end of the block, PyTorch's intra-op pool has one thread
+    and the row blocks run on the count it had when the block began; the count comes back at the end,
+    also on an error. An update with no row blocks (a small batch, bfloat16, a GPU) keeps PyTorch's
+    threads throughout. A nested block is part of the outer one.
+
+    Example:
+        >>> import torch
+        >>> from srtd_torchrl.modules.mlp import make_mlp
+        >>> threads = torch.get_num_threads()
+        >>> torch.set_num_threads(2)
+        >>> with row_block_step():
+        ...     y = mlp_over_row_blocks(make_mlp(5, 2, hidden=(8,)), torch.randn(2048, 5))
+        ...     inside = torch.get_num_threads()
+        >>> inside, torch.get_num_threads()
+        (1, 2)
+        >>> torch.set_num_threads(threads)
+    """
+    global _step
+    if _step is not None:
+        yield
+        return
+    _step = _Step(torch.get_num_threads())
+    try:
+        yield
+    finally:
+        step, _step = _step, None
+        if step.handed_over:
+            torch.set_num_threads(step.threads)
+
+
+def block_threads() -> int:
+    """How many threads the row blocks run on: PyTorch's count, or in :func:`row_block_step` the count
+    the update began with."""
+    return _step.threads if _step is not None else torch.get_num_threads()
+
+
+def _take_cores() -> int:
+    """:func:`block_threads`; in :func:`row_block_step`, PyTorch's own ops go to one thread from here on."""
+    if _step is not None and not _step.handed_over and _step.threads > 1:
+        torch.set_num_threads(1)
+        _step.handed_over = True
+    return block_threads()
+
+
+def map_over_threads(fn: Callable[[Sequence[T]], R], items: Sequence[T]) -> list[R]:
+    """``[fn(share) for share in shares]`` for contiguous shares of ``items``, the shares computed at once.
+
+    There is one share per thread inside a :func:`row_block_step` whose row blocks took the cores, where
+    PyTorch's ops run on one thread in each (so the threads do not multiply), and one share, here,
+    anywhere else. Each share is computed in this thread's grad mode. The shares, and hence the
+    rounding of any sum of the results, depend only on the thread count.
+
+    Example:
+        >>> map_over_threads(sum, range(10))  # outside an update: one share
+        [45]
+    """
+    shares = _shares(items, block_threads() if _step is not None and _step.handed_over else 1)
+    results: list[R | None] = [None] * len(shares)
+    grad_enabled = torch.is_grad_enabled()
+
+    def call(j: int) -> None:
+        with torch.set_grad_enabled(grad_enabled):  # a helper thread's grad mode is its own
+            results[j] = fn(shares[j])
+
+    _POOL.run([functools.partial(call, j) for j in range(len(shares))])
+    return results  # type: ignore[return-value]
+
+
+def _shares(items: Sequence[T], parts: int) -> list[Sequence[T]]:
+    """``items`` in at most ``parts`` contiguous, non-empty shares of near-equal length."""
+    bounds = [len(items) * k // parts for k in range(parts + 1)]
+    return [items[lo:hi] for lo, hi in zip(bounds[:-1], bounds[1:], strict=True) if hi > lo]
 
 
 def _linear_layers(net: nn.Module) -> list[nn.Linear] | None:

@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import torch
 
+from srtd_torchrl.modules.row_threads import map_over_threads
+
 KERNELS = ("imq", "rbf")
 BLOCK_ROWS = 256  # rows of a kernel matrix computed at a time: 2 MB at a batch of 2048
 
@@ -81,30 +83,41 @@ def _kernel_sums(a: torch.Tensor, b: torch.Tensor, *, c: float, kernel: str, blo
     ``dk/dD = -C r^2``) and scales the sums by ``C`` once at the end. One ``linear`` with ``[b, 1]^T``
     gives both sums the gradient needs: ``block @ b`` with its 4 columns ran at about 11 GFLOP/s here,
     the ``linear`` 3.4x faster than it and the row sums together.
+
+    Inside a training update whose row blocks took the cores, the blocks are shared out over their threads
+    (:func:`~srtd_torchrl.modules.row_threads.map_over_threads`; an MMD of 2048 latents took 19-20 ms
+    instead of 26-30 on the 2-core Zen 4 EPYC), each thread's partial sums added in thread order.
     """
     imq = kernel == "imq"
     norms_a, norms_b = a.pow(2).sum(-1, keepdim=True), b.pow(2).sum(-1)
     if imq:
         norms_a = norms_a + c
-    total, trace = a.new_zeros(()), a.new_zeros(())
     grad = torch.empty_like(a) if gradient else None
     b_and_ones = torch.cat([b, b.new_ones(b.shape[0], 1)], dim=1).T.contiguous() if gradient else None
-    for start in range(0, a.shape[0], block_rows):
-        rows = a[start:start + block_rows]
-        block = (norms_a[start:start + block_rows] + norms_b).addmm_(rows, b.T, alpha=-2.0)  # no bias copy
-        if imq:
-            block.reciprocal_()  # r = 1 / (C + D)
-        else:
-            block.div_(-c).exp_()  # k = exp(-D / C)
-        total += block.sum()
-        if start < b.shape[0]:
-            trace += block.diagonal(offset=start).sum()
-        if gradient:
+    factor = -2.0 * c if imq else -2.0 / c
+
+    def blocks(starts: range) -> tuple[torch.Tensor, torch.Tensor]:
+        total, trace = a.new_zeros(()), a.new_zeros(())
+        for start in starts:
+            rows = a[start:start + block_rows]
+            block = (norms_a[start:start + block_rows] + norms_b).addmm_(rows, b.T, alpha=-2.0)  # no bias copy
             if imq:
-                block.square_()  # -dk/dD / C = r^2
-            # d/da_i sum_j k(a_i, b_j) = sum_j dk/dD_ij 2 (a_i - b_j)
-            sums = torch.nn.functional.linear(block, b_and_ones)  # [rows, d + 1]: sum_j w_ij b_j, sum_j w_ij
-            grad[start:start + block_rows] = (rows * sums[:, -1:] - sums[:, :-1]).mul_(-2.0 * c if imq else -2.0 / c)
+                block.reciprocal_()  # r = 1 / (C + D)
+            else:
+                block.div_(-c).exp_()  # k = exp(-D / C)
+            total += block.sum()
+            if start < b.shape[0]:
+                trace += block.diagonal(offset=start).sum()
+            if gradient:
+                if imq:
+                    block.square_()  # -dk/dD / C = r^2
+                # d/da_i sum_j k(a_i, b_j) = sum_j dk/dD_ij 2 (a_i - b_j)
+                sums = torch.nn.functional.linear(block, b_and_ones)  # [rows, d + 1]: sum_j w_ij b_j, sum_j w_ij
+                grad[start:start + block_rows] = (rows * sums[:, -1:] - sums[:, :-1]).mul_(factor)
+        return total, trace
+
+    shares = map_over_threads(blocks, range(0, a.shape[0], block_rows))
+    total, trace = (torch.stack(parts).sum() if len(parts) > 1 else parts[0] for parts in zip(*shares, strict=True))
     if imq:
         total, trace = total * c, trace * c
     return total, trace, grad

@@ -22,8 +22,9 @@ def filled(cls, td):
     return storage
 
 
-@pytest.mark.parametrize("index", [torch.tensor([7, 0, 49, 7]), torch.arange(40).view(8, 5) % 13],
-                         ids=["transitions", "windows"])
+@pytest.mark.parametrize("index", [torch.tensor([7, 0, 49, 7]), torch.arange(40).view(8, 5) % 13,
+                                   torch.tensor([-1, 3, -50]), torch.tensor(4)],
+                         ids=["transitions", "windows", "negative", "scalar"])
 def test_batches_equal_the_memmap_storages(index):
     td = data()
     packed, reference = filled(PackedMemmapStorage, td), filled(LazyMemmapStorage, td)

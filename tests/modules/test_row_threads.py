@@ -1,5 +1,7 @@
 """An MLP run in row blocks on threads gives PyTorch's values and gradients, and only where it applies."""
 
+import importlib
+
 import numpy as np
 import pytest
 import torch
@@ -24,6 +26,19 @@ def values_and_gradients(run, net: nn.Module, x: torch.Tensor) -> list[torch.Ten
     y = run(x)
     (y.sin().sum()).backward()
     return [y.detach(), *([x.grad] if x.requires_grad else []), *(p.grad for p in net.parameters())]
+
+
+def window_batch(batch: int, width: int = 4):
+    """Windows of an embedding learner with 5-wide observations and 2-wide actions."""
+    from tensordict import TensorDict
+
+    g = torch.Generator().manual_seed(0)
+    return TensorDict({"observation": torch.randn(batch, width, 5, generator=g),
+                       "action": torch.rand(batch, width, 2, generator=g) * 2 - 1,
+                       "window_mask": torch.ones(batch, width, dtype=torch.bool),
+                       "quality": torch.rand(batch, width, 1, generator=g),
+                       "next": {"observation": torch.randn(batch, width, 5, generator=g),
+                                "reward": torch.randn(batch, width, 1, generator=g)}}, [batch, width])
 
 
 def in_blocks(y: torch.Tensor) -> bool:
@@ -152,35 +167,6 @@ def test_a_failing_block_raises_in_the_caller_and_the_pool_still_works():
     assert sorted(ran) == ["helper", "here", "here"]
 
 
-def test_the_embedding_learner_s_losses_and_gradients_do_not_depend_on_it(threads):
-    from tensordict import TensorDict
-
-    from srtd_torchrl.embedding import EmbeddingLearner
-
-    threads(2)
-    sizes = dict(observation_dim=5, action_dim=2, n=2, skill_hidden=(16, 16), task_hidden=(16,))
-    g = torch.Generator().manual_seed(0)
-    batch, width = 600, 4  # the skill decoder's 2,400 rows are blocks of 1,200 on two threads
-    td = TensorDict({"observation": torch.randn(batch, width, 5, generator=g),
-                     "action": torch.rand(batch, width, 2, generator=g) * 2 - 1,
-                     "window_mask": torch.ones(batch, width, dtype=torch.bool),
-                     "quality": torch.rand(batch, width, 1, generator=g),
-                     "next": {"observation": torch.randn(batch, width, 5, generator=g),
-                              "reward": torch.randn(batch, width, 1, generator=g)}}, [batch, width])
-    results = []
-    for row_blocks in (True, False):
-        torch.manual_seed(0)
-        learner = EmbeddingLearner(**sizes, row_blocks=row_blocks)
-        torch.manual_seed(1)  # the MMD's prior draws
-        losses = learner.loss_module(td)
-        sum(losses[k] for k in losses.keys() if k.startswith("loss_")).backward()
-        results.append(([losses[k].detach() for k in sorted(losses.keys())],
-                        [p.grad for p in learner.loss_module.parameters()]))
-    (blocks, block_grads), (reference, reference_grads) = results
-    for got, expected in zip([*blocks, *block_grads], [*reference, *reference_grads], strict=True):
-        torch.testing.assert_close(got, expected, rtol=1e-4, atol=1e-5)
-
-
 def test_without_gradients_it_gives_the_values(threads):
     threads(2)
     torch.manual_seed(0)
@@ -224,3 +210,71 @@ def test_a_second_derivative_is_refused(threads):
     (grad,) = torch.autograd.grad(mlp_over_row_blocks(net, x, min_block_rows=1000).square().sum(), x, create_graph=True)
     with pytest.raises(RuntimeError, match="once_differentiable"):
         grad.sum().backward()
+
+
+def test_an_update_hands_pytorch_s_threads_to_the_blocks_and_gives_them_back(threads):
+    threads(2)
+    net = make_mlp(6, 3, hidden=(16,))
+    seen = []
+    with row_threads.row_block_step():
+        net(torch.randn(8, 6))  # PyTorch's kernels: the threads stay
+        seen.append((torch.get_num_threads(), row_threads.block_threads()))
+        mlp_over_row_blocks(net, torch.randn(3000, 6), min_block_rows=1000)
+        seen.append((torch.get_num_threads(), row_threads.block_threads()))
+        with row_threads.row_block_step():  # a nested step is part of this one
+            mlp_over_row_blocks(net, torch.randn(3000, 6), min_block_rows=1000)
+        seen.append((torch.get_num_threads(), row_threads.block_threads()))
+    assert seen == [(2, 2), (1, 2), (1, 2)] and torch.get_num_threads() == 2
+    with pytest.raises(RuntimeError, match="in the update"), row_threads.row_block_step():
+        mlp_over_row_blocks(net, torch.randn(3000, 6), min_block_rows=1000)
+        raise RuntimeError("in the update")
+    assert torch.get_num_threads() == 2
+
+
+def test_work_is_shared_over_the_block_threads_only_where_they_own_the_cores(threads):
+    import threading
+
+    threads(2)
+    net = make_mlp(6, 3, hidden=(16,))
+
+    def names(share):
+        return list(share), threading.current_thread().name, torch.is_grad_enabled()
+
+    assert row_threads.map_over_threads(names, range(5)) == [([0, 1, 2, 3, 4], "MainThread", True)]
+    with row_threads.row_block_step():
+        assert len(row_threads.map_over_threads(names, range(5))) == 1  # nothing handed over yet
+        mlp_over_row_blocks(net, torch.randn(3000, 6), min_block_rows=1000)
+        with torch.no_grad():
+            shares = row_threads.map_over_threads(names, range(5))
+    assert [share for share, _, _ in shares] == [[0, 1], [2, 3, 4]]
+    assert shares[0][1] == "MainThread" and shares[1][1] != "MainThread"
+    assert [grad for _, _, grad in shares] == [False, False]  # the caller's grad mode, on the helper too
+
+
+def test_the_embedding_learner_s_update_on_two_threads_does_not_depend_on_it(threads, monkeypatch):
+    from srtd_torchrl.embedding import EmbeddingLearner
+
+    mmd = importlib.import_module("srtd_torchrl.objectives.mmd")  # the package exports the function by that name
+    threads(2)
+    sizes = dict(observation_dim=5, action_dim=2, n=2, skill_hidden=(16, 16), task_hidden=(16,))
+    td = window_batch(1100)  # every network in blocks on two threads, the MMD shared out over them
+    shares = []  # (shares, PyTorch's threads) of each kernel sum
+
+    def recording(fn, items):
+        results = row_threads.map_over_threads(fn, items)
+        shares.append((len(results), torch.get_num_threads()))
+        return results
+
+    monkeypatch.setattr(mmd, "map_over_threads", recording)
+    results = []
+    for row_blocks in (True, False):
+        torch.manual_seed(0)
+        learner = EmbeddingLearner(**sizes, row_blocks=row_blocks)
+        torch.manual_seed(1)  # the MMD's prior draws
+        losses = learner.update(td)
+        params = list(learner.parameters())  # their gradients stay after the optimizer's step
+        results.append(([losses[k] for k in sorted(losses.keys())], [p.grad for p in params], [p.detach() for p in params]))
+        assert torch.get_num_threads() == 2
+    assert shares == [(2, 1)] * 6 + [(1, 2)] * 6  # two latents, three kernel sums each
+    for got, expected in zip(*(sum(run, []) for run in results), strict=True):
+        torch.testing.assert_close(got, expected, rtol=1e-4, atol=1e-5)
