@@ -9,13 +9,15 @@ back on the CPU, where the data is annotated and the rolling evaluation context 
 ``matmul_precision`` is PyTorch's own float32 matrix-product setting
 (:func:`torch.set_float32_matmul_precision`), for the whole process: ``highest`` (IEEE float32, the
 default), ``high`` (TensorFloat-32 on GPUs that have it; float32 on the CPUs measured here) or
-``medium`` (also bfloat16 products with float32 accumulation: oneDNN on CPUs with AMX or
-AVX512-BF16, and GPUs).
+``medium`` (also bfloat16 products with float32 accumulation: oneDNN on CPUs with AMX, and GPUs).
 Weights, activations, optimizer state and every other op stay float32, unlike
 ``method.precision=bf16``, which autocasts the networks. Both need a device that multiplies
 bfloat16 in hardware (:func:`has_bf16_products`): elsewhere ``medium`` changes nothing and bf16
 networks run on slow reference kernels (on a 2-core AVX2 EPYC, TD3+BC's bf16 step ran 43x slower
 than its fp32 one), and :func:`set_matmul_precision` and :func:`check_network_precision` warn.
+``medium`` can change nothing on a CPU with bfloat16 products too: on a Zen 4 EPYC (AVX512-BF16, no
+AMX) PyTorch 2.13's float32 products stayed IEEE float32 at ``medium``, so
+:func:`medium_rounds_products` probes one product rather than trusting the CPU's features.
 
 ``flush_denormal`` flushes subnormal floats to zero (FTZ/DAZ) on the CPU. Each CPU thread keeps
 the setting it started with, so a process's intra-op (OpenMP) threads follow it only when it is
@@ -92,6 +94,22 @@ def has_bf16_products(device: torch.device) -> bool:
     return device.type == "cuda" and torch.cuda.is_bf16_supported(including_emulation=False)
 
 
+def medium_rounds_products(device: torch.device) -> bool:
+    """Whether ``matmul_precision=medium`` gives bfloat16 products on ``device``: on a CPU, a probe product
+    under ``medium`` is further from float64's than float32 rounding allows; on a GPU, :func:`has_bf16_products`."""
+    if device.type != "cpu" or not has_bf16_products(device):
+        return has_bf16_products(device)
+    g = torch.Generator().manual_seed(0)
+    a, b = torch.randn(64, 32, generator=g), torch.randn(32, 16, generator=g)
+    before = torch.get_float32_matmul_precision()
+    torch.set_float32_matmul_precision("medium")
+    try:
+        medium = a @ b
+    finally:
+        torch.set_float32_matmul_precision(before)
+    return bool((medium.double() - a.double() @ b.double()).abs().max() > 1e-3)  # bfloat16 operands: about 5e-2
+
+
 class ReducedPrecisionWarning(UserWarning):
     """A run asked for bfloat16 arithmetic that its device does not have."""
 
@@ -101,14 +119,18 @@ def set_matmul_precision(name: str, *, device: torch.device = CPU, where: str = 
     """Set this process's float32 matrix-product precision (``highest``, ``high`` or ``medium``).
 
     Raises :class:`~srtd_torchrl.errors.SrtdError` naming ``where`` and ``key`` for any other name;
-    warns (:class:`ReducedPrecisionWarning`) when ``medium`` is asked of a ``device`` without
-    bfloat16 products, where its float32 products stay IEEE float32.
+    warns (:class:`ReducedPrecisionWarning`) when ``medium`` leaves a ``device``'s float32 products IEEE
+    float32 (:func:`medium_rounds_products`): a device without bfloat16 products, or a CPU whose products
+    PyTorch keeps in float32 anyway.
     """
     if name not in MATMUL_PRECISIONS:
         raise SrtdError(where, key, f"got {name!r}, expected one of {', '.join(map(repr, MATMUL_PRECISIONS))}")
     torch.set_float32_matmul_precision(name)
-    if name == "medium" and not has_bf16_products(device):
-        warnings.warn(f"{where}: {key}=medium: {_lacks_bf16(device)}, so its float32 products stay IEEE float32 "
+    if name == "medium" and not medium_rounds_products(device):
+        reason = (_lacks_bf16(device) if not has_bf16_products(device) else
+                  f"PyTorch multiplies float32 matrices in float32 on this CPU "
+                  f"({torch.backends.cpu.get_cpu_capability()}) even at medium (a probe product matched float32)")
+        warnings.warn(f"{where}: {key}=medium: {reason}, so its float32 products stay IEEE float32 "
                       "and this is an fp32 run", ReducedPrecisionWarning, stacklevel=2)
 
 

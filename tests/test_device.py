@@ -18,6 +18,7 @@ from srtd_torchrl.device import (
     check_network_precision,
     flushing_threads,
     has_bf16_products,
+    medium_rounds_products,
     module_device,
     resolve_device,
     set_flush_denormal,
@@ -75,9 +76,10 @@ def restore_matmul_precision():
 
 CPU = torch.device("cpu")
 CPU_HAS_BF16 = has_bf16_products(CPU)
+MEDIUM_ROUNDS = medium_rounds_products(CPU)
 
 
-@pytest.mark.skipif(not CPU_HAS_BF16, reason="needs a CPU with bfloat16 products")
+@pytest.mark.skipif(not MEDIUM_ROUNDS, reason="needs a CPU whose products PyTorch rounds to bfloat16 at medium")
 def test_medium_multiplies_float32_operands_rounded_to_bfloat16(restore_matmul_precision):
     torch.manual_seed(0)
     a, b = torch.randn(64, 32), torch.randn(32, 16)
@@ -92,13 +94,15 @@ def test_medium_multiplies_float32_operands_rounded_to_bfloat16(restore_matmul_p
     assert (a @ b - rounded).abs().max() > 1e-2
 
 
-@pytest.mark.skipif(CPU_HAS_BF16, reason="needs a CPU without bfloat16 products")
-def test_medium_on_a_cpu_without_bfloat16_products_warns_and_changes_no_product(restore_matmul_precision):
+@pytest.mark.skipif(MEDIUM_ROUNDS, reason="needs a CPU whose products stay float32 at medium")
+def test_medium_on_a_cpu_that_keeps_float32_products_warns_and_changes_no_product(restore_matmul_precision):
     torch.manual_seed(0)
     a, b = torch.randn(64, 32), torch.randn(32, 16)
     exact = a @ b
-    with pytest.warns(ReducedPrecisionWarning, match=r"^conf/train.yaml: matmul_precision=medium: this CPU \("
-                                                     r"\w+\) has no bfloat16 products .* this is an fp32 run"):
+    reason = (r"PyTorch multiplies float32 matrices in float32 on this CPU \(\w+\) even at medium" if CPU_HAS_BF16
+              else r"this CPU \(\w+\) has no bfloat16 products")
+    with pytest.warns(ReducedPrecisionWarning, match=rf"^conf/train.yaml: matmul_precision=medium: {reason} .* "
+                                                     r"this is an fp32 run"):
         set_matmul_precision("medium")
     assert torch.get_float32_matmul_precision() == "medium"
     assert torch.equal(a @ b, exact)

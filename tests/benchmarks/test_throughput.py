@@ -69,7 +69,8 @@ def test_benchmark_prints_tables_and_writes_json(tmp_path):
     else:
         assert "fraction_of_peak" not in bf16 and bf16["gflops"] > 0
         assert all("bf16_layer" not in roof for roof in report["roof_rounds"])
-    assert "| roof fp32_layer " in done.stdout.split("round 1/2: ")[1].splitlines()[0]
+    round_line = done.stdout.split("round 1/2: ")[1].splitlines()[0]
+    assert f"| roof {roofs[0]} " in round_line and all(f"{roof} " in round_line for roof in roofs)
     assert report["matmul_gflops"]["fp32_layer"] > 0 and report["sampler"]["windows_per_s"] > 0
     assert report["matmul_gflops"]["fp32_layer_numpy"] > 0 and report["numpy_blas"].split()[0]  # e.g. scipy-openblas
     assert "fp32_layer_numpy" in done.stdout.split("matmul GFLOP/s: ")[1].splitlines()[0]

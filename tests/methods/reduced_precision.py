@@ -3,12 +3,12 @@
 import pytest
 import torch
 
-from srtd_torchrl.device import has_bf16_products, set_matmul_precision
+from srtd_torchrl.device import medium_rounds_products, set_matmul_precision
 
-# method.agent.precision=bf16 (autocast); matmul_precision=medium (bfloat16 products, a no-op on CPUs without them:
-# tests/test_device.py checks that it then changes nothing)
+# method.agent.precision=bf16 (autocast); matmul_precision=medium (bfloat16 products, a no-op on CPUs whose
+# products PyTorch keeps in float32: tests/test_device.py checks that it then changes nothing)
 MODES = ["bf16", pytest.param("matmul_medium", marks=pytest.mark.skipif(
-    not has_bf16_products(torch.device("cpu")), reason="this CPU has no bfloat16 products"))]
+    not medium_rounds_products(torch.device("cpu")), reason="PyTorch keeps this CPU's products in float32 at medium"))]
 
 
 def train_in(mode: str, make, data, *, updates: int):
