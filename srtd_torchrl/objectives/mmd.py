@@ -16,6 +16,8 @@ Example:
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import torch
 
 from srtd_torchrl.modules.row_threads import map_over_threads
@@ -59,9 +61,10 @@ class _BlockMMD(torch.autograd.Function):
         n, c = x.shape[0], 2.0 * x.shape[-1] * scale
         pairs = n * (n - 1)
         gradient = ctx.needs_input_grad[0]
-        sum_xx, trace_xx, grad_xx = _kernel_sums(x, x, c=c, kernel=kernel, block_rows=block_rows, gradient=gradient)
-        sum_yy, trace_yy, _ = _kernel_sums(y, y, c=c, kernel=kernel, block_rows=block_rows, gradient=False)
-        sum_xy, _, grad_xy = _kernel_sums(x, y, c=c, kernel=kernel, block_rows=block_rows, gradient=gradient)
+        sums = dict(c=c, kernel=kernel, block_rows=block_rows)
+        sum_xx, trace_xx, grad_xx = _kernel_sums(x, x, **sums, gradient=gradient, symmetric=True)
+        sum_yy, trace_yy, _ = _kernel_sums(y, y, **sums, gradient=False, symmetric=True)
+        sum_xy, _, grad_xy = _kernel_sums(x, y, **sums, gradient=gradient)
         if gradient:  # x appears on both sides of k(x_i, x_j): twice the one-sided gradient
             ctx.save_for_backward(2.0 * grad_xx / pairs - 2.0 * grad_xy / (n * y.shape[0]))
         return (sum_xx - trace_xx) / pairs + (sum_yy - trace_yy) / pairs - 2.0 * sum_xy / (n * y.shape[0])
@@ -72,8 +75,8 @@ class _BlockMMD(torch.autograd.Function):
         return grad_output * grad_x, None, None, None, None
 
 
-def _kernel_sums(a: torch.Tensor, b: torch.Tensor, *, c: float, kernel: str, block_rows: int, gradient: bool
-                 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+def _kernel_sums(a: torch.Tensor, b: torch.Tensor, *, c: float, kernel: str, block_rows: int, gradient: bool,
+                 symmetric: bool = False) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
     """``(sum_ij k(a_i, b_j), sum_i k(a_i, b_i), d/da of the first)``, ``block_rows`` rows at a time.
 
     A block comes from one in-place ``addmm_`` on its bias (``|a|^2 + |b|^2 - 2 a b^T``, as ``torch.cdist``
@@ -84,40 +87,62 @@ def _kernel_sums(a: torch.Tensor, b: torch.Tensor, *, c: float, kernel: str, blo
     gives both sums the gradient needs: ``block @ b`` with its 4 columns ran at about 11 GFLOP/s here,
     the ``linear`` 3.4x faster than it and the row sums together.
 
+    ``symmetric`` (``b`` is ``a``) computes each block of rows from its diagonal on, 56% of the matrix
+    at 2048 rows in blocks of 256: the part right of the diagonal block counts twice, and its column
+    sums give the later rows' share of their gradient.
+
     Inside a training update whose row blocks took the cores, the blocks are shared out over their threads
-    (:func:`~srtd_torchrl.modules.row_threads.map_over_threads`; an MMD of 2048 latents took 19-20 ms
-    instead of 26-30 on the 2-core Zen 4 EPYC), each thread's partial sums added in thread order.
+    (:func:`~srtd_torchrl.modules.row_threads.map_over_threads`, the triangle's blocks in an order that
+    gives two threads equal areas; an MMD of 2048 latents took 19-20 ms instead of 26-30 on the 2-core
+    Zen 4 EPYC before the triangle), each thread's partial sums added in thread order.
     """
     imq = kernel == "imq"
     norms_a, norms_b = a.pow(2).sum(-1, keepdim=True), b.pow(2).sum(-1)
     if imq:
         norms_a = norms_a + c
-    grad = torch.empty_like(a) if gradient else None
-    b_and_ones = torch.cat([b, b.new_ones(b.shape[0], 1)], dim=1).T.contiguous() if gradient else None
-    factor = -2.0 * c if imq else -2.0 / c
+    row_sums = a.new_empty(a.shape[0], a.shape[1] + 1) if gradient else None  # sum_j w_ij b_j, sum_j w_ij
+    b_and_ones_t = torch.cat([b, b.new_ones(b.shape[0], 1)], dim=1).T.contiguous() if gradient else None
 
-    def blocks(starts: range) -> tuple[torch.Tensor, torch.Tensor]:
+    def blocks(starts: Sequence[int]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
         total, trace = a.new_zeros(()), a.new_zeros(())
+        column_sums = a.new_zeros(a.shape[1] + 1, b.shape[0]) if gradient and symmetric else None  # transposed
         for start in starts:
-            rows = a[start:start + block_rows]
-            block = (norms_a[start:start + block_rows] + norms_b).addmm_(rows, b.T, alpha=-2.0)  # no bias copy
+            stop, first = min(start + block_rows, a.shape[0]), start if symmetric else 0  # first column
+            rows = a[start:stop]
+            block = (norms_a[start:stop] + norms_b[first:]).addmm_(rows, b[first:].T, alpha=-2.0)  # no bias copy
             if imq:
                 block.reciprocal_()  # r = 1 / (C + D)
             else:
                 block.div_(-c).exp_()  # k = exp(-D / C)
-            total += block.sum()
-            if start < b.shape[0]:
-                trace += block.diagonal(offset=start).sum()
+            if symmetric:
+                diagonal = block[:, :stop - start]
+                total += 2.0 * block.sum() - diagonal.sum()
+                trace += diagonal.diagonal().sum()
+            else:
+                total += block.sum()
+                if start < b.shape[0]:
+                    trace += block.diagonal(offset=start).sum()
             if gradient:
                 if imq:
                     block.square_()  # -dk/dD / C = r^2
                 # d/da_i sum_j k(a_i, b_j) = sum_j dk/dD_ij 2 (a_i - b_j)
-                sums = torch.nn.functional.linear(block, b_and_ones)  # [rows, d + 1]: sum_j w_ij b_j, sum_j w_ij
-                grad[start:start + block_rows] = (rows * sums[:, -1:] - sums[:, :-1]).mul_(factor)
-        return total, trace
+                row_sums[start:stop] = torch.nn.functional.linear(block, b_and_ones_t[:, first:])
+                if symmetric:  # the rows right of the diagonal block see these rows in their columns
+                    column_sums[:, stop:] += b_and_ones_t[:, start:stop] @ block[:, stop - start:]  # 10x block.T @ b
+        return total, trace, column_sums
 
-    shares = map_over_threads(blocks, range(0, a.shape[0], block_rows))
-    total, trace = (torch.stack(parts).sum() if len(parts) > 1 else parts[0] for parts in zip(*shares, strict=True))
+    starts = list(range(0, a.shape[0], block_rows))
+    if symmetric:  # first, last, second, second to last, ...: two halves of equal area
+        starts = [starts[k // 2] if k % 2 == 0 else starts[-1 - k // 2] for k in range(len(starts))]
+    shares = map_over_threads(blocks, starts)
+    total, trace = (torch.stack(parts).sum() if len(parts) > 1 else parts[0]
+                    for parts in zip(*(share[:2] for share in shares), strict=True))
+    grad = None
+    if gradient:
+        for share in shares:
+            if share[2] is not None:
+                row_sums += share[2].T
+        grad = (a * row_sums[:, -1:] - row_sums[:, :-1]).mul_(-2.0 * c if imq else -2.0 / c)
     if imq:
         total, trace = total * c, trace * c
     return total, trace, grad

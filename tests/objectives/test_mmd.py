@@ -63,3 +63,27 @@ def test_mmd_without_a_gradient_and_a_prior_that_takes_none():
         torch.testing.assert_close(mmd(x.requires_grad_(), y), reference_mmd(x, y))
     with pytest.raises(ValueError, match="takes no gradient"):
         mmd(x, y.requires_grad_())
+
+
+@pytest.mark.parametrize("kernel", ["imq", "rbf"])
+def test_the_mmd_shared_over_the_row_blocks_threads_is_the_same(kernel):
+    from srtd_torchrl.modules import row_threads
+    from srtd_torchrl.modules.mlp import make_mlp
+
+    g = torch.Generator().manual_seed(0)
+    latent = torch.randn(1000, 4, generator=g, dtype=torch.float64) + 0.3
+    prior = torch.randn(1000, 4, generator=g, dtype=torch.float64)
+    exact = latent.clone().requires_grad_()
+    reference_mmd(exact, prior, kernel=kernel).backward()
+    threads = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        with row_threads.row_block_step():  # the row blocks take the cores: the MMD's blocks go to two threads
+            row_threads.mlp_over_row_blocks(make_mlp(3, 2, hidden=(8,)), torch.randn(2048, 3))
+            shared = latent.clone().requires_grad_()
+            value = mmd(shared, prior, kernel=kernel, block_rows=96)
+            value.backward()
+    finally:
+        torch.set_num_threads(threads)
+    torch.testing.assert_close(value, reference_mmd(latent, prior, kernel=kernel), rtol=1e-10, atol=1e-12)
+    torch.testing.assert_close(shared.grad, exact.grad, rtol=1e-8, atol=1e-12)
