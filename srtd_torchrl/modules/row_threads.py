@@ -172,6 +172,8 @@ def map_over_threads(fn: Callable[[Sequence[T]], R], items: Sequence[T]) -> list
         [45]
     """
     shares = _shares(items, block_threads() if _step is not None and _step.handed_over else 1)
+    if len(shares) <= 1:  # here, without the pool (which limits numpy's BLAS to one thread once used)
+        return [fn(share) for share in shares]
     results: list[R | None] = [None] * len(shares)
     grad_enabled = torch.is_grad_enabled()
 
