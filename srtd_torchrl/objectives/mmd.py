@@ -89,12 +89,14 @@ def _kernel_sums(a: torch.Tensor, b: torch.Tensor, *, c: float, kernel: str, blo
 
     ``symmetric`` (``b`` is ``a``) computes each block of rows from its diagonal on, 56% of the matrix
     at 2048 rows in blocks of 256: the part right of the diagonal block counts twice, and its column
-    sums give the later rows' share of their gradient.
+    sums (``[b, 1]^T @ block``, 10x faster than ``block^T @ [b, 1]``) give the later rows' share of their
+    gradient.
 
     Inside a training update whose row blocks took the cores, the blocks are shared out over their threads
     (:func:`~srtd_torchrl.modules.row_threads.map_over_threads`, the triangle's blocks in an order that
-    gives two threads equal areas; an MMD of 2048 latents took 19-20 ms instead of 26-30 on the 2-core
-    Zen 4 EPYC before the triangle), each thread's partial sums added in thread order.
+    gives two threads equal areas), each thread's partial sums added in thread order. An MMD of 2048
+    latents, forward and backward, on the 2-core Zen 4 EPYC of ``benchmarks/README.md``: 28-29 ms on one
+    thread as whole matrices, 22 ms as triangles, 18 ms as triangles on two threads.
     """
     imq = kernel == "imq"
     norms_a, norms_b = a.pow(2).sum(-1, keepdim=True), b.pow(2).sum(-1)
