@@ -186,9 +186,8 @@ def map_over_threads(fn: Callable[[Sequence[T]], R], items: Sequence[T]) -> list
 
 
 def _shares(items: Sequence[T], parts: int) -> list[Sequence[T]]:
-    """``items`` in at most ``parts`` contiguous, non-empty shares of near-equal length."""
-    bounds = [len(items) * k // parts for k in range(parts + 1)]
-    return [items[lo:hi] for lo, hi in zip(bounds[:-1], bounds[1:], strict=True) if hi > lo]
+    """``items`` in at most ``parts`` contiguous, non-empty shares of near-equal length (:func:`_blocks`)."""
+    return [items[share] for share in _blocks(len(items), parts) if share.stop > share.start]
 
 
 def _linear_layers(net: nn.Module) -> list[nn.Linear] | None:

@@ -137,13 +137,14 @@ def _kernel_sums(a: torch.Tensor, b: torch.Tensor, *, c: float, kernel: str, blo
     if symmetric:  # first, last, second, second to last, ...: two halves of equal area
         starts = [starts[k // 2] if k % 2 == 0 else starts[-1 - k // 2] for k in range(len(starts))]
     shares = map_over_threads(blocks, starts)
-    total, trace = (torch.stack(parts).sum() if len(parts) > 1 else parts[0]
-                    for parts in zip(*(share[:2] for share in shares), strict=True))
+    (total, trace, _), *others = shares
+    for other_total, other_trace, _ in others:  # in thread order
+        total, trace = total + other_total, trace + other_trace
     grad = None
     if gradient:
-        for share in shares:
-            if share[2] is not None:
-                row_sums += share[2].T
+        if symmetric:
+            for _, _, column_sums in shares:
+                row_sums += column_sums.T
         grad = (a * row_sums[:, -1:] - row_sums[:, :-1]).mul_(-2.0 * c if imq else -2.0 / c)
     if imq:
         total, trace = total * c, trace * c
