@@ -50,8 +50,12 @@ import subprocess
 import sys
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
+# torch before srtd_torchrl on purpose: a worker's OpenMP policy is its setting's environment alone, and the
+# package's import, which would set the passive policy, then only warns that it came too late; that is expected here
+warnings.filterwarnings("ignore", message="srtd_torchrl was imported after torch")
 import torch
 from flops import cpu_model
 from hydra import initialize_config_module
