@@ -97,8 +97,10 @@ def has_bf16_products(device: torch.device) -> bool:
 def medium_rounds_products(device: torch.device) -> bool:
     """Whether ``matmul_precision=medium`` gives bfloat16 products on ``device``: on a CPU, a probe product
     under ``medium`` is further from float64's than float32 rounding allows; on a GPU, :func:`has_bf16_products`."""
-    if device.type != "cpu" or not has_bf16_products(device):
-        return has_bf16_products(device)
+    if not has_bf16_products(device):
+        return False
+    if device.type != "cpu":
+        return True
     g = torch.Generator().manual_seed(0)
     a, b = torch.randn(64, 32, generator=g), torch.randn(32, 16, generator=g)
     before = torch.get_float32_matmul_precision()

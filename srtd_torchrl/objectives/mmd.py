@@ -62,8 +62,8 @@ class _BlockMMD(torch.autograd.Function):
         pairs = n * (n - 1)
         gradient = ctx.needs_input_grad[0]
         sums = dict(c=c, kernel=kernel, block_rows=block_rows)
-        sum_xx, trace_xx, grad_xx = _kernel_sums(x, x, **sums, gradient=gradient, symmetric=True)
-        sum_yy, trace_yy, _ = _kernel_sums(y, y, **sums, gradient=False, symmetric=True)
+        sum_xx, trace_xx, grad_xx = _kernel_sums(x, x, **sums, gradient=gradient)
+        sum_yy, trace_yy, _ = _kernel_sums(y, y, **sums, gradient=False)
         sum_xy, _, grad_xy = _kernel_sums(x, y, **sums, gradient=gradient)
         if gradient:  # x appears on both sides of k(x_i, x_j): twice the one-sided gradient
             ctx.save_for_backward(2.0 * grad_xx / pairs - 2.0 * grad_xy / (n * y.shape[0]))
@@ -75,9 +75,10 @@ class _BlockMMD(torch.autograd.Function):
         return grad_output * grad_x, None, None, None, None
 
 
-def _kernel_sums(a: torch.Tensor, b: torch.Tensor, *, c: float, kernel: str, block_rows: int, gradient: bool,
-                 symmetric: bool = False) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
-    """``(sum_ij k(a_i, b_j), sum_i k(a_i, b_i), d/da of the first)``, ``block_rows`` rows at a time.
+def _kernel_sums(a: torch.Tensor, b: torch.Tensor, *, c: float, kernel: str, block_rows: int, gradient: bool
+                 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+    """``(sum_ij k(a_i, b_j), sum_i k(a_i, a_i), d/da of the first)``, ``block_rows`` rows at a time; the
+    second is the within-sample matrix's trace, for ``b is a`` (0 otherwise: the MMD uses no other).
 
     A block comes from one in-place ``addmm_`` on its bias (``|a|^2 + |b|^2 - 2 a b^T``, as ``torch.cdist``
     computes squared distances for more than 25 rows, with ``C`` already in the bias for IMQ; ``addmm``
@@ -87,8 +88,8 @@ def _kernel_sums(a: torch.Tensor, b: torch.Tensor, *, c: float, kernel: str, blo
     gives both sums the gradient needs: ``block @ b`` with its 4 columns ran at about 11 GFLOP/s here,
     the ``linear`` 3.4x faster than it and the row sums together.
 
-    ``symmetric`` (``b`` is ``a``) computes each block of rows from its diagonal on, 56% of the matrix
-    at 2048 rows in blocks of 256: the part right of the diagonal block counts twice, and its column
+    A within-sample matrix (``b is a``) is computed from each block of rows' diagonal on, 56% of the
+    matrix at 2048 rows in blocks of 256: the part right of the diagonal block counts twice, and its column
     sums (``[b, 1]^T @ block``, 10x faster than ``block^T @ [b, 1]``) give the later rows' share of their
     gradient.
 
@@ -98,7 +99,7 @@ def _kernel_sums(a: torch.Tensor, b: torch.Tensor, *, c: float, kernel: str, blo
     latents, forward and backward, on the 2-core Zen 4 EPYC of ``benchmarks/README.md``: 28-29 ms on one
     thread as whole matrices, 22 ms as triangles, 18 ms as triangles on two threads.
     """
-    imq = kernel == "imq"
+    imq, symmetric = kernel == "imq", b is a
     norms_a, norms_b = a.pow(2).sum(-1, keepdim=True), b.pow(2).sum(-1)
     if imq:
         norms_a = norms_a + c
@@ -122,8 +123,6 @@ def _kernel_sums(a: torch.Tensor, b: torch.Tensor, *, c: float, kernel: str, blo
                 trace += diagonal.diagonal().sum()
             else:
                 total += block.sum()
-                if start < b.shape[0]:
-                    trace += block.diagonal(offset=start).sum()
             if gradient:
                 if imq:
                     block.square_()  # -dk/dD / C = r^2
