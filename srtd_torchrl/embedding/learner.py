@@ -23,6 +23,7 @@ from tensordict import TensorDictBase
 
 from srtd_torchrl.methods.base import Learner, step
 from srtd_torchrl.modules.embeddings import SkillDecoder, SkillEncoder, TaskDecoder, TaskEncoder
+from srtd_torchrl.modules.row_threads import PRODUCTS
 from srtd_torchrl.objectives.embedding import SkillEmbeddingLoss, SkillRegularizedTaskLoss, TaskEmbeddingLoss
 from srtd_torchrl.objectives.mmd import KERNELS
 from srtd_torchrl.settings import NonNegative, OneOf, Positive, PositiveInt, Widths, checked
@@ -50,6 +51,11 @@ class EmbeddingLearner(Learner):
         row_blocks: run the networks' training batches in row blocks, one per thread, on numpy's
             one-thread BLAS (:mod:`~srtd_torchrl.modules.row_threads`; 1.2-1.3x per update on the
             benchmarks' CPU); ``False`` leaves them to PyTorch's kernels. Either rounds differently.
+        precision: ``"fp32"``, or ``"bf16"``: every network product takes bfloat16 operands (weights,
+            activations and gradients are rounded where they enter a product, and stay float32
+            everywhere else; the MMD and AdamW are float32). Needs a device with bfloat16 products
+            (AVX512-BF16 or AMX on a CPU); on the benchmarks' Zen 4 EPYC it made an update
+            (``benchmarks/README.md``) faster.
     """
 
     def __init__(
@@ -58,10 +64,11 @@ class EmbeddingLearner(Learner):
         weight_decay: NonNegative = 1e-3, mmd_weight: NonNegative = 100.0, sr_weight: NonNegative = 1e-2,
         kernel: Annotated[str, OneOf(KERNELS)] = "imq", kernel_scale: Positive = 2.0,
         residual_task_decoder: bool = False, row_blocks: bool = True,
+        precision: Annotated[str, OneOf(tuple(PRODUCTS))] = "fp32",
     ) -> None:
         super().__init__()
         sizes = dict(observation_dim=observation_dim, action_dim=action_dim, latent_dim=latent_dim,
-                     row_blocks=row_blocks)
+                     row_blocks=row_blocks, precision=precision)
         prior = dict(mmd_weight=mmd_weight, kernel=kernel, kernel_scale=kernel_scale)
         self.n, self.latent_dim, self.sr_weight = n, latent_dim, float(sr_weight)
         self.task_encoder = TaskEncoder(**sizes, n=n, hidden=tuple(task_hidden))

@@ -18,6 +18,13 @@ the paper's batch (640 rows per thread on two) ran 1.09x faster in blocks on the
 1.09x on one thread, as each job of a two-job ``local_parallel`` sweep trains; TD3+BC at batch 256 on
 one thread gained nothing.
 
+With ``products=torch.bfloat16`` (the embedding stage's ``precision: bf16``) the blocks multiply on
+PyTorch's one-thread oneDNN kernels instead: each product's operands are rounded to bfloat16 and its
+result, which oneDNN returns in bfloat16 on CPUs without AMX, is added into float32 (the biases, the
+ReLUs, the saved activations and every gradient sum stay float32). On the 2-core Zen 4 EPYC VM of
+``benchmarks/README.md`` (AVX512-BF16) a ``[1024, 256] x [256, 256]`` product ran at 155-167 GFLOP/s
+in bfloat16 on one thread against 73-78 in float32.
+
 Calling it limits numpy's BLAS to one thread per call for the rest of the process (two threads
 calling a two-thread OpenBLAS at once would share its one pool).
 
@@ -57,23 +64,44 @@ from torch.autograd.function import once_differentiable
 from srtd_torchrl.threads import idle_threads_spin
 
 T, R = TypeVar("T"), TypeVar("R")
+Array = np.ndarray | torch.Tensor  # what the blocks compute on: numpy views (float32) or tensors (bfloat16)
 MIN_BLOCK_ROWS = 512  # fewer rows per thread and PyTorch's own kernels run the MLP (benchmarks/README.md)
 PART_ROWS = 1024  # a thread takes its block through every layer this many rows at a time (1 MB activations)
+PRODUCTS = {"fp32": torch.float32, "bf16": torch.bfloat16}  # a network's ``precision`` -> its products' dtype
 
 
-def mlp_over_row_blocks(net: nn.Module, x: torch.Tensor, *, min_block_rows: int = MIN_BLOCK_ROWS) -> torch.Tensor:
+def mlp_over_row_blocks(net: nn.Module, x: torch.Tensor, *, min_block_rows: int = MIN_BLOCK_ROWS,
+                        products: torch.dtype = torch.float32) -> torch.Tensor:
     """``net(x)`` for ``x`` ``[rows, features]``, in row blocks on threads where that applies.
 
     ``net`` is a sequence of ``nn.Linear`` layers with a ReLU after each but the last (a TorchRL
     ``MLP`` from :func:`~srtd_torchrl.modules.mlp.make_mlp`). Anything else, and inputs that
-    :func:`row_blocks_apply` refuses, go through ``net(x)`` itself.
+    :func:`row_blocks_apply` refuses, go through :func:`mlp_with_products`. ``products`` is the
+    dtype the layers multiply in, ``torch.float32`` or ``torch.bfloat16``; the output is float32.
     """
     layers = _linear_layers(net)
     if layers is not None:
         params = [p for layer in layers for p in (layer.weight, layer.bias)]
         if row_blocks_apply(x, params, min_block_rows=min_block_rows):
-            return _RowBlocksMLP.apply(x.contiguous(), _take_cores(), False, *params)
-    return net(x)
+            return _RowBlocksMLP.apply(x.contiguous(), _take_cores(), False, _ARITHMETIC[products], *params)
+    return mlp_with_products(net, x, products=products)
+
+
+def mlp_with_products(net: nn.Module, x: torch.Tensor, *, products: torch.dtype = torch.float32) -> torch.Tensor:
+    """``net(x)`` on PyTorch's kernels, its products in ``products``: float32, or bfloat16 under autocast
+    (the output cast back to float32).
+
+    Example:
+        >>> from srtd_torchrl.modules.mlp import make_mlp
+        >>> mlp_with_products(make_mlp(5, 2, hidden=(8,)), torch.randn(3, 5), products=torch.bfloat16).dtype
+        torch.float32
+    """
+    if products == torch.float32:
+        return net(x)
+    if products != torch.bfloat16:
+        raise ValueError(f"products={products}: expected torch.float32 or torch.bfloat16")
+    with torch.autocast(x.device.type, dtype=torch.bfloat16):
+        return net(x).float()
 
 
 def ensemble_over_row_blocks(x: torch.Tensor, weights: Sequence[torch.Tensor], biases: Sequence[torch.Tensor]
@@ -85,7 +113,7 @@ def ensemble_over_row_blocks(x: torch.Tensor, weights: Sequence[torch.Tensor], b
     Each thread takes its rows through every member.
     """
     params = [p for pair in zip(weights, biases, strict=True) for p in pair]
-    return _RowBlocksMLP.apply(x.contiguous(), _take_cores(), True, *params)
+    return _RowBlocksMLP.apply(x.contiguous(), _take_cores(), True, _ARITHMETIC[torch.float32], *params)
 
 
 def row_blocks_apply(x: torch.Tensor, params: Sequence[torch.Tensor], *, min_block_rows: int = MIN_BLOCK_ROWS
@@ -200,92 +228,232 @@ def _linear_layers(net: nn.Module) -> list[nn.Linear] | None:
     return linears
 
 
-def _members(t: torch.Tensor, stacked: bool) -> np.ndarray:
-    """``t`` as a numpy ``[K, ...]`` view: itself for a stack, with a leading axis of one for one network."""
-    array = t.detach().numpy()
-    return array if stacked else array[None]
+class _Float32:
+    """float32 products on numpy's one-thread BLAS, on numpy views of the tensors (no copies)."""
+
+    @staticmethod
+    def array(t: torch.Tensor) -> np.ndarray:
+        return t.detach().numpy()
+
+    operand = array  # a weight as the products read it
+
+    @staticmethod
+    def rounded(a: np.ndarray) -> np.ndarray:
+        """``a`` as a product's operand."""
+        return a
+
+    @staticmethod
+    def tensor(a: np.ndarray) -> torch.Tensor:
+        return torch.from_numpy(a)
+
+    @staticmethod
+    def zeros(*shape: int) -> np.ndarray:
+        return np.zeros(shape, np.float32)
+
+    @staticmethod
+    def empty(*shape: int) -> np.ndarray:
+        return np.empty(shape, np.float32)
+
+    product_buffer = empty  # where a product that is summed goes first (numpy's ``out=``)
+
+    @staticmethod
+    def swap_last(a: np.ndarray) -> np.ndarray:
+        return a.transpose(0, 2, 1)
+
+    @staticmethod
+    def matmul(a: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        return np.matmul(a, b, out=out)
+
+    @staticmethod
+    def multiply(a: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        return np.multiply(a, b, out=out)
+
+    @staticmethod
+    def affine(inp: np.ndarray, weight: np.ndarray, bias: np.ndarray, out: np.ndarray) -> None:
+        np.matmul(inp, weight, out=out)
+        out += bias
+
+    @staticmethod
+    def relu_(h: np.ndarray) -> None:
+        np.maximum(h, _zeros(*h.shape), out=h)  # against a scalar 0 it took 7x as long
+
+    @staticmethod
+    def relu_backward(g: np.ndarray, output: np.ndarray) -> np.ndarray:
+        """The ReLU's backward, given its ``output``: ``g`` where it is positive, else 0 (in place)."""
+        g *= output > 0.0
+        return g
+
+    @staticmethod
+    def scope() -> contextlib.AbstractContextManager:
+        return contextlib.nullcontext()
+
+
+class _BFloat16(_Float32):
+    """bfloat16 products on PyTorch's oneDNN kernels, one thread each: their operands and results are
+    bfloat16, and the results are added into float32 tensors, where everything else stays."""
+
+    @staticmethod
+    def array(t: torch.Tensor) -> torch.Tensor:
+        return t.detach()
+
+    @staticmethod
+    def operand(t: torch.Tensor) -> torch.Tensor:
+        return t.detach().to(torch.bfloat16)
+
+    @staticmethod
+    def rounded(a: torch.Tensor) -> torch.Tensor:
+        return a.to(torch.bfloat16)
+
+    @staticmethod
+    def tensor(a: torch.Tensor) -> torch.Tensor:
+        return a
+
+    @staticmethod
+    def zeros(*shape: int) -> torch.Tensor:
+        return torch.zeros(shape, dtype=torch.float32)
+
+    @staticmethod
+    def empty(*shape: int) -> torch.Tensor:
+        return torch.empty(shape, dtype=torch.float32)
+
+    @staticmethod
+    def product_buffer(*shape: int) -> None:  # oneDNN's products come in new bfloat16 tensors
+        return None
+
+    @staticmethod
+    def swap_last(a: torch.Tensor) -> torch.Tensor:
+        return a.transpose(1, 2)
+
+    @staticmethod
+    def matmul(a: torch.Tensor, b: torch.Tensor, out: torch.Tensor | None = None) -> torch.Tensor:
+        product = torch.mm(a.to(torch.bfloat16), b.to(torch.bfloat16))
+        return product.float() if out is None else out.copy_(product)
+
+    @staticmethod
+    def multiply(a: torch.Tensor, b: torch.Tensor, out: torch.Tensor | None = None) -> torch.Tensor:
+        return torch.mul(a, b) if out is None else torch.mul(a, b, out=out)
+
+    @staticmethod
+    def affine(inp: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor, out: torch.Tensor) -> None:
+        torch.add(torch.mm(inp.to(torch.bfloat16), weight), bias, out=out)
+
+    @staticmethod
+    def relu_(h: torch.Tensor) -> None:
+        h.clamp_(min=0.0)
+
+    @staticmethod
+    def relu_backward(g: torch.Tensor, output: torch.Tensor) -> torch.Tensor:
+        return torch.ops.aten.threshold_backward(g, output, 0.0)  # ``g *= output > 0`` took 8x as long
+
+    @staticmethod
+    @contextlib.contextmanager
+    def scope() -> Iterator[None]:
+        """PyTorch on one thread while the blocks run (inside :func:`row_block_step` it already is): each
+        block's products are PyTorch ops, and a helper's OpenMP thread count is fixed by its first op."""
+        threads = torch.get_num_threads()
+        if threads > 1:
+            torch.set_num_threads(1)
+        try:
+            yield
+        finally:
+            if threads > 1:
+                torch.set_num_threads(threads)
+
+
+_ARITHMETIC = {torch.float32: _Float32, torch.bfloat16: _BFloat16}
 
 
 class _RowBlocksMLP(torch.autograd.Function):
     """The MLP of ``params``: ``nn.Linear``'s ``[out, in]`` weights and ``[out]`` biases (``stacked=False``),
-    or ``[K, in, out]`` and ``[K, 1, out]`` stacks of ``K`` members (``stacked=True``)."""
+    or ``[K, in, out]`` and ``[K, 1, out]`` stacks of ``K`` members (``stacked=True``); its products in
+    ``arithmetic`` (:class:`_Float32` or :class:`_BFloat16`)."""
 
     @staticmethod
-    def forward(ctx, x: torch.Tensor, threads: int, stacked: bool, *params: torch.Tensor) -> torch.Tensor:
-        weights = [w.detach().numpy() if stacked else w.detach().numpy().T[None] for w in params[0::2]]  # [K, in, out]
-        biases = [_members(b, stacked) for b in params[1::2]]
+    def forward(ctx, x: torch.Tensor, threads: int, stacked: bool, arithmetic: type[_Float32],
+                *params: torch.Tensor) -> torch.Tensor:
+        ar = arithmetic
+        weights = [ar.operand(w if stacked else w.T[None]) for w in params[0::2]]  # [K, in, out]
+        biases = [_members(ar.array(b), stacked) for b in params[1::2]]
         members = weights[0].shape[0]
         outputs = [torch.empty(*([members] if stacked else []), x.shape[0], w.shape[2], dtype=torch.float32)
                    for w in weights]
-        out_np = [_members(o, stacked) for o in outputs]
-        x_np, last = x.detach().numpy(), len(weights) - 1
+        out_arrays = [_members(ar.array(o), stacked) for o in outputs]
+        x_array, last = ar.array(x), len(weights) - 1
 
         def block(rows: slice) -> None:
             for part in _parts(rows):  # every layer on PART_ROWS rows, while they are in cache
                 for k in range(members):
-                    h = x_np[part]
-                    for i, (weight, bias, out) in enumerate(zip(weights, biases, out_np, strict=True)):
+                    h = x_array[part]
+                    for i, (weight, bias, out) in enumerate(zip(weights, biases, out_arrays, strict=True)):
                         inp, h = h, out[k, part]
-                        np.matmul(inp, weight[k], out=h)
-                        h += bias[k]
+                        ar.affine(inp, weight[k], bias[k], h)
                         if i < last:
-                            np.maximum(h, _zeros(*h.shape), out=h)  # the ReLU; against a scalar 0 it took 7x as long
+                            ar.relu_(h)
 
-        _POOL.run([lambda rows=rows: block(rows) for rows in _blocks(x.shape[0], threads)])
-        ctx.threads, ctx.stacked = threads, stacked
+        with ar.scope():
+            _POOL.run([lambda rows=rows: block(rows) for rows in _blocks(x.shape[0], threads)])
+        ctx.threads, ctx.stacked, ctx.arithmetic = threads, stacked, ar
         ctx.save_for_backward(x, *outputs[:-1], *params[0::2])
         return outputs[-1]
 
     @staticmethod
-    @once_differentiable  # numpy's products build no graph: a second derivative is refused, not wrong
+    @once_differentiable  # the blocks' products build no graph: a second derivative is refused, not wrong
     def backward(ctx, grad_output: torch.Tensor):
-        stacked, layers = ctx.stacked, len(ctx.saved_tensors) // 2
-        x_np = ctx.saved_tensors[0].detach().numpy()
-        activations = [_members(t, stacked) for t in ctx.saved_tensors[1:layers]]  # the ReLUs' outputs
-        own = [w.detach().numpy() for w in ctx.saved_tensors[layers:]]  # each weight in its own layout
-        weights = [w.transpose(0, 2, 1) if stacked else w[None] for w in own]  # [K, out, in]
-        grad = _members(grad_output.contiguous(), stacked)
+        stacked, layers, ar = ctx.stacked, len(ctx.saved_tensors) // 2, ctx.arithmetic
+        x_array = ar.array(ctx.saved_tensors[0])
+        activations = [_members(ar.array(t), stacked) for t in ctx.saved_tensors[1:layers]]  # the ReLUs' outputs
+        own = [ar.operand(w) for w in ctx.saved_tensors[layers:]]  # each weight in its own layout
+        weights = [ar.swap_last(w) if stacked else w[None] for w in own]  # [K, out, in]
+        grad = _members(ar.array(grad_output.contiguous()), stacked)
         members, blocks = grad.shape[0], _blocks(grad.shape[1], ctx.threads)
-        want_params = any(ctx.needs_input_grad[3:])
-        grad_weights = [np.zeros((len(blocks), *w.shape), np.float32) for w in own] if want_params else []
-        grad_biases = [np.zeros((len(blocks), members, w.shape[1]), np.float32) for w in weights] if want_params else []
-        grad_x = np.empty((members, *x_np.shape), np.float32) if ctx.needs_input_grad[0] else None
+        want_params = any(ctx.needs_input_grad[4:])
+        grad_weights = [ar.zeros(len(blocks), *w.shape) for w in own] if want_params else []
+        grad_biases = [ar.zeros(len(blocks), members, w.shape[1]) for w in weights] if want_params else []
+        grad_x = ar.empty(members, *x_array.shape) if ctx.needs_input_grad[0] else None
 
         def block(j: int, rows: slice) -> None:
-            products = [np.empty(w.shape[-2:], np.float32) for w in own]
+            products = [ar.product_buffer(*w.shape[-2:]) for w in own]
             for part in _parts(rows):
                 for k in range(members):
                     g = grad[k, part]
                     for i in range(layers - 1, -1, -1):
-                        inp = x_np[part] if i == 0 else activations[i - 1][k, part]
+                        inp = x_array[part] if i == 0 else activations[i - 1][k, part]
                         if want_params:  # in the weight's own layout: a stack's [in, out], nn.Linear's [out, in]
-                            if stacked:
-                                grad_weights[i][j, k] += np.matmul(inp.T, g, out=products[i])
-                            else:
-                                grad_weights[i][j] += np.matmul(g.T, inp, out=products[i])
                             grad_biases[i][j, k] += g.sum(0)
-                        if i > 0:
-                            g = _times_weight(g, weights[i][k])
-                            g *= inp > 0.0  # the ReLU's backward: its output is this layer's input
+                        g_operand = ar.rounded(g)  # bfloat16 products: g rounded once for both of them
+                        if want_params:
+                            inp_operand = ar.rounded(inp)
+                            if stacked:
+                                grad_weights[i][j, k] += ar.matmul(inp_operand.T, g_operand, out=products[i])
+                            else:
+                                grad_weights[i][j] += ar.matmul(g_operand.T, inp_operand, out=products[i])
+                        if i > 0:  # the ReLU's backward: its output is this layer's input
+                            g = ar.relu_backward(_times_weight(ar, g_operand, weights[i][k]), inp)
                         elif grad_x is not None:
-                            _times_weight(g, weights[0][k], out=grad_x[k, part])
+                            _times_weight(ar, g_operand, weights[0][k], out=grad_x[k, part])
 
-        _POOL.run([lambda j=j, rows=rows: block(j, rows) for j, rows in enumerate(blocks)])
+        with ar.scope():
+            _POOL.run([lambda j=j, rows=rows: block(j, rows) for j, rows in enumerate(blocks)])
         grads: list[torch.Tensor | None] = [None] * (2 * layers)
         if want_params:
             bias_grads = [g.sum(0)[:, None] if stacked else g.sum(0)[0] for g in grad_biases]
-            grads = [torch.from_numpy(g) for pair in zip((g.sum(0) for g in grad_weights), bias_grads, strict=True)
+            grads = [ar.tensor(g) for pair in zip((g.sum(0) for g in grad_weights), bias_grads, strict=True)
                      for g in pair]
-        x_grad = None if grad_x is None else torch.from_numpy(grad_x.sum(0) if members > 1 else grad_x[0])
-        return x_grad, None, None, *grads
+        x_grad = None if grad_x is None else ar.tensor(grad_x.sum(0) if members > 1 else grad_x[0])
+        return x_grad, None, None, None, *grads
 
 
-def _times_weight(g: np.ndarray, weight: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+def _members(a: Array, stacked: bool) -> Array:
+    """``a`` as a ``[K, ...]`` view: itself for a stack, with a leading axis of one for one network."""
+    return a if stacked else a[None]
+
+
+def _times_weight(ar: type[_Float32], g: Array, weight: Array, out: Array | None = None) -> Array:
     """``g @ weight`` for ``g`` ``[rows, out]`` and ``weight`` ``[out, in]``; a one-wide output (a critic's
     last layer) as the outer product it is, which BLAS's ``K = 1`` product ran 20x slower, to the same bits."""
     if weight.shape[0] == 1:
-        return np.multiply(g, weight, out=out)
-    return np.matmul(g, weight, out=out)
+        return ar.multiply(g, weight, out=out)
+    return ar.matmul(g, weight, out=out)
 
 
 @functools.cache

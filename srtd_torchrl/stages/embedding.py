@@ -33,6 +33,7 @@ from torchrl.record.loggers import get_logger
 from srtd_torchrl.atomic import write_json_atomic
 from srtd_torchrl.data import make_mix_buffer
 from srtd_torchrl.data.mix_data import QUALITY_KEY
+from srtd_torchrl.device import check_network_precision
 from srtd_torchrl.embedding.conditioning import EmbeddingConditioning
 from srtd_torchrl.embedding.diagnostics import embedding_diagnostics
 from srtd_torchrl.embedding.learner import EmbeddingLearner
@@ -70,6 +71,8 @@ class EmbeddingStage(Stage):
         mix, budget = context.mix, context.scale.embedding
         arguments = {"observation_dim": mix.observation_dim, "action_dim": mix.action_dim, "n": self.n,
                      **self.learner}
+        check_network_precision(str(arguments.get("precision", "fp32")), device=context.device,
+                                where="conf/stage/embedding.yaml", key="method.stages.embedding.precision")
         with torch.random.fork_rng():
             torch.manual_seed(context.seed)
             learner = EmbeddingLearner(**arguments).to(context.device)

@@ -97,10 +97,10 @@ def test_a_one_wide_layer_s_input_gradient_is_blas_s_product_to_the_bit():
     rng = np.random.default_rng(0)
     g, weight = rng.standard_normal((640, 1), np.float32), rng.standard_normal((1, 256), np.float32)
     out = np.empty((640, 256), np.float32)
-    assert np.array_equal(row_threads._times_weight(g, weight, out=out), np.matmul(g, weight))
+    assert np.array_equal(row_threads._times_weight(row_threads._Float32, g, weight, out=out), np.matmul(g, weight))
     assert np.array_equal(out, np.matmul(g, weight))
     wide = rng.standard_normal((640, 3), np.float32), rng.standard_normal((3, 256), np.float32)
-    assert np.array_equal(row_threads._times_weight(*wide), np.matmul(*wide))
+    assert np.array_equal(row_threads._times_weight(row_threads._Float32, *wide), np.matmul(*wide))
 
 
 @pytest.mark.parametrize("count", [1, 2])
@@ -278,3 +278,54 @@ def test_the_embedding_learner_s_update_on_two_threads_does_not_depend_on_it(thr
     assert shares == [(2, 1)] * 6 + [(1, 2)] * 6  # two latents, three kernel sums each
     for got, expected in zip(*(sum(run, []) for run in results), strict=True):
         torch.testing.assert_close(got, expected, rtol=1e-4, atol=1e-5)
+
+
+def relative_error(got: torch.Tensor, expected: torch.Tensor) -> float:
+    return float((got - expected).norm() / expected.norm())
+
+
+@pytest.mark.parametrize("count", [1, 2])
+def test_bfloat16_products_round_the_products_and_nothing_else(threads, count):
+    threads(count)
+    torch.manual_seed(0)
+    net = make_mlp(43, 4, hidden=(64, 64, 64))
+    x = torch.randn(2 * 700 + 5, 43, requires_grad=True)
+    bf16 = values_and_gradients(lambda v: mlp_over_row_blocks(net, v, min_block_rows=500,
+                                                              products=torch.bfloat16), net, x)
+    reference = values_and_gradients(net, net, x)
+    assert all(t.dtype == torch.float32 for t in bf16)
+    errors = [relative_error(got, expected) for got, expected in zip(bf16, reference, strict=True)]
+    assert max(errors) < 0.15  # bfloat16 operands through four layers: the input gradient is off most
+    assert min(errors) > 1e-4  # and not float32's products (their error here is below 1e-6)
+    with torch.autocast("cpu", dtype=torch.bfloat16):  # PyTorch's own bfloat16 products, to the same order
+        autocast = values_and_gradients(lambda v: net(v).float(), net, x)
+    for got, other, expected in zip(bf16, autocast, reference, strict=True):
+        assert relative_error(got, expected) < 2 * relative_error(other, expected) + 1e-4
+
+
+def test_bfloat16_products_are_reproducible_and_leave_pytorch_s_threads(threads):
+    threads(2)
+    torch.manual_seed(0)
+    net = make_mlp(6, 3, hidden=(32,))
+    x = torch.randn(3000, 6, requires_grad=True)
+
+    def run(v):
+        return mlp_over_row_blocks(net, v, min_block_rows=1000, products=torch.bfloat16)
+
+    first, again = values_and_gradients(run, net, x), values_and_gradients(run, net, x)
+    assert in_blocks(run(x))
+    for a, b in zip(first, again, strict=True):
+        assert torch.equal(a, b)
+    assert torch.get_num_threads() == 2
+
+
+def test_small_batches_take_bfloat16_products_under_autocast():
+    torch.manual_seed(0)
+    net = make_mlp(6, 3, hidden=(32,))
+    x = torch.randn(10, 6)
+    y = mlp_over_row_blocks(net, x, products=torch.bfloat16)
+    assert y.dtype == torch.float32 and not torch.equal(y, net(x))
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        torch.testing.assert_close(y, net(x).float())
+    with pytest.raises(ValueError, match="products=torch.float16: expected torch.float32 or torch.bfloat16"):
+        row_threads.mlp_with_products(net, x, products=torch.float16)

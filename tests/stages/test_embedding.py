@@ -42,3 +42,16 @@ def test_the_stage_keeps_the_window_length_and_the_learners_settings_apart():
     assert stage.n == 8 and stage.learner == {"latent_dim": 2, "sr_weight": 0.0}
     with pytest.raises(ValueError, match="n: got 0"):
         EmbeddingStage(n=0)
+
+
+def test_bfloat16_pre_training_is_recorded_and_warned_of_where_the_cpu_lacks_it(store, tmp_path, monkeypatch):
+    from srtd_torchrl import device
+
+    monkeypatch.setattr(device, "has_bf16_products", lambda _: False)
+    with pytest.warns(device.ReducedPrecisionWarning, match=r"method.stages.embedding.precision=bf16: this CPU"):
+        run_training(train_cfg(store.root, "method=srtd", *NETS, "method.stages.embedding.precision=bf16"),
+                     tmp_path, progress=False)
+    assert json.loads((tmp_path / "embedding" / "stage.json").read_text())["learner"]["precision"] == "bf16"
+    assert load_embedding_learner(tmp_path / "embedding").task_encoder.precision == "bf16"
+    with pytest.raises(ValueError, match="precision"):
+        EmbeddingStage(precision="fp16")
