@@ -20,6 +20,9 @@ The datasets must exist (``srtd-collect behavior=scripted scale=small 'qualities
 
 from __future__ import annotations
 
+import srtd_torchrl  # noqa: F401  (first: the package's OpenMP wait policy, before flops.py loads torch)
+
+# isort: split
 import argparse
 import datetime
 import json
@@ -58,6 +61,10 @@ CELLS: dict[str, list[str]] = {
     "srtd_e30+norm_global": ["method=srtd", "scale.embedding.epochs=30", "scale.train.normalize_observations=global"],
     "srtd_e300+norm_global": ["method=srtd", "scale.embedding.epochs=300",
                               "scale.train.normalize_observations=global"],
+    # the embedding's products in bfloat16 (method.stages.embedding.precision): the same agent, a faster stage
+    "srtd_e30+norm_global+bf16": ["method=srtd", "scale.embedding.epochs=30",
+                                  "scale.train.normalize_observations=global",
+                                  "method.stages.embedding.precision=bf16"],
     "srtd_id_e30": ["method=srtd_id", "scale.embedding.epochs=30", NONE],
     # suspect 4, what z gives the agent: one-hot ++ z, and each task's mean z as a constant code
     "srtd_e30+one_hot_z": ["method=srtd", "scale.embedding.epochs=30", "method.conditioning=one_hot_embedding", NONE],

@@ -125,7 +125,8 @@ VARIANTS = {  # row -> (conf/method entry, extra overrides)
 }
 SRTD_EMBEDDING = {"n": 4, "latent_dim": LATENT, "skill_hidden": (256, 256, 256), "task_hidden": (256, 256)}  # srtd.yaml
 PRETRAIN_ROWS = {"srtd_pretrain": [], "srtd_pretrain:torch-rows": ["method.stages.embedding.row_blocks=false"],
-                 "srtd_pretrain:matmul-medium": ["matmul_precision=medium"]}  # row -> overrides
+                 "srtd_pretrain:matmul-medium": ["matmul_precision=medium"],
+                 "srtd_pretrain:bf16": ["method.stages.embedding.precision=bf16"]}  # row -> overrides
 PLAIN_ROWS = {"plain_td3bc": PlainTD3BC, "plain_cql": PlainCQL}  # row -> the plain-PyTorch learner
 ROWS = [*VARIANTS, *PLAIN_ROWS, *PRETRAIN_ROWS]
 JAX_ROW = "jax_td3bc"  # jax_td3bc.py in its own interpreter: --jax-python

@@ -103,3 +103,19 @@ def test_runs_that_share_an_embedding_are_queued_a_pool_width_apart():
     order = srtd_study.job_order(["me10"], ["srtd_e30", "srtd_e30+norm_global"], [0, 1, 2], jobs=2)
     assert order == [("me10", "srtd_e30", 0), ("me10", "srtd_e30", 1), ("me10", "srtd_e30+norm_global", 0),
                      ("me10", "srtd_e30+norm_global", 1), ("me10", "srtd_e30", 2), ("me10", "srtd_e30+norm_global", 2)]
+
+
+@pytest.mark.parametrize("cell", sorted(srtd_study.CELLS))
+def test_every_cell_is_a_config_srtd_train_accepts(cell):
+    from hydra import compose, initialize_config_module
+
+    from srtd_torchrl.train import check_method_keys
+
+    with initialize_config_module(config_module="conf", version_base="1.3"):
+        cfg = compose("train", overrides=["dataset=me10", *srtd_study.CELLS[cell]])
+    check_method_keys(cfg.method)
+    stages = cfg.method.get("stages") or {}
+    if "embedding" in stages:
+        from srtd_torchrl.stages import build_stages
+
+        build_stages(cfg.method)  # the stage's settings, checked against its learner's rules
