@@ -54,8 +54,8 @@ class EmbeddingLearner(Learner):
         precision: ``"fp32"``, or ``"bf16"``: every network product takes bfloat16 operands (weights,
             activations and gradients are rounded where they enter a product, and stay float32
             everywhere else; the MMD and AdamW are float32). Needs a device with bfloat16 products
-            (AVX512-BF16 or AMX on a CPU); on the benchmarks' Zen 4 EPYC it made an update
-            (``benchmarks/README.md``) faster.
+            (AVX512-BF16 or AMX on a CPU); 1.19-1.27x per update on the Zen 4 EPYC of
+            ``benchmarks/README.md``.
     """
 
     def __init__(

@@ -25,6 +25,10 @@ ReLUs, the saved activations and every gradient sum stay float32). On the 2-core
 ``benchmarks/README.md`` (AVX512-BF16) a ``[1024, 256] x [256, 256]`` product ran at 155-167 GFLOP/s
 in bfloat16 on one thread against 73-78 in float32.
 
+A training call's hidden-layer outputs come from a :class:`~srtd_torchrl.modules.workspace.Workspace`,
+so each update writes them into the memory the last one used: fresh, they cost a pre-training update
+8,000-12,000 page faults.
+
 Calling it limits numpy's BLAS to one thread per call for the rest of the process (two threads
 calling a two-thread OpenBLAS at once would share its one pool).
 
@@ -61,6 +65,7 @@ from threadpoolctl import threadpool_limits
 from torch import nn
 from torch.autograd.function import once_differentiable
 
+from srtd_torchrl.modules.workspace import Workspace
 from srtd_torchrl.threads import idle_threads_spin
 
 T, R = TypeVar("T"), TypeVar("R")
@@ -375,8 +380,9 @@ class _RowBlocksMLP(torch.autograd.Function):
         weights = [ar.operand(w if stacked else w.T[None]) for w in params[0::2]]  # [K, in, out]
         biases = [_members(ar.array(b), stacked) for b in params[1::2]]
         members = weights[0].shape[0]
-        outputs = [torch.empty(*([members] if stacked else []), x.shape[0], w.shape[2], dtype=torch.float32)
-                   for w in weights]
+        shapes = [(*([members] if stacked else []), x.shape[0], w.shape[2]) for w in weights]
+        hidden = _WORKSPACE.empty if any(ctx.needs_input_grad) else _empty  # training keeps its pages
+        outputs = [*(hidden(*shape) for shape in shapes[:-1]), _empty(*shapes[-1])]
         out_arrays = [_members(ar.array(o), stacked) for o in outputs]
         x_array, last = ar.array(x), len(weights) - 1
 
@@ -441,6 +447,10 @@ class _RowBlocksMLP(torch.autograd.Function):
                      for g in pair]
         x_grad = None if grad_x is None else ar.tensor(grad_x.sum(0) if members > 1 else grad_x[0])
         return x_grad, None, None, None, *grads
+
+
+def _empty(*shape: int) -> torch.Tensor:
+    return torch.empty(shape, dtype=torch.float32)
 
 
 def _members(a: Array, stacked: bool) -> Array:
@@ -523,14 +533,17 @@ class _ThreadPool:
         def serve() -> None:
             while True:
                 call = jobs.get()
+                answer = None
                 try:
                     call()
-                    done.put(None)
                 except BaseException as err:  # handed to the caller
-                    done.put(err)
+                    answer = err
+                del call  # before answering: its closure's arrays hold the caller's buffers (workspace.py)
+                done.put(answer)
 
         threading.Thread(target=serve, name="srtd-row-block", daemon=True).start()
         return jobs, done
 
 
 _POOL = _ThreadPool()
+_WORKSPACE = Workspace()  # the hidden layers' outputs of training calls

@@ -329,3 +329,37 @@ def test_small_batches_take_bfloat16_products_under_autocast():
         torch.testing.assert_close(y, net(x).float())
     with pytest.raises(ValueError, match="products=torch.float16: expected torch.float32 or torch.bfloat16"):
         row_threads.mlp_with_products(net, x, products=torch.float16)
+
+
+def test_a_second_forward_before_the_backward_keeps_the_first_s_activations(threads):
+    threads(2)
+    torch.manual_seed(0)
+    net = make_mlp(6, 3, hidden=(32, 32))
+    x1, x2 = torch.randn(3000, 6), torch.randn(3000, 6)
+
+    def both(run):
+        net.zero_grad(set_to_none=True)
+        (run(x1).sin().sum() + run(x2).cos().sum()).backward()
+        return [p.grad.clone() for p in net.parameters()]
+
+    blocks = both(lambda v: mlp_over_row_blocks(net, v, min_block_rows=1000))
+    for got, expected in zip(blocks, both(net), strict=True):
+        torch.testing.assert_close(got, expected, rtol=1e-5, atol=1e-5 * float(expected.abs().max()))
+
+
+def test_training_calls_write_their_activations_into_the_same_memory_each_update(threads):
+    threads(2)
+    net = make_mlp(6, 3, hidden=(512, 512))  # 6 MB of hidden activations per layer: kept
+    x = torch.randn(3000, 6)
+
+    def update() -> set[int]:
+        y = mlp_over_row_blocks(net, x, min_block_rows=1000)
+        pointers = {t.data_ptr() for t in y.grad_fn.saved_tensors[1:3]}  # the two hidden layers' outputs
+        y.sum().backward()
+        return pointers
+
+    first = update()
+    assert update() == first and len(first) == 2
+    with torch.no_grad():  # an evaluation's call keeps nothing
+        mlp_over_row_blocks(net, x, min_block_rows=1000)
+    assert update() == first
