@@ -148,3 +148,12 @@ def test_a_cql_run_recorded_with_other_critic_calls_resumes_as_today_s():
     recorded = {**today, "method.agent.loss.chunk_rows": 1024}
     assert "method.agent.loss.chunk_rows" not in today
     assert differences(in_todays_terms(recorded, today), today) == []
+
+
+def test_an_embedding_recorded_before_its_precision_existed_ran_in_fp32():
+    today = shipped_identity("srtd")
+    recorded = {k: v for k, v in today.items() if k != "method.stages.embedding.precision"}
+    assert in_todays_terms(recorded, today) == today
+    bf16 = {**today, "method.stages.embedding.precision": "bf16"}
+    assert differences(in_todays_terms(recorded, bf16), bf16) == [
+        "method.stages.embedding.precision: was 'fp32', now 'bf16'"]
