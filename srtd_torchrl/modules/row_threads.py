@@ -84,11 +84,11 @@ def mlp_over_row_blocks(net: nn.Module, x: torch.Tensor, *, min_block_rows: int 
     :func:`row_blocks_apply` refuses, go through :func:`mlp_with_products`. ``products`` is the
     dtype the layers multiply in, ``torch.float32`` or ``torch.bfloat16``; the output is float32.
     """
-    layers = _linear_layers(net)
+    arithmetic, layers = _arithmetic(products), _linear_layers(net)
     if layers is not None:
         params = [p for layer in layers for p in (layer.weight, layer.bias)]
         if row_blocks_apply(x, params, min_block_rows=min_block_rows):
-            return _RowBlocksMLP.apply(x.contiguous(), _take_cores(), False, _ARITHMETIC[products], *params)
+            return _RowBlocksMLP.apply(x.contiguous(), _take_cores(), False, arithmetic, *params)
     return mlp_with_products(net, x, products=products)
 
 
@@ -101,10 +101,8 @@ def mlp_with_products(net: nn.Module, x: torch.Tensor, *, products: torch.dtype 
         >>> mlp_with_products(make_mlp(5, 2, hidden=(8,)), torch.randn(3, 5), products=torch.bfloat16).dtype
         torch.float32
     """
-    if products == torch.float32:
+    if _arithmetic(products) is _Float32:
         return net(x)
-    if products != torch.bfloat16:
-        raise ValueError(f"products={products}: expected torch.float32 or torch.bfloat16")
     with torch.autocast(x.device.type, dtype=torch.bfloat16):
         return net(x).float()
 
@@ -366,6 +364,13 @@ class _BFloat16(_Float32):
 
 
 _ARITHMETIC = {torch.float32: _Float32, torch.bfloat16: _BFloat16}
+
+
+def _arithmetic(products: torch.dtype) -> type[_Float32]:
+    """The blocks' arithmetic for products in ``products``; a dtype they do not have is refused."""
+    if products not in _ARITHMETIC:
+        raise ValueError(f"products={products}: expected torch.float32 or torch.bfloat16")
+    return _ARITHMETIC[products]
 
 
 class _RowBlocksMLP(torch.autograd.Function):

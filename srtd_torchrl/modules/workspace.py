@@ -51,7 +51,8 @@ class Workspace:
 
     def empty(self, *shape: int) -> torch.Tensor:
         """An uninitialized float32 CPU tensor of ``shape``."""
-        if math.prod(shape) * 4 < self.min_bytes:
+        size = math.prod(shape) * 4  # float32
+        if size < self.min_bytes:
             return torch.empty(shape, dtype=torch.float32)
         with self._lock:
             kept = self._buffers.setdefault(shape, [])
@@ -59,7 +60,6 @@ class Workspace:
                 if owners == _FREE:
                     return buffer
             buffer = torch.empty(shape, dtype=torch.float32)
-            size = buffer.numel() * buffer.element_size()
             if _FREE is not None and self.kept_bytes + size <= self.max_bytes:
                 kept.append(buffer)
                 self.kept_bytes += size
