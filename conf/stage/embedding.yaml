@@ -15,5 +15,5 @@ kernel_scale: 2.0                # authors' code: C = 2 * latent_dim * 2
 residual_task_decoder: false     # true: p_theta predicts s' - s, not s' (not the paper's; README, Table 1)
 row_blocks: true                 # training batches' rows in blocks, one per thread, on numpy's one-thread BLAS
                                  # (1.2-1.3x per update here; false: PyTorch's kernels; benchmarks/README.md)
-precision: fp32                  # bf16: every network product on bfloat16 operands, the rest float32; needs
+precision: fp32                  # bf16: autocast's forward (bf16 activations), float32 gradient sums; needs
                                  # AVX512-BF16 or AMX on a CPU (faster here; benchmarks/README.md, bfloat16 products)

@@ -51,11 +51,10 @@ class EmbeddingLearner(Learner):
         row_blocks: run the networks' training batches in row blocks, one per thread, on numpy's
             one-thread BLAS (:mod:`~srtd_torchrl.modules.row_threads`; 1.2-1.3x per update on the
             benchmarks' CPU); ``False`` leaves them to PyTorch's kernels. Either rounds differently.
-        precision: ``"fp32"``, or ``"bf16"``: every network product multiplies bfloat16 operands into
-            a bfloat16 result (weights, activations and gradients are rounded where they enter a
-            product, and stay float32 everywhere else; the MMD and AdamW are float32). Needs a device
-            with bfloat16 products (AVX512-BF16 or AMX on a CPU); 1.19-1.27x per update on the Zen 4
-            EPYC of ``benchmarks/README.md``.
+        precision: ``"fp32"``, or ``"bf16"``: the networks' forward is autocast's (each layer
+            ``bf16(x @ W + b)``), their backward's products bfloat16 with float32 sums; the weights,
+            the MMD and AdamW are float32. Needs a device with bfloat16 products (AVX512-BF16 or AMX on
+            a CPU); 1.3-1.4x per update on the Zen 4 EPYC of ``benchmarks/README.md``.
     """
 
     def __init__(

@@ -14,9 +14,8 @@ also what the evaluation-time rolling window holds before an episode has ``n`` p
 With ``row_blocks`` (the default) each network runs its MLP through
 :func:`~srtd_torchrl.modules.row_threads.mlp_over_row_blocks`, which splits a training batch's
 rows over the threads and leaves small batches (an evaluation's) to PyTorch. With ``precision="bf16"``
-every product of a network multiplies bfloat16 operands into a bfloat16 result (in the row blocks, or
-under autocast on PyTorch's kernels); its weights, and in the row blocks its biases, activations and
-gradient sums, stay float32.
+a network's forward is autocast's (each layer ``bf16(x @ W + b)``, in the row blocks or under autocast
+on PyTorch's kernels); its weights stay float32, and in the row blocks so do its gradient sums.
 
 Example:
     >>> import torch

@@ -19,9 +19,10 @@ the paper's batch (640 rows per thread on two) ran 1.09x faster in blocks on the
 one thread gained nothing.
 
 With ``products=torch.bfloat16`` (the embedding stage's ``precision: bf16``) the blocks multiply on
-PyTorch's one-thread oneDNN kernels instead: each product's operands are rounded to bfloat16 and its
-result, which oneDNN returns in bfloat16 on CPUs without AMX, is added into float32 (the biases, the
-ReLUs, the saved activations and every gradient sum stay float32). On the 2-core Zen 4 EPYC VM of
+PyTorch's one-thread oneDNN kernels instead, and the forward is autocast's to the bit: each layer's
+output is ``bf16(x @ W + b)``, kept in bfloat16 (so the backward reads half the bytes and rounds
+nothing again). The backward's products are bfloat16 and every sum of them float32: a layer's weight
+and bias gradients over a thread's parts, and the threads' partial sums. On the 2-core Zen 4 EPYC VM of
 ``benchmarks/README.md`` (AVX512-BF16) a ``[1024, 256] x [256, 256]`` product ran at 155-167 GFLOP/s
 in bfloat16 on one thread against 73-78 in float32.
 
@@ -239,6 +240,13 @@ class _Float32:
         return t.detach().numpy()
 
     operand = array  # a weight as the products read it
+    bias = array  # a bias as :meth:`affine` adds it
+    activations = torch.float32  # the layers' outputs
+
+    @staticmethod
+    def result(a: torch.Tensor) -> torch.Tensor:
+        """The last layer's output as the network returns it (float32)."""
+        return a
 
     @staticmethod
     def rounded(a: np.ndarray) -> np.ndarray:
@@ -287,13 +295,21 @@ class _Float32:
         return g
 
     @staticmethod
+    def column_sums(g: np.ndarray) -> np.ndarray:
+        """``g``'s sum over rows, in float32 (a bias's gradient)."""
+        return g.sum(0)
+
+    @staticmethod
     def scope() -> contextlib.AbstractContextManager:
         return contextlib.nullcontext()
 
 
 class _BFloat16(_Float32):
-    """bfloat16 products on PyTorch's oneDNN kernels, one thread each: their operands and results are
-    bfloat16, and the results are added into float32 tensors, where everything else stays."""
+    """bfloat16 products on PyTorch's oneDNN kernels, one thread each, in the forward as autocast computes
+    them: each layer's output is ``bf16(x @ W + b)``, the bfloat16 bias added to the product in float32 and
+    the sum rounded once. In the backward, the gradients' products are bfloat16 and their sums float32."""
+
+    activations = torch.bfloat16
 
     @staticmethod
     def array(t: torch.Tensor) -> torch.Tensor:
@@ -302,6 +318,12 @@ class _BFloat16(_Float32):
     @staticmethod
     def operand(t: torch.Tensor) -> torch.Tensor:
         return t.detach().to(torch.bfloat16)
+
+    bias = operand
+
+    @staticmethod
+    def result(a: torch.Tensor) -> torch.Tensor:
+        return a.float()
 
     @staticmethod
     def rounded(a: torch.Tensor) -> torch.Tensor:
@@ -329,8 +351,8 @@ class _BFloat16(_Float32):
 
     @staticmethod
     def matmul(a: torch.Tensor, b: torch.Tensor, out: torch.Tensor | None = None) -> torch.Tensor:
-        product = torch.mm(a.to(torch.bfloat16), b.to(torch.bfloat16))
-        return product.float() if out is None else out.copy_(product)
+        product = torch.mm(a.to(torch.bfloat16), b.to(torch.bfloat16))  # bfloat16, as oneDNN returns it
+        return product if out is None else out.copy_(product)
 
     @staticmethod
     def multiply(a: torch.Tensor, b: torch.Tensor, out: torch.Tensor | None = None) -> torch.Tensor:
@@ -338,7 +360,7 @@ class _BFloat16(_Float32):
 
     @staticmethod
     def affine(inp: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor, out: torch.Tensor) -> None:
-        torch.add(torch.mm(inp.to(torch.bfloat16), weight), bias, out=out)
+        torch.addmm(bias, inp.to(torch.bfloat16), weight, out=out)
 
     @staticmethod
     def relu_(h: torch.Tensor) -> None:
@@ -347,6 +369,10 @@ class _BFloat16(_Float32):
     @staticmethod
     def relu_backward(g: torch.Tensor, output: torch.Tensor) -> torch.Tensor:
         return torch.ops.aten.threshold_backward(g, output, 0.0)  # ``g *= output > 0`` took 8x as long
+
+    @staticmethod
+    def column_sums(g: torch.Tensor) -> torch.Tensor:
+        return g.sum(0, dtype=torch.float32)
 
     @staticmethod
     @contextlib.contextmanager
@@ -383,11 +409,12 @@ class _RowBlocksMLP(torch.autograd.Function):
                 *params: torch.Tensor) -> torch.Tensor:
         ar = arithmetic
         weights = [ar.operand(w if stacked else w.T[None]) for w in params[0::2]]  # [K, in, out]
-        biases = [_members(ar.array(b), stacked) for b in params[1::2]]
+        biases = [_members(ar.bias(b), stacked) for b in params[1::2]]
         members = weights[0].shape[0]
         shapes = [(*([members] if stacked else []), x.shape[0], w.shape[2]) for w in weights]
         hidden = _WORKSPACE.empty if any(ctx.needs_input_grad) else _empty  # training keeps its pages
-        outputs = [*(hidden(*shape) for shape in shapes[:-1]), _empty(*shapes[-1])]
+        outputs = [*(hidden(*shape, dtype=ar.activations) for shape in shapes[:-1]),
+                   _empty(*shapes[-1], dtype=ar.activations)]
         out_arrays = [_members(ar.array(o), stacked) for o in outputs]
         x_array, last = ar.array(x), len(weights) - 1
 
@@ -405,7 +432,7 @@ class _RowBlocksMLP(torch.autograd.Function):
             _POOL.run([lambda rows=rows: block(rows) for rows in _blocks(x.shape[0], threads)])
         ctx.threads, ctx.stacked, ctx.arithmetic = threads, stacked, ar
         ctx.save_for_backward(x, *outputs[:-1], *params[0::2])
-        return outputs[-1]
+        return ar.result(outputs[-1])
 
     @staticmethod
     @once_differentiable  # the blocks' products build no graph: a second derivative is refused, not wrong
@@ -430,7 +457,7 @@ class _RowBlocksMLP(torch.autograd.Function):
                     for i in range(layers - 1, -1, -1):
                         inp = x_array[part] if i == 0 else activations[i - 1][k, part]
                         if want_params:  # in the weight's own layout: a stack's [in, out], nn.Linear's [out, in]
-                            grad_biases[i][j, k] += g.sum(0)
+                            grad_biases[i][j, k] += ar.column_sums(g)
                         g_operand = ar.rounded(g)  # bfloat16 products: g rounded once for both of them
                         if want_params:
                             inp_operand = ar.rounded(inp)
@@ -454,8 +481,8 @@ class _RowBlocksMLP(torch.autograd.Function):
         return x_grad, None, None, None, *grads
 
 
-def _empty(*shape: int) -> torch.Tensor:
-    return torch.empty(shape, dtype=torch.float32)
+def _empty(*shape: int, dtype: torch.dtype = torch.float32) -> torch.Tensor:
+    return torch.empty(shape, dtype=dtype)
 
 
 def _members(a: Array, stacked: bool) -> Array:

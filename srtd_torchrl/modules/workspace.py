@@ -1,4 +1,4 @@
-"""Float32 buffers that training gets back from one update to the next, so its largest activations are
+"""Buffers that training gets back from one update to the next, so its largest activations are
 written into memory the process already has.
 
 An embedding pre-training update at the paper's batch writes about 70 MB of hidden activations
@@ -37,7 +37,7 @@ MIN_KEPT_BYTES = 1 << 22  # smaller buffers come from the allocator: pre-trainin
 
 
 class Workspace:
-    """Kept float32 buffers by shape; :meth:`empty` returns one that only the workspace holds, or a new one.
+    """Kept buffers by shape and dtype; :meth:`empty` returns one that only the workspace holds, or a new one.
 
     Keyword Args:
         min_bytes: the smallest buffer kept; smaller ones are plain ``torch.empty`` ones.
@@ -46,20 +46,20 @@ class Workspace:
 
     def __init__(self, *, min_bytes: int = MIN_KEPT_BYTES, max_bytes: int = WORKSPACE_BYTES) -> None:
         self.min_bytes, self.max_bytes, self.kept_bytes = int(min_bytes), int(max_bytes), 0
-        self._buffers: dict[tuple[int, ...], list[torch.Tensor]] = {}
+        self._buffers: dict[tuple[tuple[int, ...], torch.dtype], list[torch.Tensor]] = {}
         self._lock = threading.Lock()
 
-    def empty(self, *shape: int) -> torch.Tensor:
-        """An uninitialized float32 CPU tensor of ``shape``."""
-        size = math.prod(shape) * 4  # float32
+    def empty(self, *shape: int, dtype: torch.dtype = torch.float32) -> torch.Tensor:
+        """An uninitialized CPU tensor of ``shape`` and ``dtype``."""
+        size = math.prod(shape) * dtype.itemsize
         if size < self.min_bytes:
-            return torch.empty(shape, dtype=torch.float32)
+            return torch.empty(shape, dtype=dtype)
         with self._lock:
-            kept = self._buffers.setdefault(shape, [])
+            kept = self._buffers.setdefault((shape, dtype), [])
             for buffer, owners in zip(kept, _owners(kept), strict=True):
                 if owners == _FREE:
                     return buffer
-            buffer = torch.empty(shape, dtype=torch.float32)
+            buffer = torch.empty(shape, dtype=dtype)
             if _FREE is not None and self.kept_bytes + size <= self.max_bytes:
                 kept.append(buffer)
                 self.kept_bytes += size

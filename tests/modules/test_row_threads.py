@@ -285,11 +285,16 @@ def relative_error(got: torch.Tensor, expected: torch.Tensor) -> float:
 
 
 @pytest.mark.parametrize("count", [1, 2])
-def test_bfloat16_products_round_the_products_and_nothing_else(threads, count):
+def test_bfloat16_blocks_compute_autocast_s_forward_and_float32_gradient_sums(threads, count):
     threads(count)
     torch.manual_seed(0)
     net = make_mlp(43, 4, hidden=(64, 64, 64))
     x = torch.randn(2 * 700 + 5, 43, requires_grad=True)
+    y = mlp_over_row_blocks(net, x, min_block_rows=500, products=torch.bfloat16)
+    hidden = y.grad_fn.saved_tensors[1:4]  # the input, then the three ReLUs' outputs
+    assert in_blocks(y) and all(t.dtype == torch.bfloat16 for t in hidden)  # half the bytes of float32's
+    with torch.autocast("cpu", dtype=torch.bfloat16):  # PyTorch's own bfloat16 network: the same bits
+        assert torch.equal(y, net(x).float())
     bf16 = values_and_gradients(lambda v: mlp_over_row_blocks(net, v, min_block_rows=500,
                                                               products=torch.bfloat16), net, x)
     reference = values_and_gradients(net, net, x)
@@ -297,7 +302,7 @@ def test_bfloat16_products_round_the_products_and_nothing_else(threads, count):
     errors = [relative_error(got, expected) for got, expected in zip(bf16, reference, strict=True)]
     assert max(errors) < 0.15  # bfloat16 operands through four layers: the input gradient is off most
     assert min(errors) > 1e-4  # and not float32's products (their error here is below 1e-6)
-    with torch.autocast("cpu", dtype=torch.bfloat16):  # PyTorch's own bfloat16 products, to the same order
+    with torch.autocast("cpu", dtype=torch.bfloat16):  # autocast's gradients, to the same order
         autocast = values_and_gradients(lambda v: net(v).float(), net, x)
     for got, other, expected in zip(bf16, autocast, reference, strict=True):
         assert relative_error(got, expected) < 2 * relative_error(other, expected) + 1e-4
