@@ -1,0 +1,209 @@
+"""What the row blocks would gain from running without the GIL: a critic-shaped MLP, forward and backward.
+
+The package's row blocks (``srtd_torchrl/modules/row_threads.py``) are Python loops over numpy: each
+thread takes its rows through every layer, and each of its calls takes the GIL back after its kernel.
+This benchmark runs one critic-shaped MLP (the fused TD3+BC critic's member: 53 inputs, three ReLU
+layers of 256, one output) at the paper's batch of 1280 rows two ways on the same two threads of the
+package's pool: through :func:`~srtd_torchrl.modules.row_threads.mlp_over_row_blocks` and its backward
+(in a :func:`~srtd_torchrl.modules.row_threads.row_block_step`, as training runs it), and as Numba
+functions compiled with ``nogil=True`` that run each block's whole forward or backward without the GIL
+(``np.dot`` on SciPy's OpenBLAS, the bias, ReLU and masks in fused loops). It first checks that both
+give the same output, input gradient and weight gradients, then times them in alternate blocks and
+prints a table and writes ``benchmarks/results/nogil-blocks-<date>.json``.
+
+Numba is not one of the package's dependencies: ``pip install numba`` first.
+
+    python benchmarks/nogil_blocks.py --rounds 6 --seconds 2
+"""
+
+from __future__ import annotations
+
+import srtd_torchrl  # noqa: F401  (first: the package's OpenMP wait policy, as training has it, before torch loads)
+
+# isort: split
+import argparse
+import datetime
+import json
+import os
+import shlex
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from flops import cpu_model
+from threadpoolctl import threadpool_limits
+from throughput import RESULTS
+
+from srtd_torchrl.modules import row_threads
+from srtd_torchrl.modules.mlp import make_mlp
+from srtd_torchrl.versions import package_versions
+
+try:
+    import numba
+except ImportError:  # pragma: no cover - the benchmark's one optional dependency
+    sys.exit("nogil_blocks.py needs numba: pip install numba")
+
+INPUTS, HIDDEN, ROWS = 53, 256, 1280  # the TD3+BC critic's input (obs 39 + one-hot 10 + action 4), the paper's batch
+
+
+@numba.njit(nogil=True, cache=True)
+def _layer_relu(inp, weight_t, bias, out):  # pragma: no cover - compiled
+    """``out = relu(inp @ weight_t + bias)``."""
+    np.dot(inp, weight_t, out)
+    for r in range(out.shape[0]):
+        for c in range(out.shape[1]):
+            v = out[r, c] + bias[c]
+            out[r, c] = v if v > 0.0 else 0.0
+
+
+@numba.njit(nogil=True, cache=True)
+def _forward(x, w0t, b0, w1t, b1, w2t, b2, w3t, b3, h0, h1, h2, y):  # pragma: no cover - compiled
+    """One block's forward; ``h0``-``h2`` keep the ReLUs' outputs."""
+    _layer_relu(x, w0t, b0, h0)
+    _layer_relu(h0, w1t, b1, h1)
+    _layer_relu(h1, w2t, b2, h2)
+    np.dot(h2, w3t, y)
+    for r in range(y.shape[0]):
+        y[r, 0] += b3[0]
+
+
+@numba.njit(nogil=True, cache=True)
+def _layer_backward(g, inp, weight, grad_weight, grad_bias, below):  # pragma: no cover - compiled
+    """A hidden layer's weight and bias gradients, and ``below``: the gradient at its input's ReLU."""
+    for r in range(g.shape[0]):
+        for c in range(g.shape[1]):
+            grad_bias[c] += g[r, c]
+    np.dot(g.T, inp, grad_weight)
+    np.dot(g, weight, below)
+    for r in range(below.shape[0]):
+        for c in range(below.shape[1]):
+            if inp[r, c] <= 0.0:
+                below[r, c] = 0.0
+
+
+@numba.njit(nogil=True, cache=True)
+def _backward(g, x, h0, h1, h2, w0, w1, w2, w3, gw0, gb0, gw1, gb1, gw2, gb2, gw3, gb3, grad_x, s0, s1, s2
+              ):  # pragma: no cover - compiled
+    """One block's share of every weight and bias gradient, and its rows of ``grad_x``."""
+    for r in range(g.shape[0]):
+        gb3[0] += g[r, 0]
+    np.dot(g.T, h2, gw3)
+    for r in range(g.shape[0]):  # the one-wide layer's input gradient as the outer product it is
+        for c in range(s2.shape[1]):
+            s2[r, c] = g[r, 0] * w3[0, c] if h2[r, c] > 0.0 else 0.0
+    _layer_backward(s2, h1, w2, gw2, gb2, s1)
+    _layer_backward(s1, h0, w1, gw1, gb1, s0)
+    for r in range(s0.shape[0]):
+        for c in range(s0.shape[1]):
+            gb0[c] += s0[r, c]
+    np.dot(s0.T, x, gw0)
+    np.dot(s0, w0, grad_x)
+
+
+class NogilBlocks:
+    """The MLP of ``net`` (4 ``nn.Linear`` layers) in two row blocks on the package's pool, forward and backward
+    each one Numba call per block."""
+
+    def __init__(self, net: torch.nn.Module, rows: int) -> None:
+        layers = [m for m in net.modules() if isinstance(m, torch.nn.Linear)]
+        self.weights = [layer.weight.detach().numpy() for layer in layers]
+        self.biases = [layer.bias.detach().numpy() for layer in layers]
+        self.blocks = [slice(0, rows // 2), slice(rows // 2, rows)]
+        self.hidden = [np.empty((rows, HIDDEN), np.float32) for _ in range(3)]
+        self.scratch = [np.empty((rows, HIDDEN), np.float32) for _ in range(3)]
+        self.y = np.empty((rows, 1), np.float32)
+        self.grad_x = np.empty((rows, INPUTS), np.float32)
+        self.grad_weights = [[np.empty_like(w) for w in self.weights] for _ in self.blocks]
+        self.grad_biases = [[np.zeros_like(b) for b in self.biases] for _ in self.blocks]
+
+    def step(self, x: np.ndarray, g: np.ndarray) -> list[np.ndarray]:
+        """Output into ``self.y``, input gradient into ``self.grad_x``; returns the weight gradients."""
+        w, b = self.weights, self.biases
+
+        def forward(rows: slice) -> None:
+            _forward(x[rows], w[0].T, b[0], w[1].T, b[1], w[2].T, b[2], w[3].T, b[3],
+                     *(h[rows] for h in self.hidden), self.y[rows])
+
+        def backward(j: int, rows: slice) -> None:
+            for grad in self.grad_biases[j]:
+                grad[:] = 0.0
+            pairs = [t for pair in zip(self.grad_weights[j], self.grad_biases[j], strict=True) for t in pair]
+            _backward(g[rows], x[rows], *(h[rows] for h in self.hidden), *w, *pairs, self.grad_x[rows],
+                      *(s[rows] for s in self.scratch))
+
+        row_threads._POOL.run([lambda rows=rows: forward(rows) for rows in self.blocks])
+        row_threads._POOL.run([lambda j=j, rows=rows: backward(j, rows) for j, rows in enumerate(self.blocks)])
+        return [a + b for a, b in zip(*self.grad_weights, strict=True)]
+
+
+def ms_per_step(step, seconds: float) -> float:
+    n, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        step()
+        n += 1
+    return (time.perf_counter() - start) / n * 1e3
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--rounds", type=int, default=6, help="alternate rounds (median reported)")
+    parser.add_argument("--seconds", type=float, default=2.0, help="timed seconds per way per round")
+    parser.add_argument("--output-dir", type=Path, default=RESULTS)
+    args = parser.parse_args()
+    torch.set_num_threads(2)
+    torch.manual_seed(0)
+    net = make_mlp(INPUTS, 1, hidden=(HIDDEN,) * 3)
+    x = torch.randn(ROWS, INPUTS, requires_grad=True)
+    g = torch.randn(ROWS, 1)
+    nogil = NogilBlocks(net, ROWS)
+
+    def package_step() -> torch.Tensor:
+        net.zero_grad(set_to_none=True)
+        x.grad = None
+        with row_threads.row_block_step():
+            y = row_threads.mlp_over_row_blocks(net, x)
+            y.backward(g)
+        return y
+
+    y = package_step()
+    weight_grads = nogil.step(x.detach().numpy(), g.numpy())  # compiles, and loads SciPy's OpenBLAS
+    threadpool_limits(1, user_api="blas")  # SciPy's OpenBLAS too: one thread per block, as the package's
+    layers = [m for m in net.modules() if isinstance(m, torch.nn.Linear)]
+    differences = {"output": float(np.abs(nogil.y - y.detach().numpy()).max()),
+                   "input_grad": float(np.abs(nogil.grad_x - x.grad.numpy()).max()),
+                   "weight_grads": max(float(np.abs(a - layer.weight.grad.numpy()).max())
+                                       for a, layer in zip(weight_grads, layers, strict=True))}
+    scale = max(float(y.detach().abs().max()), float(x.grad.abs().max()))
+    if max(differences.values()) > 1e-5 * scale:
+        sys.exit(f"the Numba blocks disagree with the package's: largest differences {differences}")
+    ways = {"package (Python loops)": package_step,
+            "Numba nogil": lambda: nogil.step(x.detach().numpy(), g.numpy())}
+    times: dict[str, list[float]] = {name: [] for name in ways}
+    for r in range(args.rounds):
+        for name in (list(ways) if r % 2 == 0 else list(ways)[::-1]):
+            times[name].append(ms_per_step(ways[name], args.seconds))
+        print(f"round {r + 1}/{args.rounds}: " + ", ".join(f"{k} {v[-1]:.2f} ms" for k, v in times.items()), flush=True)
+    base = times["package (Python loops)"]
+    print("\n| way | ms per forward and backward, median | range | speed-up (median of rounds) |\n|---|---|---|---|")
+    for name, values in times.items():
+        ratios = [b / v for b, v in zip(base, values, strict=True)]
+        print(f"| {name} | {statistics.median(values):.2f} | {min(values):.2f}-{max(values):.2f} | "
+              f"{statistics.median(ratios):.2f}x |")
+    stamp = datetime.datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
+    report = {"command": "python benchmarks/nogil_blocks.py " + shlex.join(sys.argv[1:]), "date": stamp,
+              "cpu": cpu_model(), "cpu_count": os.cpu_count(), "rows": ROWS, "inputs": INPUTS, "hidden": HIDDEN,
+              "ms_per_step": times, "largest_differences": differences, "numba": numba.__version__,
+              "package_versions": package_versions()}
+    args.output_dir.mkdir(parents=True, exist_ok=True)
+    out = args.output_dir / f"nogil-blocks-{stamp}.json"
+    tmp = out.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(report, indent=2))
+    tmp.replace(out)
+    print(f"\nwrote {out}")
+
+
+if __name__ == "__main__":
+    main()
