@@ -14,6 +14,7 @@ prints a table and writes ``benchmarks/results/nogil-blocks-<date>.json``.
 Numba is not one of the package's dependencies: ``pip install numba`` first.
 
     python benchmarks/nogil_blocks.py --rounds 6 --seconds 2
+    python benchmarks/nogil_blocks.py --members 2  # the twin critics, as the fused TD3+BC step calls them
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ from flops import cpu_model
 from threadpoolctl import threadpool_limits
 from throughput import RESULTS
 
-from srtd_torchrl.modules import row_threads
+from srtd_torchrl.modules import EnsembleMLP, row_threads
 from srtd_torchrl.modules.mlp import make_mlp
 from srtd_torchrl.versions import package_versions
 
@@ -104,39 +105,63 @@ def _backward(g, x, h0, h1, h2, w0, w1, w2, w3, gw0, gb0, gw1, gb1, gw2, gb2, gw
 
 
 class NogilBlocks:
-    """The MLP of ``net`` (4 ``nn.Linear`` layers) in two row blocks on the package's pool, forward and backward
-    each one Numba call per block."""
+    """``members`` MLPs of 4 layers in two row blocks on the package's pool; each block's forward and backward
+    one Numba call per member. ``weights[k]`` and ``biases[k]`` are member ``k``'s in ``nn.Linear``'s layout
+    (``[out, in]``, ``[out]``)."""
 
-    def __init__(self, net: torch.nn.Module, rows: int) -> None:
-        layers = [m for m in net.modules() if isinstance(m, torch.nn.Linear)]
-        self.weights = [layer.weight.detach().numpy() for layer in layers]
-        self.biases = [layer.bias.detach().numpy() for layer in layers]
+    def __init__(self, weights: list[list[np.ndarray]], biases: list[list[np.ndarray]], rows: int) -> None:
+        self.weights, self.biases, members = weights, biases, len(weights)
         self.blocks = [slice(0, rows // 2), slice(rows // 2, rows)]
-        self.hidden = [np.empty((rows, HIDDEN), np.float32) for _ in range(3)]
-        self.scratch = [np.empty((rows, HIDDEN), np.float32) for _ in range(3)]
-        self.y = np.empty((rows, 1), np.float32)
-        self.grad_x = np.empty((rows, INPUTS), np.float32)
-        self.grad_weights = [[np.empty_like(w) for w in self.weights] for _ in self.blocks]
-        self.grad_biases = [[np.zeros_like(b) for b in self.biases] for _ in self.blocks]
+        self.hidden = [[np.empty((rows, HIDDEN), np.float32) for _ in range(3)] for _ in range(members)]
+        self.scratch = [[np.empty((rows, HIDDEN), np.float32) for _ in range(3)] for _ in range(members)]
+        self.y = np.empty((members, rows, 1), np.float32)
+        self.grad_x = np.empty((members, rows, INPUTS), np.float32)
+        self.grad_weights = [[[np.empty(w.shape, np.float32) for w in self.weights[k]] for k in range(members)]
+                             for _ in self.blocks]
+        self.grad_biases = [[[np.zeros(b.shape, np.float32) for b in self.biases[k]] for k in range(members)]
+                            for _ in self.blocks]
 
-    def step(self, x: np.ndarray, g: np.ndarray) -> list[np.ndarray]:
-        """Output into ``self.y``, input gradient into ``self.grad_x``; returns the weight gradients."""
-        w, b = self.weights, self.biases
-
+    def step(self, x: np.ndarray, g: np.ndarray) -> list[list[np.ndarray]]:
+        """Outputs into ``self.y``, each member's input gradient into ``self.grad_x``; returns each member's
+        weight gradients (``[out, in]``) for the gradient ``g`` (``[members, rows, 1]``) of the outputs."""
         def forward(rows: slice) -> None:
-            _forward(x[rows], w[0].T, b[0], w[1].T, b[1], w[2].T, b[2], w[3].T, b[3],
-                     *(h[rows] for h in self.hidden), self.y[rows])
+            for k, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+                _forward(x[rows], w[0].T, b[0], w[1].T, b[1], w[2].T, b[2], w[3].T, b[3],
+                         *(h[rows] for h in self.hidden[k]), self.y[k, rows])
 
         def backward(j: int, rows: slice) -> None:
-            for grad in self.grad_biases[j]:
-                grad[:] = 0.0
-            pairs = [t for pair in zip(self.grad_weights[j], self.grad_biases[j], strict=True) for t in pair]
-            _backward(g[rows], x[rows], *(h[rows] for h in self.hidden), *w, *pairs, self.grad_x[rows],
-                      *(s[rows] for s in self.scratch))
+            for k, w in enumerate(self.weights):
+                for grad in self.grad_biases[j][k]:
+                    grad[:] = 0.0
+                pairs = [t for pair in zip(self.grad_weights[j][k], self.grad_biases[j][k], strict=True) for t in pair]
+                _backward(g[k, rows], x[rows], *(h[rows] for h in self.hidden[k]), *w, *pairs, self.grad_x[k, rows],
+                          *(s[rows] for s in self.scratch[k]))
 
         row_threads._POOL.run([lambda rows=rows: forward(rows) for rows in self.blocks])
         row_threads._POOL.run([lambda j=j, rows=rows: backward(j, rows) for j, rows in enumerate(self.blocks)])
-        return [a + b for a, b in zip(*self.grad_weights, strict=True)]
+        return [[a + b for a, b in zip(*(grads[k] for grads in self.grad_weights), strict=True)]
+                for k in range(len(self.weights))]
+
+
+def package_network(members: int) -> tuple[torch.nn.Module, list[list[np.ndarray]], list[list[np.ndarray]]]:
+    """The network the package runs (an MLP, or an ``EnsembleMLP`` of ``members``), and each member's
+    weights and biases in ``nn.Linear``'s layout, as views of its parameters."""
+    if members == 1:
+        net = make_mlp(INPUTS, 1, hidden=(HIDDEN,) * 3)
+        layers = [m for m in net.modules() if isinstance(m, torch.nn.Linear)]
+        return (net, [[layer.weight.detach().numpy() for layer in layers]],
+                [[layer.bias.detach().numpy() for layer in layers]])
+    net = EnsembleMLP(members=members, in_features=INPUTS, out_features=1, hidden=(HIDDEN,) * 3, row_blocks=True)
+    weights = [[w.detach().numpy()[k].T for w in net.weights] for k in range(members)]
+    biases = [[b.detach().numpy()[k, 0] for b in net.biases] for k in range(members)]
+    return net, weights, biases
+
+
+def weight_grads(net: torch.nn.Module, members: int) -> list[list[np.ndarray]]:
+    """The package's weight gradients per member, in ``nn.Linear``'s layout."""
+    if members == 1:
+        return [[m.weight.grad.numpy() for m in net.modules() if isinstance(m, torch.nn.Linear)]]
+    return [[w.grad.numpy()[k].T for w in net.weights] for k in range(members)]
 
 
 def ms_per_step(step, seconds: float) -> float:
@@ -152,35 +177,38 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=6, help="alternate rounds (median reported)")
     parser.add_argument("--seconds", type=float, default=2.0, help="timed seconds per way per round")
     parser.add_argument("--output-dir", type=Path, default=RESULTS)
+    parser.add_argument("--members", type=int, default=1, help="1: an MLP; 2: the twin critics' EnsembleMLP")
     args = parser.parse_args()
     torch.set_num_threads(2)
     torch.manual_seed(0)
-    net = make_mlp(INPUTS, 1, hidden=(HIDDEN,) * 3)
+    net, weights, biases = package_network(args.members)
     x = torch.randn(ROWS, INPUTS, requires_grad=True)
-    g = torch.randn(ROWS, 1)
-    nogil = NogilBlocks(net, ROWS)
+    g = torch.randn(args.members, ROWS, 1)
+    nogil = NogilBlocks(weights, biases, ROWS)
 
     def package_step() -> torch.Tensor:
         net.zero_grad(set_to_none=True)
         x.grad = None
         with row_threads.row_block_step():
-            y = row_threads.mlp_over_row_blocks(net, x)
+            y = net(x) if args.members > 1 else row_threads.mlp_over_row_blocks(net, x)[None]
             y.backward(g)
         return y
 
     y = package_step()
-    weight_grads = nogil.step(x.detach().numpy(), g.numpy())  # compiles, and loads SciPy's OpenBLAS
+    grads = nogil.step(x.detach().numpy(), g.numpy())  # compiles, and loads SciPy's OpenBLAS
     threadpool_limits(1, user_api="blas")  # SciPy's OpenBLAS too: one thread per block, as the package's
-    layers = [m for m in net.modules() if isinstance(m, torch.nn.Linear)]
     differences = {"output": float(np.abs(nogil.y - y.detach().numpy()).max()),
-                   "input_grad": float(np.abs(nogil.grad_x - x.grad.numpy()).max()),
-                   "weight_grads": max(float(np.abs(a - layer.weight.grad.numpy()).max())
-                                       for a, layer in zip(weight_grads, layers, strict=True))}
+                   "input_grad": float(np.abs(nogil.grad_x.sum(0) - x.grad.numpy()).max()),
+                   "weight_grads": max(float(np.abs(a - b).max()) for mine, theirs in
+                                       zip(grads, weight_grads(net, args.members), strict=True)
+                                       for a, b in zip(mine, theirs, strict=True))}
     scale = max(float(y.detach().abs().max()), float(x.grad.abs().max()))
     if max(differences.values()) > 1e-5 * scale:
         sys.exit(f"the Numba blocks disagree with the package's: largest differences {differences}")
     ways = {"package (Python loops)": package_step,
             "Numba nogil": lambda: nogil.step(x.detach().numpy(), g.numpy())}
+    if args.members > 1 and not row_threads.row_blocks_apply(x, list(net.parameters())):
+        sys.exit("the package's ensemble would not run in row blocks here")
     times: dict[str, list[float]] = {name: [] for name in ways}
     for r in range(args.rounds):
         for name in (list(ways) if r % 2 == 0 else list(ways)[::-1]):
@@ -195,6 +223,7 @@ def main() -> None:
     stamp = datetime.datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
     report = {"command": "python benchmarks/nogil_blocks.py " + shlex.join(sys.argv[1:]), "date": stamp,
               "cpu": cpu_model(), "cpu_count": os.cpu_count(), "rows": ROWS, "inputs": INPUTS, "hidden": HIDDEN,
+              "members": args.members,
               "ms_per_step": times, "largest_differences": differences, "numba": numba.__version__,
               "package_versions": package_versions()}
     args.output_dir.mkdir(parents=True, exist_ok=True)

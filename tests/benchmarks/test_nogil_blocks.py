@@ -11,11 +11,12 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def test_the_numba_blocks_match_the_package_s_and_the_benchmark_writes_its_report(tmp_path):
+@pytest.mark.parametrize("members", [1, 2])
+def test_the_numba_blocks_match_the_package_s_and_the_benchmark_writes_its_report(tmp_path, members):
     pytest.importorskip("numba")
     done = subprocess.run(
         [sys.executable, str(ROOT / "benchmarks" / "nogil_blocks.py"), "--rounds", "2", "--seconds", "0.05",
-         "--output-dir", str(tmp_path)],
+         "--members", str(members), "--output-dir", str(tmp_path)],
         capture_output=True, text=True, timeout=300,
     )
     assert done.returncode == 0, done.stderr[-2000:]
@@ -23,5 +24,5 @@ def test_the_numba_blocks_match_the_package_s_and_the_benchmark_writes_its_repor
     (result,) = tmp_path.glob("nogil-blocks-*.json")
     report = json.loads(result.read_text())
     assert report["command"].startswith("python benchmarks/nogil_blocks.py --rounds 2 ")
-    assert all(len(v) == 2 for v in report["ms_per_step"].values())
+    assert report["members"] == members and all(len(v) == 2 for v in report["ms_per_step"].values())
     assert max(report["largest_differences"].values()) < 1e-4  # the script itself refuses larger ones
