@@ -249,8 +249,8 @@ class _Float32:
         return a
 
     @staticmethod
-    def rounded(a: np.ndarray) -> np.ndarray:
-        """``a`` as a product's operand."""
+    def rounded(a: Array) -> Array:
+        """``a`` (a tensor or its numpy view) as a product's operand."""
         return a
 
     @staticmethod
@@ -351,16 +351,16 @@ class _BFloat16(_Float32):
 
     @staticmethod
     def matmul(a: torch.Tensor, b: torch.Tensor, out: torch.Tensor | None = None) -> torch.Tensor:
-        product = torch.mm(a.to(torch.bfloat16), b.to(torch.bfloat16))  # bfloat16, as oneDNN returns it
+        product = torch.mm(a, b)  # of bfloat16 operands, in bfloat16 as oneDNN returns it
         return product if out is None else out.copy_(product)
 
     @staticmethod
     def multiply(a: torch.Tensor, b: torch.Tensor, out: torch.Tensor | None = None) -> torch.Tensor:
-        return torch.mul(a, b) if out is None else torch.mul(a, b, out=out)
+        return torch.mul(a, b, out=out)
 
     @staticmethod
     def affine(inp: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor, out: torch.Tensor) -> None:
-        torch.addmm(bias, inp.to(torch.bfloat16), weight, out=out)
+        torch.addmm(bias, inp, weight, out=out)
 
     @staticmethod
     def relu_(h: torch.Tensor) -> None:
@@ -416,7 +416,8 @@ class _RowBlocksMLP(torch.autograd.Function):
         outputs = [*(hidden(*shape, dtype=ar.activations) for shape in shapes[:-1]),
                    _empty(*shapes[-1], dtype=ar.activations)]
         out_arrays = [_members(ar.array(o), stacked) for o in outputs]
-        x_array, last = ar.array(x), len(weights) - 1
+        x_operand = ar.rounded(x.detach())  # rounded once, for the first layer's products both ways
+        x_array, last = ar.array(x_operand), len(weights) - 1
 
         def block(rows: slice) -> None:
             for part in _parts(rows):  # every layer on PART_ROWS rows, while they are in cache
@@ -431,7 +432,7 @@ class _RowBlocksMLP(torch.autograd.Function):
         with ar.scope():
             _POOL.run([lambda rows=rows: block(rows) for rows in _blocks(x.shape[0], threads)])
         ctx.threads, ctx.stacked, ctx.arithmetic = threads, stacked, ar
-        ctx.save_for_backward(x, *outputs[:-1], *params[0::2])
+        ctx.save_for_backward(x_operand, *outputs[:-1], *params[0::2])
         return ar.result(outputs[-1])
 
     @staticmethod
@@ -459,12 +460,11 @@ class _RowBlocksMLP(torch.autograd.Function):
                         if want_params:  # in the weight's own layout: a stack's [in, out], nn.Linear's [out, in]
                             grad_biases[i][j, k] += ar.column_sums(g)
                         g_operand = ar.rounded(g)  # bfloat16 products: g rounded once for both of them
-                        if want_params:
-                            inp_operand = ar.rounded(inp)
+                        if want_params:  # ``inp``, the saved input or activation, is an operand already
                             if stacked:
-                                grad_weights[i][j, k] += ar.matmul(inp_operand.T, g_operand, out=products[i])
+                                grad_weights[i][j, k] += ar.matmul(inp.T, g_operand, out=products[i])
                             else:
-                                grad_weights[i][j] += ar.matmul(g_operand.T, inp_operand, out=products[i])
+                                grad_weights[i][j] += ar.matmul(g_operand.T, inp, out=products[i])
                         if i > 0:  # the ReLU's backward: its output is this layer's input
                             g = ar.relu_backward(_times_weight(ar, g_operand, weights[i][k]), inp)
                         elif grad_x is not None:
