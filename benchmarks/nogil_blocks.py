@@ -3,13 +3,20 @@
 The package's row blocks (``srtd_torchrl/modules/row_threads.py``) are Python loops over numpy: each
 thread takes its rows through every layer, and each of its calls takes the GIL back after its kernel.
 This benchmark runs one critic-shaped MLP (the fused TD3+BC critic's member: 53 inputs, three ReLU
-layers of 256, one output) at the paper's batch of 1280 rows two ways on the same two threads of the
-package's pool: through :func:`~srtd_torchrl.modules.row_threads.mlp_over_row_blocks` and its backward
-(in a :func:`~srtd_torchrl.modules.row_threads.row_block_step`, as training runs it), and as Numba
-functions compiled with ``nogil=True`` that run each block's whole forward or backward without the GIL
-(``np.dot`` on SciPy's OpenBLAS, the bias, ReLU and masks in fused loops). It first checks that both
-give the same output, input gradient and weight gradients, then times them in alternate blocks and
-prints a table and writes ``benchmarks/results/nogil-blocks-<date>.json``.
+layers of 256, one output) at the paper's batch of 1280 rows three ways on the same two threads of the
+package's pool:
+
+* the package's :func:`~srtd_torchrl.modules.row_threads.mlp_over_row_blocks` and its backward (in a
+  :func:`~srtd_torchrl.modules.row_threads.row_block_step`, as training runs it), an autograd
+  ``Function`` that makes its buffers on every call;
+* the same arithmetic as numpy calls in Python loops, on buffers made once;
+* Numba functions compiled with ``nogil=True`` that run each block's whole forward or backward without
+  the GIL (``np.dot`` on SciPy's OpenBLAS, the bias, ReLU and masks in fused loops), on the same buffers.
+
+The second against the third is what the GIL costs; the first against the second is the ``Function`` and
+its buffers. It first checks that each gives the package's output, input gradient and weight gradients,
+then times them in rounds (each way first in turn), prints a table and writes
+``benchmarks/results/nogil-blocks-<date>.json``.
 
 Numba is not one of the package's dependencies: ``pip install numba`` first.
 
@@ -24,6 +31,7 @@ import srtd_torchrl  # noqa: F401  (first: the package's OpenMP wait policy, as 
 # isort: split
 import argparse
 import datetime
+import functools
 import json
 import os
 import shlex
@@ -47,6 +55,9 @@ try:
 except ImportError:  # pragma: no cover - the benchmark's one optional dependency
     sys.exit("nogil_blocks.py needs numba: pip install numba")
 
+PACKAGE = "the package's blocks (autograd Function, its own buffers)"
+PYTHON_LOOPS = "numpy calls in Python loops, buffers made once"
+NUMBA = "Numba nogil, buffers made once"
 INPUTS, HIDDEN, ROWS = 53, 256, 1280  # the TD3+BC critic's input (obs 39 + one-hot 10 + action 4), the paper's batch
 
 
@@ -104,12 +115,42 @@ def _backward(g, x, h0, h1, h2, w0, w1, w2, w3, gw0, gb0, gw1, gb1, gw2, gb2, gw
     np.dot(s0, w0, grad_x)
 
 
-class NogilBlocks:
-    """``members`` MLPs of 4 layers in two row blocks on the package's pool; each block's forward and backward
-    one Numba call per member. ``weights[k]`` and ``biases[k]`` are member ``k``'s in ``nn.Linear``'s layout
-    (``[out, in]``, ``[out]``)."""
+def _forward_numpy(x, w0t, b0, w1t, b1, w2t, b2, w3t, b3, h0, h1, h2, y) -> None:
+    """:func:`_forward` as the package's blocks compute it: numpy calls in a Python loop, each taking the GIL back."""
+    for inp, weight_t, bias, out in ((x, w0t, b0, h0), (h0, w1t, b1, h1), (h1, w2t, b2, h2)):
+        np.matmul(inp, weight_t, out=out)
+        out += bias
+        np.maximum(out, row_threads._zeros(*out.shape), out=out)
+    np.matmul(h2, w3t, out=y)
+    y += b3
 
-    def __init__(self, weights: list[list[np.ndarray]], biases: list[list[np.ndarray]], rows: int) -> None:
+
+def _backward_numpy(g, x, h0, h1, h2, w0, w1, w2, w3, gw0, gb0, gw1, gb1, gw2, gb2, gw3, gb3, grad_x, s0, s1, s2
+                    ) -> None:
+    """:func:`_backward` as the package's blocks compute it (numpy calls in a Python loop)."""
+    gb3 += g.sum(0)
+    np.matmul(g.T, h2, out=gw3)
+    np.multiply(g, w3, out=s2)
+    s2 *= h2 > 0.0
+    for below_g, inp, weight, grad_weight, grad_bias, below in ((s2, h1, w2, gw2, gb2, s1), (s1, h0, w1, gw1, gb1, s0)):
+        grad_bias += below_g.sum(0)
+        np.matmul(below_g.T, inp, out=grad_weight)
+        np.matmul(below_g, weight, out=below)
+        below *= inp > 0.0
+    gb0 += s0.sum(0)
+    np.matmul(s0.T, x, out=gw0)
+    np.matmul(s0, w0, out=grad_x)
+
+
+class NogilBlocks:
+    """``members`` MLPs of 4 layers in two row blocks on the package's pool, on buffers made once; each block's
+    forward and backward one call per member of ``kernels`` (Numba's ``nogil`` functions, or the same
+    arithmetic as numpy calls in Python loops). ``weights[k]`` and ``biases[k]`` are member ``k``'s in
+    ``nn.Linear``'s layout (``[out, in]``, ``[out]``)."""
+
+    def __init__(self, weights: list[list[np.ndarray]], biases: list[list[np.ndarray]], rows: int,
+                 kernels: tuple = (_forward, _backward)) -> None:
+        self.forward_kernel, self.backward_kernel = kernels
         self.weights, self.biases, members = weights, biases, len(weights)
         self.blocks = [slice(0, rows // 2), slice(rows // 2, rows)]
         self.hidden = [[np.empty((rows, HIDDEN), np.float32) for _ in range(3)] for _ in range(members)]
@@ -126,7 +167,7 @@ class NogilBlocks:
         weight gradients (``[out, in]``) for the gradient ``g`` (``[members, rows, 1]``) of the outputs."""
         def forward(rows: slice) -> None:
             for k, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
-                _forward(x[rows], w[0].T, b[0], w[1].T, b[1], w[2].T, b[2], w[3].T, b[3],
+                self.forward_kernel(x[rows], w[0].T, b[0], w[1].T, b[1], w[2].T, b[2], w[3].T, b[3],
                          *(h[rows] for h in self.hidden[k]), self.y[k, rows])
 
         def backward(j: int, rows: slice) -> None:
@@ -134,8 +175,8 @@ class NogilBlocks:
                 for grad in self.grad_biases[j][k]:
                     grad[:] = 0.0
                 pairs = [t for pair in zip(self.grad_weights[j][k], self.grad_biases[j][k], strict=True) for t in pair]
-                _backward(g[k, rows], x[rows], *(h[rows] for h in self.hidden[k]), *w, *pairs, self.grad_x[k, rows],
-                          *(s[rows] for s in self.scratch[k]))
+                self.backward_kernel(g[k, rows], x[rows], *(h[rows] for h in self.hidden[k]), *w, *pairs,
+                                     self.grad_x[k, rows], *(s[rows] for s in self.scratch[k]))
 
         row_threads._POOL.run([lambda rows=rows: forward(rows) for rows in self.blocks])
         row_threads._POOL.run([lambda j=j, rows=rows: backward(j, rows) for j, rows in enumerate(self.blocks)])
@@ -164,6 +205,24 @@ def weight_grads(net: torch.nn.Module, members: int) -> list[list[np.ndarray]]:
     return [[w.grad.numpy()[k].T for w in net.weights] for k in range(members)]
 
 
+def largest_differences(blocks: NogilBlocks, net: torch.nn.Module, members: int, x: torch.Tensor, y: torch.Tensor,
+                        g: torch.Tensor) -> dict[str, float]:
+    """The largest differences between ``blocks``' output and gradients and the package's (``y``, the gradients
+    on ``x`` and ``net``); exits where one exceeds float32 rounding."""
+    grads = blocks.step(x.detach().numpy(), g.numpy())  # Numba's first call compiles, and loads SciPy's OpenBLAS
+    threadpool_limits(1, user_api="blas")  # SciPy's OpenBLAS too: one thread per block, as the package's
+    differences = {"output": float(np.abs(blocks.y - y.detach().numpy()).max()),
+                   "input_grad": float(np.abs(blocks.grad_x.sum(0) - x.grad.numpy()).max()),
+                   "weight_grads": max(float(np.abs(a - b).max()) for mine, theirs in
+                                       zip(grads, weight_grads(net, members), strict=True)
+                                       for a, b in zip(mine, theirs, strict=True))}
+    scale = max(float(y.detach().abs().max()), float(x.grad.abs().max()))
+    if max(differences.values()) > 1e-5 * scale:
+        sys.exit(f"{blocks.forward_kernel.__name__} disagrees with the package's blocks: largest differences "
+                 f"{differences}")
+    return differences
+
+
 def ms_per_step(step, seconds: float) -> float:
     n, start = 0, time.perf_counter()
     while time.perf_counter() - start < seconds:
@@ -184,7 +243,8 @@ def main() -> None:
     net, weights, biases = package_network(args.members)
     x = torch.randn(ROWS, INPUTS, requires_grad=True)
     g = torch.randn(args.members, ROWS, 1)
-    nogil = NogilBlocks(weights, biases, ROWS)
+    raw = {PYTHON_LOOPS: NogilBlocks(weights, biases, ROWS, kernels=(_forward_numpy, _backward_numpy)),
+           NUMBA: NogilBlocks(weights, biases, ROWS)}
 
     def package_step() -> torch.Tensor:
         net.zero_grad(set_to_none=True)
@@ -194,28 +254,21 @@ def main() -> None:
             y.backward(g)
         return y
 
-    y = package_step()
-    grads = nogil.step(x.detach().numpy(), g.numpy())  # compiles, and loads SciPy's OpenBLAS
-    threadpool_limits(1, user_api="blas")  # SciPy's OpenBLAS too: one thread per block, as the package's
-    differences = {"output": float(np.abs(nogil.y - y.detach().numpy()).max()),
-                   "input_grad": float(np.abs(nogil.grad_x.sum(0) - x.grad.numpy()).max()),
-                   "weight_grads": max(float(np.abs(a - b).max()) for mine, theirs in
-                                       zip(grads, weight_grads(net, args.members), strict=True)
-                                       for a, b in zip(mine, theirs, strict=True))}
-    scale = max(float(y.detach().abs().max()), float(x.grad.abs().max()))
-    if max(differences.values()) > 1e-5 * scale:
-        sys.exit(f"the Numba blocks disagree with the package's: largest differences {differences}")
-    ways = {"package (Python loops)": package_step,
-            "Numba nogil": lambda: nogil.step(x.detach().numpy(), g.numpy())}
     if args.members > 1 and not row_threads.row_blocks_apply(x, list(net.parameters())):
         sys.exit("the package's ensemble would not run in row blocks here")
+    y = package_step()
+    differences = {name: largest_differences(blocks, net, args.members, x, y, g) for name, blocks in raw.items()}
+    ways = {PACKAGE: package_step, **{name: functools.partial(blocks.step, x.detach().numpy(), g.numpy())
+                                      for name, blocks in raw.items()}}
     times: dict[str, list[float]] = {name: [] for name in ways}
     for r in range(args.rounds):
-        for name in (list(ways) if r % 2 == 0 else list(ways)[::-1]):
+        order = list(ways)[r % len(ways):] + list(ways)[:r % len(ways)]  # each way first in turn
+        for name in order:
             times[name].append(ms_per_step(ways[name], args.seconds))
         print(f"round {r + 1}/{args.rounds}: " + ", ".join(f"{k} {v[-1]:.2f} ms" for k, v in times.items()), flush=True)
-    base = times["package (Python loops)"]
-    print("\n| way | ms per forward and backward, median | range | speed-up (median of rounds) |\n|---|---|---|---|")
+    base = times[PACKAGE]
+    print("\n| way | ms per forward and backward, median | range | speed-up over the package (median of rounds) |"
+          "\n|---|---|---|---|")
     for name, values in times.items():
         ratios = [b / v for b, v in zip(base, values, strict=True)]
         print(f"| {name} | {statistics.median(values):.2f} | {min(values):.2f}-{max(values):.2f} | "

@@ -20,9 +20,10 @@ def test_the_numba_blocks_match_the_package_s_and_the_benchmark_writes_its_repor
         capture_output=True, text=True, timeout=300,
     )
     assert done.returncode == 0, done.stderr[-2000:]
-    assert "| Numba nogil |" in done.stdout
+    assert "| Numba nogil, buffers made once |" in done.stdout and "| numpy calls in Python loops" in done.stdout
     (result,) = tmp_path.glob("nogil-blocks-*.json")
     report = json.loads(result.read_text())
     assert report["command"].startswith("python benchmarks/nogil_blocks.py --rounds 2 ")
     assert report["members"] == members and all(len(v) == 2 for v in report["ms_per_step"].values())
-    assert max(report["largest_differences"].values()) < 1e-4  # the script itself refuses larger ones
+    assert len(report["ms_per_step"]) == 3
+    assert max(d for way in report["largest_differences"].values() for d in way.values()) < 1e-4  # refused beyond
