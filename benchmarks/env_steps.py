@@ -1,5 +1,8 @@
 """Env steps/s of every MT10 and drone task, the wall time of one MT10 evaluation, and two start-up costs.
 
+It also times MT10's evaluation of a paper-sized actor (TD3+BC's 3x256 MLP, untrained) on one PyTorch
+thread and on all of this process's, in alternate rounds (the evaluator's ``threads``, default 1).
+
 The start-up costs are the ones the package removes:
 
 * getting MT10's configurations (``srtd_torchrl.envs.metaworld_configurations``): the seconds to
@@ -13,7 +16,7 @@ Random actions, one env at a time, after a warm-up episode. Prints a table and w
 ``benchmarks/results/env_steps-<date>.json``.
 
     python benchmarks/env_steps.py                 # 1000 steps per task, a 10-episode MT10 evaluation
-    python benchmarks/env_steps.py --steps 200 --eval-episodes 1
+    python benchmarks/env_steps.py --steps 200 --eval-episodes 1 --thread-rounds 2
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ import datetime
 import json
 import os
 import platform
+import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -41,9 +45,29 @@ from srtd_torchrl.envs import get_suite
 from srtd_torchrl.envs.metaworld_configurations import CACHE_VARIABLE, task_configurations
 from srtd_torchrl.envs.metaworld_models import compiled_model, new_metaworld_env
 from srtd_torchrl.evaluation import SuiteEvaluator
+from srtd_torchrl.modules import make_deterministic_actor
 from srtd_torchrl.versions import package_versions
 
 RESULTS = Path(__file__).resolve().parent / "results"
+
+
+def evaluation_seconds_by_threads(episodes: int, rounds: int) -> dict[int, list[float]]:
+    """Seconds of MT10's evaluation of an untrained TD3+BC actor (3x256) per round, by the evaluator's PyTorch
+    threads: one, and this process's count; each first in turn, after a warm-up evaluation."""
+    actor = make_deterministic_actor(observation_dim=39, context_dim=10, action_dim=4)
+    evaluator = SuiteEvaluator("mt10", episodes_per_task=episodes)
+    context = OneHotConditioning(num_tasks=10).online()
+    counts = sorted({1, torch.get_num_threads()})
+    evaluator.evaluate(actor, context)
+    seconds: dict[int, list[float]] = {n: [] for n in counts}
+    for r in range(rounds):
+        for n in counts if r % 2 == 0 else counts[::-1]:
+            evaluator.threads = n
+            start = time.perf_counter()
+            evaluator.evaluate(actor, context)
+            seconds[n].append(time.perf_counter() - start)
+    evaluator.close()
+    return seconds
 
 
 def steps_per_second(env, steps: int, seed: int = 0) -> float:
@@ -94,6 +118,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=1000)
     parser.add_argument("--eval-episodes", type=int, default=10, help="episodes per task of the timed MT10 evaluation")
+    parser.add_argument("--thread-rounds", type=int, default=6,
+                        help="alternate rounds of the actor's evaluation on one thread and on all")
     parser.add_argument("--output-dir", type=Path, default=RESULTS)
     args = parser.parse_args()
     rows = []
@@ -110,12 +136,18 @@ def main() -> None:
     start = time.perf_counter()
     evaluator.evaluate(zero, OneHotConditioning(num_tasks=10).online())
     eval_seconds = time.perf_counter() - start
+    by_threads = evaluation_seconds_by_threads(args.eval_episodes, args.thread_rounds)
     configurations = configuration_seconds("mt10")
     construction = construction_seconds("mt10")
     print("\n| suite | task | env steps/s |\n|---|---|---|")
     for row in rows:
         print(f"| {row['suite']} | {row['task']} | {row['steps_per_s']:.0f} |")
     print(f"\nMT10 evaluation, {args.eval_episodes} episodes x 10 tasks x 200 steps: {eval_seconds:.1f} s")
+    print(f"\n| the actor's MT10 evaluation, {args.eval_episodes} episodes per task | seconds, median | range |"
+          "\n|---|---|---|")
+    for n, values in by_threads.items():
+        print(f"| {n} PyTorch thread{'s' if n > 1 else ''} | {statistics.median(values):.2f} | "
+              f"{min(values):.2f}-{max(values):.2f} |")
     print(f"MT10's configurations: drawn {configurations['drawn_s']:.2f} s, read from the kept files "
           f"{configurations['read_s']:.3f} s ({configurations['drawn_s'] / configurations['read_s']:.0f}x)")
     print(f"MT10's envs, one per task: Meta-World's way {construction['metaworld_s']:.2f} s, on copies of compiled "
@@ -126,6 +158,7 @@ def main() -> None:
     out = args.output_dir / f"env_steps-{stamp}.json"
     tmp = out.with_name(f".{out.name}.tmp")
     tmp.write_text(json.dumps({"rows": rows, "mt10_eval_seconds": eval_seconds,
+                               "mt10_actor_eval_seconds_by_threads": by_threads,
                                "mt10_configuration_seconds": configurations, "mt10_construction_seconds": construction,
                                "eval_episodes": args.eval_episodes,
                                "steps": args.steps, "cpu_count": os.cpu_count(), "machine": platform.machine(),

@@ -20,6 +20,7 @@ from srtd_torchrl.threads import (
     jobs_at_once,
     resolve_threads,
     set_threads,
+    torch_threads,
     usable_cores,
     wait_passively,
 )
@@ -149,6 +150,14 @@ def test_a_bad_thread_count_names_file_and_key(bad):
 
 def test_set_threads_sets_pytorch_s_pool(restore_threads):
     assert set_threads(1) == 1 == torch.get_num_threads()
+
+
+def test_torch_threads_sets_the_count_inside_and_restores_it_after_an_error(restore_threads):
+    torch.set_num_threads(2)
+    with pytest.raises(RuntimeError, match="inside"), torch_threads(1):
+        assert torch.get_num_threads() == 1
+        raise RuntimeError("inside")
+    assert torch.get_num_threads() == 2
 
 
 def plain_cli_calls(root: str) -> dict:

@@ -36,6 +36,7 @@ from srtd_torchrl.device import module_device
 from srtd_torchrl.envs.metaworld_env import NUM_CONFIGURATIONS
 from srtd_torchrl.envs.suites import Suite, get_suite
 from srtd_torchrl.modules import TASK_CONTEXT
+from srtd_torchrl.threads import torch_threads
 
 PROGRESS_DELAY_S = 5.0  # a bar shows only once building the envs or evaluating has taken this long
 
@@ -100,10 +101,15 @@ class SuiteEvaluator:
         seed: seed of the envs' own randomness.
         progress: show a bar (episodes, rate, ETA) when building the envs or evaluating takes longer
             than a few seconds, as an MT50 evaluator or a paper-scale evaluation does.
+        threads: PyTorch's threads while it evaluates (default 1). A step's policy call has a row per task,
+            too few to share out, and on several OpenMP threads that sleep between ops each op may wake
+            one: MT10's evaluation of a 3x256 actor ran 1.13x faster on one thread than on two (median of 8
+            alternate rounds, ``benchmarks/env_steps.py``) on the 2-core Zen 4 VM of ``benchmarks/README.md``.
     """
 
     def __init__(self, suite: str | Suite, *, tasks: Sequence[str] | None = None, episodes_per_task: int = 50,
-                 env_kwargs: dict[str, Any] | None = None, seed: int = 0, progress: bool = False) -> None:
+                 env_kwargs: dict[str, Any] | None = None, seed: int = 0, progress: bool = False,
+                 threads: int = 1) -> None:
         self.suite = get_suite(suite) if isinstance(suite, str) else suite
         self.tasks = list(self.suite.tasks if tasks is None else tasks)
         self.episodes_per_task = episodes_per_task
@@ -112,6 +118,7 @@ class SuiteEvaluator:
                      for task in self._bar(self.tasks, f"{self.suite.name} envs", "env")]
         self.task_ids = torch.tensor([self.suite.task_id(t) for t in self.tasks])
         self.seed = seed
+        self.threads = threads
 
     @torch.no_grad()
     def evaluate(self, policy: TensorDictModuleBase, context: TaskContext) -> EvaluationResult:
@@ -125,7 +132,7 @@ class SuiteEvaluator:
         last = np.zeros(n)
         anywhere = np.zeros(n)
         returns = np.zeros(n)
-        with set_exploration_type(ExplorationType.DETERMINISTIC):
+        with set_exploration_type(ExplorationType.DETERMINISTIC), torch_threads(self.threads):
             for episode in self._bar(range(self.episodes_per_task), f"eval {self.suite.name}", "episode"):
                 options = {"config_index": episode % NUM_CONFIGURATIONS}
                 obs = torch.as_tensor(np.stack([env.reset(seed=self.seed + episode, options=options)[0]

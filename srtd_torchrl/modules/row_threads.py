@@ -67,7 +67,7 @@ from torch import nn
 from torch.autograd.function import once_differentiable
 
 from srtd_torchrl.modules.workspace import Workspace
-from srtd_torchrl.threads import idle_threads_spin
+from srtd_torchrl.threads import idle_threads_spin, torch_threads
 
 T, R = TypeVar("T"), TypeVar("R")
 Array = np.ndarray | torch.Tensor  # what the blocks compute on: numpy views (float32) or tensors (bfloat16)
@@ -375,18 +375,10 @@ class _BFloat16(_Float32):
         return g.sum(0, dtype=torch.float32)
 
     @staticmethod
-    @contextlib.contextmanager
-    def scope() -> Iterator[None]:
+    def scope() -> contextlib.AbstractContextManager:
         """PyTorch on one thread while the blocks run (inside :func:`row_block_step` it already is): each
         block's products are PyTorch ops, and a helper's OpenMP thread count is fixed by its first op."""
-        threads = torch.get_num_threads()
-        if threads > 1:
-            torch.set_num_threads(1)
-        try:
-            yield
-        finally:
-            if threads > 1:
-                torch.set_num_threads(threads)
+        return torch_threads(1)
 
 
 _ARITHMETIC = {torch.float32: _Float32, torch.bfloat16: _BFloat16}

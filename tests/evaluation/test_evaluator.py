@@ -78,3 +78,24 @@ def test_progress_shows_a_bar_once_building_or_evaluating_takes_long(monkeypatch
     shown = build_and_evaluate(True)
     assert "mt10 envs" in shown and "2/2" in shown and "eval mt10" in shown and "episode" in shown
     assert build_and_evaluate(False) == ""
+
+
+def test_the_policy_runs_on_the_evaluator_s_threads_and_the_count_comes_back():
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        counts = []
+
+        def record(obs, ctx):
+            counts.append(torch.get_num_threads())
+            return torch.zeros(obs.shape[0], 4)
+
+        policy = TensorDictModule(record, ["observation", "task_context"], ["action"])
+        for threads in (1, 2):
+            evaluator = SuiteEvaluator("mt10", tasks=TASKS, episodes_per_task=1, env_kwargs={"max_episode_steps": 2},
+                                       threads=threads)
+            evaluator.evaluate(policy, OneHotConditioning(num_tasks=10).online())
+            assert set(counts) == {threads} and torch.get_num_threads() == 2
+            counts.clear()
+    finally:
+        torch.set_num_threads(before)
