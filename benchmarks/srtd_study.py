@@ -70,6 +70,13 @@ CELLS: dict[str, list[str]] = {
     "srtd_e30+one_hot_z": ["method=srtd", "scale.embedding.epochs=30", "method.conditioning=one_hot_embedding", NONE],
     "srtd_e30+task_mean_z": ["method=srtd", "scale.embedding.epochs=30", "method.conditioning=task_mean_embedding",
                              NONE],
+    # suspect 4 again, with the normalization every method now has by default
+    "srtd_e30+norm_global+one_hot_z": ["method=srtd", "scale.embedding.epochs=30",
+                                       "method.conditioning=one_hot_embedding",
+                                       "scale.train.normalize_observations=global"],
+    "srtd_e30+norm_global+task_mean_z": ["method=srtd", "scale.embedding.epochs=30",
+                                         "method.conditioning=task_mean_embedding",
+                                         "scale.train.normalize_observations=global"],
 }
 
 
