@@ -51,11 +51,10 @@ from srtd_torchrl.versions import package_versions
 RESULTS = Path(__file__).resolve().parent / "results"
 
 
-def evaluation_seconds_by_threads(episodes: int, rounds: int) -> dict[int, list[float]]:
-    """Seconds of MT10's evaluation of an untrained TD3+BC actor (3x256) per round, by the evaluator's PyTorch
-    threads: one, and this process's count; each first in turn, after a warm-up evaluation."""
+def evaluation_seconds_by_threads(evaluator: SuiteEvaluator, rounds: int) -> dict[int, list[float]]:
+    """Seconds of ``evaluator``'s evaluation (MT10's) of an untrained TD3+BC actor (3x256) per round, by its
+    PyTorch threads: one, and this process's count; each first in turn, after a warm-up evaluation."""
     actor = make_deterministic_actor(observation_dim=39, context_dim=10, action_dim=4)
-    evaluator = SuiteEvaluator("mt10", episodes_per_task=episodes)
     context = OneHotConditioning(num_tasks=10).online()
     counts = sorted({1, torch.get_num_threads()})
     evaluator.evaluate(actor, context)
@@ -66,7 +65,6 @@ def evaluation_seconds_by_threads(episodes: int, rounds: int) -> dict[int, list[
             start = time.perf_counter()
             evaluator.evaluate(actor, context)
             seconds[n].append(time.perf_counter() - start)
-    evaluator.close()
     return seconds
 
 
@@ -136,7 +134,7 @@ def main() -> None:
     start = time.perf_counter()
     evaluator.evaluate(zero, OneHotConditioning(num_tasks=10).online())
     eval_seconds = time.perf_counter() - start
-    by_threads = evaluation_seconds_by_threads(args.eval_episodes, args.thread_rounds)
+    by_threads = evaluation_seconds_by_threads(evaluator, args.thread_rounds)  # the same envs
     configurations = configuration_seconds("mt10")
     construction = construction_seconds("mt10")
     print("\n| suite | task | env steps/s |\n|---|---|---|")
