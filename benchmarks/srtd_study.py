@@ -77,6 +77,10 @@ CELLS: dict[str, list[str]] = {
     "srtd_e30+norm_global+task_mean_z": ["method=srtd", "scale.embedding.epochs=30",
                                          "method.conditioning=task_mean_embedding",
                                          "scale.train.normalize_observations=global"],
+    # the lead suspect 4 gave: z's task identity kept and its per-step part averaged away, with no task id
+    "srtd_e30+norm_global+episode_mean_z": ["method=srtd", "scale.embedding.epochs=30",
+                                            "method.conditioning=episode_mean_embedding",
+                                            "scale.train.normalize_observations=global"],
 }
 
 

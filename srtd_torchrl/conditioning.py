@@ -11,9 +11,13 @@ produces the same vector online. ``conf/method/<name>.yaml``'s ``conditioning`` 
 - ``one_hot_embedding``: the one-hot id followed by ``z`` (an ablation: what ``z`` adds to a
   perfect task id);
 - ``task_mean_embedding``: each task's mean training ``z``, a constant code per task, the same
-  in training and evaluation (an ablation: ``z``'s task identity without its variation).
+  in training and evaluation (an ablation: ``z``'s task identity without its variation);
+- ``episode_mean_embedding``: the mean of ``z`` over the episode so far, ``z_0 .. z_t``
+  (:class:`EpisodeMeanConditioning`): a label-free way to keep ``z``'s task identity and
+  average away its step-to-step part.
 
-The last three need the method's embedding stage.
+The last four need the method's embedding stage. ``embedding`` and ``episode_mean_embedding``
+need no task id, so only they can meet unseen tasks (zero-shot).
 
 Example:
     >>> import torch
@@ -32,10 +36,12 @@ from typing import Protocol
 import torch
 from tensordict import TensorDictBase
 
+from srtd_torchrl.data.samplers import transition_episode_bounds
 from srtd_torchrl.modules import TASK_CONTEXT
 
-CONDITIONINGS = ("one_hot", "embedding", "one_hot_embedding", "task_mean_embedding")
+CONDITIONINGS = ("one_hot", "embedding", "one_hot_embedding", "task_mean_embedding", "episode_mean_embedding")
 EMBEDDING_CONDITIONINGS = CONDITIONINGS[1:]  # the ones built from the embedding stage's z
+LABEL_FREE_CONDITIONINGS = ("embedding", "episode_mean_embedding")  # no task id: these can meet unseen tasks
 
 
 class TaskContext(Protocol):
@@ -115,6 +121,34 @@ class ConcatConditioning(Conditioning):
         return _ConcatContext([part.online() for part in self.parts])
 
 
+class EpisodeMeanConditioning(Conditioning):
+    """``task_context`` at ``t`` = the mean of ``inner``'s context over the episode's steps ``0 .. t``.
+
+    Causal and label-free: the evaluator keeps a running sum per env. Episodes must be contiguous
+    and in time order, as the embedding's windows already need. Sums are taken in float64, so the
+    data's prefix sums and the evaluator's running sums agree to float32's last bit or so.
+
+    Args:
+        inner: the per-step conditioning averaged (SRTD's :class:`~srtd_torchrl.embedding.EmbeddingConditioning`).
+    """
+
+    def __init__(self, inner: Conditioning) -> None:
+        self.inner = inner
+        self.dim = inner.dim
+
+    def contexts(self, data: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
+        current, following = (part.to(torch.float64) for part in self.inner.contexts(data))
+        start, _ = transition_episode_bounds(data)
+        prefix = torch.cat([current.new_zeros(1, self.dim), current.cumsum(0)])
+        position = torch.arange(len(start))
+        total = prefix[position + 1] - prefix[start]  # z_start .. z_t
+        steps = (position - start + 1).unsqueeze(1).to(torch.float64)
+        return (total / steps).to(torch.float32), ((total + following) / (steps + 1)).to(torch.float32)
+
+    def online(self) -> TaskContext:
+        return _EpisodeMeanContext(self.inner.online())
+
+
 def task_means(conditioning: Conditioning, data: TensorDictBase, *, num_tasks: int) -> torch.Tensor:
     """``[num_tasks, dim]``: the mean of ``conditioning``'s context over each task's transitions in ``data``."""
     current, _ = conditioning.contexts(data)
@@ -142,6 +176,8 @@ def make_conditioning(name: str, *, num_tasks: int, embedding: Conditioning | No
         return embedding
     if name == "one_hot_embedding":
         return ConcatConditioning(OneHotConditioning(num_tasks=num_tasks), embedding)
+    if name == "episode_mean_embedding":
+        return EpisodeMeanConditioning(embedding)
     return TaskCodeConditioning(task_means(embedding, data, num_tasks=num_tasks))
 
 
@@ -174,3 +210,19 @@ class _ConcatContext:
     def observe(self, action: torch.Tensor, reward: torch.Tensor, next_observation: torch.Tensor) -> None:
         for part in self.parts:
             part.observe(action, reward, next_observation)
+
+
+class _EpisodeMeanContext:
+    def __init__(self, inner: TaskContext) -> None:
+        self.inner = inner
+
+    def reset(self, task_ids: torch.Tensor, observation: torch.Tensor) -> None:
+        self.inner.reset(task_ids, observation)
+        self.total, self.steps = self.inner.current().to(torch.float64), 1
+
+    def current(self) -> torch.Tensor:
+        return (self.total / self.steps).to(torch.float32)
+
+    def observe(self, action: torch.Tensor, reward: torch.Tensor, next_observation: torch.Tensor) -> None:
+        self.inner.observe(action, reward, next_observation)
+        self.total, self.steps = self.total + self.inner.current().to(torch.float64), self.steps + 1

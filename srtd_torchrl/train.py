@@ -28,7 +28,7 @@ from torchrl.data import TensorDictReplayBuffer
 from torchrl.record.loggers import get_logger
 
 from srtd_torchrl.atomic import write_json_atomic
-from srtd_torchrl.conditioning import Conditioning, make_conditioning
+from srtd_torchrl.conditioning import LABEL_FREE_CONDITIONINGS, Conditioning, make_conditioning
 from srtd_torchrl.config import HYDRA_CONFIG_PATH
 from srtd_torchrl.config_checks import TRAIN_SETTINGS, check_settings
 from srtd_torchrl.data import DatasetStore, MixData, load_mix
@@ -130,10 +130,10 @@ def check_evaluation(cfg: DictConfig) -> None:
         raise SrtdError("conf/train.yaml", "zero_shot",
                         f"got {cfg.zero_shot!r}, expected null or one of {list(available_suites())}")
     conditioning = cfg.method.conditioning
-    if cfg.zero_shot and conditioning != "embedding":
+    if cfg.zero_shot and conditioning not in LABEL_FREE_CONDITIONINGS:
         raise SrtdError("conf/train.yaml", "zero_shot", f"{cfg.method.name} conditions on {conditioning}, "
-                        "which needs task ids that unseen tasks do not have; use conditioning 'embedding' (te, srtd, "
-                        "srtd_id, srtd_hca)")
+                        "which needs task ids that unseen tasks do not have; use a conditioning in "
+                        f"{list(LABEL_FREE_CONDITIONINGS)} (te, srtd, srtd_id, srtd_hca)")
     if cfg.scale.train.normalize_observations == "per_task" and conditioning not in ONE_HOT_LED:
         raise SrtdError(f"conf/scale/{cfg.scale.name}.yaml", "train.normalize_observations",
                         f"'per_task' picks each task's statistics by the one-hot id, which conditioning "

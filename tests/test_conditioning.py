@@ -8,6 +8,7 @@ from data_collection.episodes import record_episode
 from srtd_torchrl.conditioning import (
     CONDITIONINGS,
     ConcatConditioning,
+    EpisodeMeanConditioning,
     OneHotConditioning,
     TaskCodeConditioning,
     make_conditioning,
@@ -67,6 +68,21 @@ def test_task_mean_embedding_is_each_tasks_mean_training_z_and_constant():
     current, following = conditioning.contexts(data)
     torch.testing.assert_close(current, following)
     torch.testing.assert_close(task_means(embedding, data, num_tasks=2), conditioning.codes)
+
+
+def test_episode_mean_embedding_averages_z_over_each_episode_so_far():
+    _, data, embedding = two_task_data()
+    conditioning = make_conditioning("episode_mean_embedding", num_tasks=2, embedding=embedding, data=data)
+    assert isinstance(conditioning, EpisodeMeanConditioning) and conditioning.dim == 4
+    z, z_next = embedding.embed(data)
+    current, following = conditioning.contexts(data)
+    for task in (0, 1):  # one episode each: the second starts its mean afresh
+        rows = data["task_id"] == task
+        steps = torch.arange(1, int(rows.sum()) + 1).unsqueeze(1)
+        torch.testing.assert_close(current[rows], z[rows].cumsum(0) / steps)
+        torch.testing.assert_close(following[rows], (z[rows].cumsum(0) + z_next[rows]) / (steps + 1))
+    torch.testing.assert_close(following[:-1][data["task_id"][:-1] == data["task_id"][1:]],
+                               current[1:][data["task_id"][:-1] == data["task_id"][1:]])
 
 
 def test_one_hot_is_the_identity_code():

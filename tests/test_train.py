@@ -14,7 +14,7 @@ from srtd_torchrl.device import FlushDenormalWarning, ReducedPrecisionWarning
 from srtd_torchrl.embedding.imagination_quality import ImaginationQualityWarning
 from srtd_torchrl.errors import DatasetError, MixError, SrtdError
 from srtd_torchrl.modules import BodyEnsemble, ObservationNormalizer
-from srtd_torchrl.train import build_method, prepare, run_training
+from srtd_torchrl.train import build_method, check_evaluation, prepare, run_training
 from srtd_torchrl.versions import source_fingerprint
 from tests.train_fixtures import recorded_mt10_store, synthetic_mt10_store, train_cfg
 
@@ -152,7 +152,8 @@ def test_embedding_methods_run_end_to_end(store, tmp_path, method):
 
 
 @pytest.mark.parametrize(("conditioning", "normalize", "context_dim"),
-                         [("one_hot_embedding", "per_task", 10 + 4), ("task_mean_embedding", "global", 4)])
+                         [("one_hot_embedding", "per_task", 10 + 4), ("task_mean_embedding", "global", 4),
+                          ("episode_mean_embedding", "global", 4)])
 def test_the_conditioning_ablations_train_with_their_normalization(store, tmp_path, conditioning, normalize,
                                                                    context_dim):
     cfg = train_cfg(store.root, "method=srtd", f"method.conditioning={conditioning}",
@@ -212,6 +213,8 @@ def test_zero_shot_evaluation_needs_an_embedding_method(store, tmp_path):
     with pytest.raises(SrtdError, match="zero_shot: srtd conditions on task_mean_embedding"):
         prepare(train_cfg(store.root, "method=srtd", "method.conditioning=task_mean_embedding", "zero_shot=mt10"),
                 tmp_path / "y")
+    check_evaluation(train_cfg(store.root, "method=srtd", "method.conditioning=episode_mean_embedding",
+                               "zero_shot=mt10"))  # the episode's mean z needs no task id
 
 
 @pytest.mark.parametrize("value", ["mt51", "[]"])
