@@ -161,13 +161,25 @@ def rliable_estimates(by_cell: dict[str, np.ndarray], baseline: str, reps: int, 
     return out
 
 
-def diagnostics_summary(results: list[dict[str, Any]]) -> dict[str, float] | None:
-    found = [r["embedding_diagnostics"] for r in results if r.get("embedding_diagnostics")]
+def _mean(values: list[float | None]) -> float | None:
+    known = [v for v in values if v is not None]
+    return float(np.mean(known)) if known else None
+
+
+def diagnostics_summary(results: list[dict[str, Any]]) -> dict[str, float | None] | None:
+    """Seed means of what z carries (``embedding_diagnostics``), of what the agent's context carries where a
+    conditioning makes it from z (``context_diagnostics``; z itself otherwise), and of how often the agent's
+    online context lands nearest its own task's training centroid (``online_embedding``)."""
+    found = [r for r in results if r.get("embedding_diagnostics")]
     if not found:
         return None
-    copycat = [d["copycat_r2"] for d in found if d["copycat_r2"] is not None]
-    return {"probe_z": float(np.mean([d["task_probe_accuracy"]["z"] for d in found])),
-            "copycat_r2": float(np.mean(copycat)) if copycat else None}
+    z = [r["embedding_diagnostics"] for r in found]
+    context = [r.get("context_diagnostics") or r["embedding_diagnostics"] for r in found]
+    return {"probe_z": _mean([d["task_probe_accuracy"]["z"] for d in z]),
+            "copycat_r2": _mean([d["copycat_r2"] for d in z]),
+            "probe_context": _mean([d["task_probe_accuracy"]["z"] for d in context]),
+            "copycat_context": _mean([d["copycat_r2"] for d in context]),
+            "online_own": _mean([(r.get("online_embedding") or {}).get("mean_nearest_is_own") for r in found])}
 
 
 def table(args: argparse.Namespace, mix: str) -> dict[str, Any]:
@@ -198,24 +210,28 @@ def markdown(report: dict[str, Any]) -> str:
              f"scale={report['scale']}, {report['updates']} agent updates, alpha {report['alpha']}, "
              f"seeds {report['seeds']}, {report['date']}. IQM and P(cell > {report['baseline']}) from rliable "
              f"({report['reps']} stratified-bootstrap resamples, 95% intervals); probe z: held-out task accuracy "
-             "from z; copycat: R² of a_{t-1} from z.", "",
+             "from z; copycat: R² of a_{t-1} from z; the same two of the agent's context, where its conditioning "
+             "makes it from z; online own: the share of the final evaluation's steps whose online context is "
+             "nearest its own task's training centroid.", "",
              f"Machine: {report['machine']}. Success rates, not timings: {report['jobs']} runs at a time shared the "
              "cores.", "", f"Command: `{report['command']}`"
              + (" (it tabulates finished runs; the same command without --skip-train trains them)"
                 if report["tabulated_only"] else ""), ""]
     for row in report["rows"]:
         lines += [f"**{row['mix']}**", "",
-                  "| cell | mean ± 95% CI | n | IQM [95% CI] | P(> baseline) [95% CI] | probe z | copycat |",
-                  "|---|---|---|---|---|---|---|"]
+                  "| cell | mean ± 95% CI | n | IQM [95% CI] | P(> baseline) [95% CI] | probe z | copycat "
+                  "| probe context | copycat context | online own |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
         for cell, c in row["cells"].items():
             iqm = f"{100 * c['iqm']:.1f} [{100 * c['iqm_ci'][0]:.1f}, {100 * c['iqm_ci'][1]:.1f}]" if "iqm" in c else ""
             prob = (f"{c['p_improvement']:.2f} [{c['p_improvement_ci'][0]:.2f}, {c['p_improvement_ci'][1]:.2f}]"
                     if "p_improvement" in c else "")
-            diag = c["diagnostics"]
-            probe = f"{100 * diag['probe_z']:.0f}%" if diag else ""
-            copycat = f"{diag['copycat_r2']:.2f}" if diag and diag["copycat_r2"] is not None else ""
+            diag = c["diagnostics"] or {}
+            shares = [_share(diag.get("probe_z"), percent=True), _share(diag.get("copycat_r2")),
+                      _share(diag.get("probe_context"), percent=True), _share(diag.get("copycat_context")),
+                      _share(diag.get("online_own"), percent=True)]
             lines.append(f"| {cell} | {c['mean']:.1f} ± {c['ci95']:.1f} | {len(c['seeds'])} | {iqm} | {prob} | "
-                         f"{probe} | {copycat} |")
+                         + " | ".join(shares) + " |")
         lines += ["", "Per seed: " + "; ".join(
             f"{cell} {', '.join(f'{v:.0f}' for v in c['values'])}" for cell, c in row["cells"].items()) + "."]
         mixed = [cell for cell, c in row["cells"].items() if len(c["sources"]) > 1]
@@ -223,6 +239,12 @@ def markdown(report: dict[str, Any]) -> str:
             lines += ["", f"Trained by more than one version of the package's source: {', '.join(mixed)}."]
         lines.append("")
     return "\n".join(lines)
+
+
+def _share(value: float | None, *, percent: bool = False) -> str:
+    if value is None:
+        return ""
+    return f"{100 * value:.0f}%" if percent else f"{value:.2f}"
 
 
 def main(argv: Sequence[str] | None = None) -> None:

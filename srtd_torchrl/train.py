@@ -28,7 +28,13 @@ from torchrl.data import TensorDictReplayBuffer
 from torchrl.record.loggers import get_logger
 
 from srtd_torchrl.atomic import write_json_atomic
-from srtd_torchrl.conditioning import LABEL_FREE_CONDITIONINGS, Conditioning, make_conditioning
+from srtd_torchrl.conditioning import (
+    EMBEDDING_CONDITIONINGS,
+    LABEL_FREE_CONDITIONINGS,
+    Conditioning,
+    EpisodeMeanConditioning,
+    make_conditioning,
+)
 from srtd_torchrl.config import HYDRA_CONFIG_PATH
 from srtd_torchrl.config_checks import TRAIN_SETTINGS, check_settings
 from srtd_torchrl.data import DatasetStore, MixData, load_mix
@@ -37,6 +43,7 @@ from srtd_torchrl.data.mix_data import configurations_of
 from srtd_torchrl.data.named_mixes import composed_mix
 from srtd_torchrl.device import check_network_precision, resolve_device, set_flush_denormal, set_matmul_precision
 from srtd_torchrl.embedding import EmbeddingConditioning
+from srtd_torchrl.embedding.diagnostics import embedding_diagnostics
 from srtd_torchrl.embedding.online_diagnostics import RecordingContext, online_embedding_report
 from srtd_torchrl.envs import available_suites
 from srtd_torchrl.envs.suites import env_settings
@@ -53,6 +60,7 @@ from srtd_torchrl.versions import package_versions, source_fingerprint
 
 RESULTS = "results.json"
 ONE_HOT_LED = ("one_hot", "one_hot_embedding")  # conditionings whose context starts with the one-hot id
+CHANGING_CONTEXTS = (EmbeddingConditioning, EpisodeMeanConditioning)  # online contexts that move within an episode
 
 
 @dataclass
@@ -164,6 +172,10 @@ def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> Trainin
     conditioning = make_conditioning(cfg.method.conditioning, num_tasks=mix.suite.num_tasks,
                                      embedding=context.embedding, data=mix.data)
     conditioning.annotate(mix.data)
+    if cfg.method.conditioning in EMBEDDING_CONDITIONINGS and cfg.method.conditioning != "embedding":
+        # the agent's context is made from z but is not z: what it carries, beside what z carries
+        context.report["context_diagnostics"] = embedding_diagnostics(mix.data, z=mix.data.get(TASK_CONTEXT),
+                                                                      seed=int(cfg.seed))
     run_stages(stages, context, run_dir, after_conditioning=True)
 
     buffer = memmap_buffer(context.data, batch_size=int(cfg.scale.train.batch_size), seed=int(cfg.seed))
@@ -240,10 +252,10 @@ def _train_and_evaluate(cfg: DictConfig, run_dir: Path, *, progress: bool, label
     began = time.perf_counter()
     outcome = trainer.train()
     context = setup.conditioning.online()
-    recorder = RecordingContext(context) if isinstance(setup.conditioning, EmbeddingConditioning) else None
+    recorder = RecordingContext(context) if isinstance(setup.conditioning, CHANGING_CONTEXTS) else None
     final = setup.evaluator.evaluate(setup.method.policy, recorder or context)
     online_embedding = None
-    if recorder is not None:  # where the agent's own z lands, against its task's training z
+    if recorder is not None:  # where the agent's own context lands, against its task's training contexts
         online_embedding = online_embedding_report(recorder, train_z=setup.mix.data.get(TASK_CONTEXT),
                                                    train_task=setup.mix.data.get("task_id"),
                                                    names=list(setup.mix.suite.tasks))

@@ -166,6 +166,12 @@ def test_the_conditioning_ablations_train_with_their_normalization(store, tmp_pa
     results = run_training(cfg, tmp_path / "run", progress=False)
     assert results["updates"] == 30 and results["embedding_diagnostics"]["rows"] == 400
     assert results["config"]["scale"]["train"]["normalize_observations"] == normalize
+    context = results["context_diagnostics"]  # what the agent's own context carries, beside z's
+    assert context["rows"] == 400 and set(context["task_probe_accuracy"]) == {"z", "observation", "observation_and_z"}
+    if conditioning == "episode_mean_embedding":  # its online context moves within an episode: where it lands
+        assert set(results["online_embedding"]["per_task"]) == set(results["per_task"])
+    else:
+        assert results["online_embedding"] is None
 
 
 @pytest.mark.parametrize(("overrides", "problem"), [

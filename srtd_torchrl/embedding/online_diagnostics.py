@@ -10,6 +10,9 @@ task, over every step of the final evaluation:
   says the online ``z`` sits where the data's does);
 * ``nearest_is_own``: the share of online ``z`` whose nearest training centroid is their task's.
 
+Under ``episode_mean_embedding`` the context recorded is the one the agent sees, the episode's
+running mean of ``z``, against the data's running means.
+
 Example:
     >>> import torch
     >>> class Fixed:  # an online context that always gives task t the code [t, 0]

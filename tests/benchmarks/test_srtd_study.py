@@ -19,12 +19,12 @@ TASKS = [f"task-{i}" for i in range(10)]
 
 
 def fake_run(out: Path, mix: str, cell: str, seed: int, per_task: list[float], conditioning: str = "one_hot",
-             source: str = "a") -> None:
+             source: str = "a", **extra) -> None:
     folder = srtd_study.run_dir(out, mix, cell, seed)
     folder.mkdir(parents=True)
     diagnostics = None if conditioning == "one_hot" else {"task_probe_accuracy": {"z": 0.5}, "copycat_r2": 0.2}
     (folder / "results.json").write_text(json.dumps({
-        "seed": seed, "train_wall_time_s": 30.0, "embedding_diagnostics": diagnostics, "source": source,
+        **extra, "seed": seed, "train_wall_time_s": 30.0, "embedding_diagnostics": diagnostics, "source": source,
         "headline": {"metric": "success_last", "value": float(np.mean(per_task)),
                      "per_task": dict(zip(TASKS, per_task, strict=True))},
         "config": {"method": {"conditioning": conditioning}, "scale": {"embedding": {"epochs": 30}}}}))
@@ -36,21 +36,32 @@ def test_the_table_gives_mean_iqm_and_the_probability_of_improvement(tmp_path, c
         fake_run(tmp_path, "me10", "srtd_e30", seed, [90.0] * 10, conditioning="embedding")
     fake_run(tmp_path, "me10", "srtd_e3", 0, [10.0] * 10, conditioning="embedding")  # one seed of three
     fake_run(tmp_path, "me10", "srtd_e3", 1, [30.0] * 10, conditioning="embedding", source="b")  # other code
-    srtd_study.main(["--out", str(tmp_path), "--cells", "td3bc", "srtd_e30", "srtd_e3", "--skip-train",
+    mean_z = "srtd_e30+norm_global+episode_mean_z"  # its context is made from z: its own probes beside z's
+    for seed, own in ((0, 0.6), (1, 0.8)):
+        fake_run(tmp_path, "me10", mean_z, seed, [50.0] * 10, conditioning="episode_mean_embedding",
+                 context_diagnostics={"task_probe_accuracy": {"z": 0.75}, "copycat_r2": 0.03},
+                 online_embedding={"mean_nearest_is_own": own})
+    srtd_study.main(["--out", str(tmp_path), "--cells", "td3bc", "srtd_e30", "srtd_e3", mean_z, "--skip-train",
                      "--reps", "200", "--name", "t", "--behavior", "scripted, rho 0.9"])
     report = json.loads((tmp_path / "t.json").read_text())
     cells = report["rows"][0]["cells"]
     assert cells["td3bc"]["mean"] == pytest.approx(10.0) and cells["td3bc"]["seeds"] == [0, 1, 2]
     assert cells["srtd_e30"]["iqm"] == pytest.approx(0.9) and cells["srtd_e30"]["p_improvement"] == 1.0
-    assert cells["srtd_e30"]["diagnostics"] == pytest.approx({"probe_z": 0.5, "copycat_r2": 0.2})
+    assert cells["srtd_e30"]["diagnostics"] == pytest.approx({"probe_z": 0.5, "copycat_r2": 0.2, "probe_context": 0.5,
+                                                              "copycat_context": 0.2, "online_own": None})  # z is its context
+    assert cells[mean_z]["diagnostics"] == pytest.approx({"probe_z": 0.5, "copycat_r2": 0.2, "probe_context": 0.75,
+                                                          "copycat_context": 0.03, "online_own": 0.7})
+    assert cells["td3bc"]["diagnostics"] is None
     assert cells["srtd_e3"]["seeds"] == [0, 1] and "p_improvement" in cells["srtd_e3"]
     assert cells["srtd_e3"]["sources"] == ["a", "b"] and cells["td3bc"]["sources"] == ["a"]
     assert cells["td3bc"]["embedding_epochs"] is None and cells["srtd_e30"]["embedding_epochs"] == 30
     text = (tmp_path / "t.md").read_text()
-    assert "| srtd_e30 | 90.0 ± 0.0 | 3 | 90.0 [90.0, 90.0] | 1.00 [1.00, 1.00] | 50% | 0.20 |" in text
+    assert "| srtd_e30 | 90.0 ± 0.0 | 3 | 90.0 [90.0, 90.0] | 1.00 [1.00, 1.00] | 50% | 0.20 | 50% | 0.20 |  |" in text
+    assert f"| {mean_z} | 50.0 ± 0.0 | 2 |" in text and "| 50% | 0.20 | 75% | 0.03 | 70% |" in text
+    assert "| td3bc | 10.0 ± 24.8 | 3 | 10.0 [5.0, 14.4] |  |  |  |  |  |  |" in text  # one-hot: no z
     assert "Command: `python benchmarks/srtd_study.py --out" in text
     assert "--behavior 'scripted, rho 0.9'" in text  # a command that reruns as printed
-    assert "Per seed: td3bc 0, 10, 20; srtd_e30 90, 90, 90; srtd_e3 10, 30." in text
+    assert f"Per seed: td3bc 0, 10, 20; srtd_e30 90, 90, 90; srtd_e3 10, 30; {mean_z} 50, 50." in text
     assert "Trained by more than one version of the package's source: srtd_e3." in text
 
 
