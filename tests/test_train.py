@@ -14,7 +14,7 @@ from srtd_torchrl.device import FlushDenormalWarning, ReducedPrecisionWarning
 from srtd_torchrl.embedding.imagination_quality import ImaginationQualityWarning
 from srtd_torchrl.errors import DatasetError, MixError, SrtdError
 from srtd_torchrl.modules import BodyEnsemble, ObservationNormalizer
-from srtd_torchrl.train import build_method, check_evaluation, prepare, run_training
+from srtd_torchrl.train import build_method, prepare, run_training
 from srtd_torchrl.versions import source_fingerprint
 from tests.train_fixtures import recorded_mt10_store, synthetic_mt10_store, train_cfg
 
@@ -210,17 +210,19 @@ def test_the_agent_does_not_move_the_frozen_task_encoder(store, tmp_path):
         assert torch.equal(value, embedding[f"task_encoder.{name}"])
 
 
-def test_zero_shot_evaluation_needs_an_embedding_method(store, tmp_path):
-    results = run_training(train_cfg(store.root, "method=te", "zero_shot=mt10", "method.stages.embedding.task_hidden=[32]"),
-                           tmp_path, progress=False)
+@pytest.mark.parametrize("conditioning", ["embedding", "episode_mean_embedding"])
+def test_zero_shot_evaluation_runs_on_a_label_free_context(store, tmp_path, conditioning):
+    results = run_training(train_cfg(store.root, "method=te", f"method.conditioning={conditioning}", "zero_shot=mt10",
+                                     "method.stages.embedding.task_hidden=[32]"), tmp_path, progress=False)
     assert results["zero_shot"]["suite"] == "mt10" and len(results["zero_shot"]["per_task"]) == 10
+
+
+def test_zero_shot_evaluation_refuses_a_context_that_needs_task_ids(store, tmp_path):
     with pytest.raises(SrtdError, match="zero_shot: td3bc conditions on one_hot, which needs task ids"):
         prepare(train_cfg(store.root, "zero_shot=mt50"), tmp_path / "x")
     with pytest.raises(SrtdError, match="zero_shot: srtd conditions on task_mean_embedding"):
         prepare(train_cfg(store.root, "method=srtd", "method.conditioning=task_mean_embedding", "zero_shot=mt10"),
                 tmp_path / "y")
-    check_evaluation(train_cfg(store.root, "method=srtd", "method.conditioning=episode_mean_embedding",
-                               "zero_shot=mt10"))  # the episode's mean z needs no task id
 
 
 @pytest.mark.parametrize("value", ["mt51", "[]"])
