@@ -47,40 +47,33 @@ HERE = Path(__file__).resolve().parent
 RESULTS = "results.json"
 
 NONE = "scale.train.normalize_observations=none"  # the cells without a normalization suffix: none, not the default
+GLOBAL = "scale.train.normalize_observations=global"  # the "+norm_global" cells
+SRTD_E30 = ["method=srtd", "scale.embedding.epochs=30"]
 CELLS: dict[str, list[str]] = {
     # the baseline, and the authors' per-task z-scoring of its observations (std + 1e-3)
     "td3bc": ["method=td3bc", NONE],
     "td3bc+norm_task": ["method=td3bc", "scale.train.normalize_observations=per_task"],
-    "td3bc+norm_global": ["method=td3bc", "scale.train.normalize_observations=global"],
+    "td3bc+norm_global": ["method=td3bc", GLOBAL],
     # suspect 1, the embedding budget: 3 epochs (the old Table 1 runs), 30, 300 (the paper's)
     "srtd_e3": ["method=srtd", "scale.embedding.epochs=3", NONE],
     "srtd_e30": ["method=srtd", "scale.embedding.epochs=30", NONE],
     "srtd_e300": ["method=srtd", "scale.embedding.epochs=300", NONE],
     # suspect 2: the authors' SRTD agent z-scores observations with one mean and std over all tasks
-    "srtd_e3+norm_global": ["method=srtd", "scale.embedding.epochs=3", "scale.train.normalize_observations=global"],
-    "srtd_e30+norm_global": ["method=srtd", "scale.embedding.epochs=30", "scale.train.normalize_observations=global"],
-    "srtd_e300+norm_global": ["method=srtd", "scale.embedding.epochs=300",
-                              "scale.train.normalize_observations=global"],
+    "srtd_e3+norm_global": ["method=srtd", "scale.embedding.epochs=3", GLOBAL],
+    "srtd_e30+norm_global": [*SRTD_E30, GLOBAL],
+    "srtd_e300+norm_global": ["method=srtd", "scale.embedding.epochs=300", GLOBAL],
     # the embedding's products in bfloat16 (method.stages.embedding.precision): the same agent, a faster stage
-    "srtd_e30+norm_global+bf16": ["method=srtd", "scale.embedding.epochs=30",
-                                  "scale.train.normalize_observations=global",
-                                  "method.stages.embedding.precision=bf16"],
+    "srtd_e30+norm_global+bf16": [*SRTD_E30, GLOBAL, "method.stages.embedding.precision=bf16"],
     "srtd_id_e30": ["method=srtd_id", "scale.embedding.epochs=30", NONE],
     # suspect 4, what z gives the agent: one-hot ++ z, and each task's mean z as a constant code
     "srtd_e30+one_hot_z": ["method=srtd", "scale.embedding.epochs=30", "method.conditioning=one_hot_embedding", NONE],
     "srtd_e30+task_mean_z": ["method=srtd", "scale.embedding.epochs=30", "method.conditioning=task_mean_embedding",
                              NONE],
     # suspect 4 again, with the normalization every method now has by default
-    "srtd_e30+norm_global+one_hot_z": ["method=srtd", "scale.embedding.epochs=30",
-                                       "method.conditioning=one_hot_embedding",
-                                       "scale.train.normalize_observations=global"],
-    "srtd_e30+norm_global+task_mean_z": ["method=srtd", "scale.embedding.epochs=30",
-                                         "method.conditioning=task_mean_embedding",
-                                         "scale.train.normalize_observations=global"],
+    "srtd_e30+norm_global+one_hot_z": [*SRTD_E30, "method.conditioning=one_hot_embedding", GLOBAL],
+    "srtd_e30+norm_global+task_mean_z": [*SRTD_E30, "method.conditioning=task_mean_embedding", GLOBAL],
     # the lead suspect 4 gave: z's task identity kept and its per-step part averaged away, with no task id
-    "srtd_e30+norm_global+episode_mean_z": ["method=srtd", "scale.embedding.epochs=30",
-                                            "method.conditioning=episode_mean_embedding",
-                                            "scale.train.normalize_observations=global"],
+    "srtd_e30+norm_global+episode_mean_z": [*SRTD_E30, "method.conditioning=episode_mean_embedding", GLOBAL],
 }
 
 
@@ -227,9 +220,8 @@ def markdown(report: dict[str, Any]) -> str:
             prob = (f"{c['p_improvement']:.2f} [{c['p_improvement_ci'][0]:.2f}, {c['p_improvement_ci'][1]:.2f}]"
                     if "p_improvement" in c else "")
             diag = c["diagnostics"] or {}
-            shares = [_share(diag.get("probe_z"), percent=True), _share(diag.get("copycat_r2")),
-                      _share(diag.get("probe_context"), percent=True), _share(diag.get("copycat_context")),
-                      _share(diag.get("online_own"), percent=True)]
+            shares = [_share(diag.get(key), percent=key not in ("copycat_r2", "copycat_context"))
+                      for key in ("probe_z", "copycat_r2", "probe_context", "copycat_context", "online_own")]
             lines.append(f"| {cell} | {c['mean']:.1f} ± {c['ci95']:.1f} | {len(c['seeds'])} | {iqm} | {prob} | "
                          + " | ".join(shares) + " |")
         lines += ["", "Per seed: " + "; ".join(
