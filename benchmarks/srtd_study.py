@@ -74,6 +74,11 @@ CELLS: dict[str, list[str]] = {
     "srtd_e30+norm_global+task_mean_z": [*SRTD_E30, "method.conditioning=task_mean_embedding", GLOBAL],
     # the lead suspect 4 gave: z's task identity kept and its per-step part averaged away, with no task id
     "srtd_e30+norm_global+episode_mean_z": [*SRTD_E30, "method.conditioning=episode_mean_embedding", GLOBAL],
+    # suspect 5, the z-conditioned agent as a policy per kind of episode: trained on each episode's mean z, told
+    # online to act as its task's top 20% episodes by return did; its control, told the mean of all its episodes
+    "srtd_e30+norm_global+elite_z": [*SRTD_E30, "method.conditioning=task_elite_embedding", GLOBAL],
+    "srtd_e30+norm_global+episode_code_z": [*SRTD_E30, "method.conditioning=task_elite_embedding",
+                                            "method.elite_fraction=1.0", GLOBAL],
 }
 
 

@@ -14,9 +14,13 @@ produces the same vector online. ``conf/method/<name>.yaml``'s ``conditioning`` 
   in training and evaluation (an ablation: ``z``'s task identity without its variation);
 - ``episode_mean_embedding``: the mean of ``z`` over the episode so far, ``z_0 .. z_t``
   (:class:`EpisodeMeanConditioning`): a label-free way to keep ``z``'s task identity and
-  average away its step-to-step part.
+  average away its step-to-step part;
+- ``task_elite_embedding``: trained on each episode's mean ``z``, evaluated on the task's *elite*
+  code, the mean episode code of its highest-return episodes (:class:`EliteEpisodeConditioning`):
+  the agent learns a policy per kind of episode and is told, online, to act as the best ones did.
+  Its online context is on purpose not the one its own steps would give.
 
-The last four need the method's embedding stage. ``embedding`` and ``episode_mean_embedding``
+The last five need the method's embedding stage. ``embedding`` and ``episode_mean_embedding``
 need no task id, so only they can meet unseen tasks (zero-shot).
 
 Example:
@@ -36,12 +40,15 @@ from typing import Protocol
 import torch
 from tensordict import TensorDictBase
 
-from srtd_torchrl.data.samplers import transition_episode_bounds
+from srtd_torchrl.data.quality import episode_discounted_return
+from srtd_torchrl.data.samplers import episode_ids, transition_episode_bounds
 from srtd_torchrl.modules import TASK_CONTEXT
 
-CONDITIONINGS = ("one_hot", "embedding", "one_hot_embedding", "task_mean_embedding", "episode_mean_embedding")
+CONDITIONINGS = ("one_hot", "embedding", "one_hot_embedding", "task_mean_embedding", "episode_mean_embedding",
+                 "task_elite_embedding")
 EMBEDDING_CONDITIONINGS = CONDITIONINGS[1:]  # the ones built from the embedding stage's z
 LABEL_FREE_CONDITIONINGS = ("embedding", "episode_mean_embedding")  # no task id: these can meet unseen tasks
+STEERED_CONDITIONINGS = ("task_elite_embedding",)  # online, a chosen code, not what the agent's own steps give
 
 
 class TaskContext(Protocol):
@@ -149,6 +156,80 @@ class EpisodeMeanConditioning(Conditioning):
         return _EpisodeMeanContext(self.inner.online())
 
 
+class EliteEpisodeConditioning(Conditioning):
+    """Trained on each episode's code, evaluated on its task's elite code.
+
+    In the data, every transition's ``task_context`` (at ``t`` and ``t + 1``) is its episode's code:
+    the mean of ``inner``'s context over the whole episode. Online, each env gets its task's elite
+    code: the mean code of the task's ``elite_fraction`` highest-return episodes (discounted return,
+    the same ranking as SRTD's ``R``; at least one episode). The agent so learns to act as each kind
+    of episode did, and is asked to act as the task's best ones did (a return-conditioned policy's
+    target, given as a code). Like ``one_hot``, it needs the task id online.
+
+    Args:
+        inner: the per-step conditioning averaged (SRTD's :class:`~srtd_torchrl.embedding.EmbeddingConditioning`).
+        data: the training data the elite codes are chosen from (``task_id``, ``("next", "reward")``,
+            ``step_count`` and episode ids).
+
+    Keyword Args:
+        num_tasks: tasks of the suite; each needs episodes in ``data``.
+        elite_fraction: the share of each task's episodes, by return, that make its elite code (0, 1].
+        gamma: the return's discount.
+
+    Example (with the one-hot id as the per-step context, each code is its task's one-hot):
+        >>> from tensordict import TensorDict
+        >>> data = TensorDict({"task_id": torch.tensor([0, 0, 1, 1]), "episode": torch.tensor([0, 1, 2, 3]),
+        ...                    "step_count": torch.tensor([0, 0, 0, 0]),
+        ...                    "next": {"reward": torch.tensor([[0.0], [1.0], [2.0], [0.0]])}}, [4])
+        >>> EliteEpisodeConditioning(OneHotConditioning(num_tasks=2), data, num_tasks=2, elite_fraction=0.5).codes
+        tensor([[1., 0.],
+                [0., 1.]])
+    """
+
+    def __init__(self, inner: Conditioning, data: TensorDictBase, *, num_tasks: int, elite_fraction: float = 0.2,
+                 gamma: float = 0.99) -> None:
+        if not 0.0 < elite_fraction <= 1.0:
+            raise ValueError(f"elite_fraction: got {elite_fraction}, expected a fraction in (0, 1]")
+        self.inner, self.dim = inner, inner.dim
+        self.codes = self._elite_codes(data, num_tasks=num_tasks, elite_fraction=elite_fraction, gamma=gamma)
+
+    def contexts(self, data: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
+        code = self.episode_codes(data)
+        return code, code.clone()
+
+    def episode_codes(self, data: TensorDictBase) -> torch.Tensor:
+        """``[N, dim]``: each transition's episode code, the mean of ``inner``'s context over its episode."""
+        current, _ = self.inner.contexts(data)
+        start, end = transition_episode_bounds(data)
+        prefix = torch.cat([current.new_zeros(1, self.dim, dtype=torch.float64), current.double().cumsum(0)])
+        steps = (end - start + 1).unsqueeze(1).to(torch.float64)
+        return ((prefix[end + 1] - prefix[start]) / steps).to(torch.float32)
+
+    def _elite_codes(self, data: TensorDictBase, *, num_tasks: int, elite_fraction: float,
+                     gamma: float) -> torch.Tensor:
+        code = self.episode_codes(data)
+        start, _ = transition_episode_bounds(data)
+        first = torch.unique(start)  # one row per episode
+        task_id = data.get("task_id").long()[first]
+        returns = episode_discounted_return(data.get(("next", "reward")).squeeze(-1).double(), episode_ids(data),
+                                            data.get("step_count"), gamma=gamma)[first]
+        codes = torch.empty(num_tasks, self.dim)
+        self.selection: dict[int, dict[str, float]] = {}  # per task: how many episodes made the code, their return
+        for task in range(num_tasks):
+            rows = (task_id == task).nonzero().flatten()
+            if len(rows) == 0:
+                raise ValueError(f"task_elite_embedding: task {task} has no episodes")
+            keep = max(1, round(elite_fraction * len(rows)))
+            best = rows[returns[rows].argsort(descending=True, stable=True)[:keep]]
+            codes[task] = code[first[best]].mean(0)
+            self.selection[task] = {"episodes": keep, "of": len(rows), "elite_return": float(returns[best].mean()),
+                                    "mean_return": float(returns[rows].mean())}
+        return codes
+
+    def online(self) -> TaskContext:
+        return _TaskCodeContext(TaskCodeConditioning(self.codes))
+
+
 def task_means(conditioning: Conditioning, data: TensorDictBase, *, num_tasks: int) -> torch.Tensor:
     """``[num_tasks, dim]``: the mean of ``conditioning``'s context over each task's transitions in ``data``."""
     current, _ = conditioning.contexts(data)
@@ -161,8 +242,9 @@ def task_means(conditioning: Conditioning, data: TensorDictBase, *, num_tasks: i
 
 
 def make_conditioning(name: str, *, num_tasks: int, embedding: Conditioning | None = None,
-                      data: TensorDictBase | None = None) -> Conditioning:
-    """The conditioning a method's config names; ``embedding`` (and, for task means, ``data``) where it needs them."""
+                      data: TensorDictBase | None = None, elite_fraction: float = 0.2) -> Conditioning:
+    """The conditioning a method's config names; ``embedding`` (and, for task or elite codes, ``data``) where it
+    needs them."""
     from srtd_torchrl.errors import SrtdError
 
     if name not in CONDITIONINGS:
@@ -178,6 +260,12 @@ def make_conditioning(name: str, *, num_tasks: int, embedding: Conditioning | No
         return ConcatConditioning(OneHotConditioning(num_tasks=num_tasks), embedding)
     if name == "episode_mean_embedding":
         return EpisodeMeanConditioning(embedding)
+    if name == "task_elite_embedding":
+        try:
+            return EliteEpisodeConditioning(embedding, data, num_tasks=num_tasks, elite_fraction=elite_fraction)
+        except ValueError as err:
+            raise SrtdError("conf/method", "elite_fraction" if "elite_fraction" in str(err) else "conditioning",
+                            str(err)) from None
     return TaskCodeConditioning(task_means(embedding, data, num_tasks=num_tasks))
 
 
@@ -226,3 +314,4 @@ class _EpisodeMeanContext:
     def observe(self, action: torch.Tensor, reward: torch.Tensor, next_observation: torch.Tensor) -> None:
         self.inner.observe(action, reward, next_observation)
         self.total, self.steps = self.total + self.inner.current().to(torch.float64), self.steps + 1
+

@@ -32,6 +32,7 @@ from srtd_torchrl.conditioning import (
     EMBEDDING_CONDITIONINGS,
     LABEL_FREE_CONDITIONINGS,
     Conditioning,
+    EliteEpisodeConditioning,
     EpisodeMeanConditioning,
     make_conditioning,
 )
@@ -86,7 +87,7 @@ def updates_for(cfg: DictConfig) -> int:
     return int(budget.get(cfg.method.name, budget.default))
 
 
-METHOD_KEYS = ("name", "conditioning", "stages", "agent")  # a method config's top level
+METHOD_KEYS = ("name", "conditioning", "elite_fraction", "stages", "agent")  # a method config's top level
 
 
 def check_method_keys(method: DictConfig) -> None:
@@ -170,8 +171,12 @@ def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> Trainin
                            progress=progress, log=bool(cfg.logger.backend), cache=cache)
     run_stages(stages, context, run_dir, after_conditioning=False)
     conditioning = make_conditioning(cfg.method.conditioning, num_tasks=mix.suite.num_tasks,
-                                     embedding=context.embedding, data=mix.data)
+                                     embedding=context.embedding, data=mix.data,
+                                     elite_fraction=float(cfg.method.get("elite_fraction", 0.2)))
     conditioning.annotate(mix.data)
+    if isinstance(conditioning, EliteEpisodeConditioning):  # which episodes the online code came from
+        context.report["elite_codes"] = {mix.suite.tasks[task]: chosen
+                                         for task, chosen in conditioning.selection.items()}
     if cfg.method.conditioning in EMBEDDING_CONDITIONINGS and cfg.method.conditioning != "embedding":
         # the agent's context is made from z but is not z: what it carries, beside what z carries
         context.report["context_diagnostics"] = embedding_diagnostics(mix.data, z=mix.data.get(TASK_CONTEXT),

@@ -7,7 +7,9 @@ import torch
 from data_collection.episodes import record_episode
 from srtd_torchrl.conditioning import (
     CONDITIONINGS,
+    STEERED_CONDITIONINGS,
     ConcatConditioning,
+    EliteEpisodeConditioning,
     EpisodeMeanConditioning,
     OneHotConditioning,
     TaskCodeConditioning,
@@ -15,6 +17,7 @@ from srtd_torchrl.conditioning import (
     task_means,
 )
 from srtd_torchrl.data import episodes_to_tensordict
+from srtd_torchrl.data.quality import episode_discounted_return
 from srtd_torchrl.embedding import EmbeddingConditioning, EmbeddingLearner
 from srtd_torchrl.envs import get_suite
 from srtd_torchrl.errors import SrtdError
@@ -33,7 +36,23 @@ def two_task_data():
     return episodes, data, embedding
 
 
-@pytest.mark.parametrize("name", CONDITIONINGS)
+def three_episodes_per_task():
+    """Two tasks of three random-action episodes each, episodes numbered across the mix."""
+    env = get_suite("mt10").make_env("push-v3", max_episode_steps=6)
+    rng = np.random.default_rng(1)
+    parts = []
+    for task in (0, 1):
+        episodes = [record_episode(env, lambda o: rng.uniform(-1, 1, 4), behavior_id=0, seed=10 * task + s)
+                    for s in range(3)]
+        parts.append(episodes_to_tensordict(episodes, task_id=task))
+    data = torch.cat(parts)
+    data["global_episode"] = data["task_id"] * 3 + data["episode"]
+    torch.manual_seed(0)
+    return data, EmbeddingConditioning(EmbeddingLearner(observation_dim=39, action_dim=4, n=2, sr_weight=0.0,
+                                                        task_hidden=(16,)))
+
+
+@pytest.mark.parametrize("name", [name for name in CONDITIONINGS if name not in STEERED_CONDITIONINGS])
 def test_online_context_equals_the_datas_at_every_step(name):
     episodes, data, embedding = two_task_data()
     conditioning = make_conditioning(name, num_tasks=2, embedding=embedding, data=data)
@@ -83,6 +102,41 @@ def test_episode_mean_embedding_averages_z_over_each_episode_so_far():
         torch.testing.assert_close(following[rows], (z[rows].cumsum(0) + z_next[rows]) / (steps + 1))
     torch.testing.assert_close(following[:-1][data["task_id"][:-1] == data["task_id"][1:]],
                                current[1:][data["task_id"][:-1] == data["task_id"][1:]])
+
+
+@pytest.mark.parametrize(("fraction", "kept"), [(0.34, 1), (0.67, 2), (1.0, 3)])
+def test_task_elite_embedding_trains_on_episode_codes_and_steers_to_the_best_episodes(fraction, kept):
+    data, embedding = three_episodes_per_task()
+    conditioning = make_conditioning("task_elite_embedding", num_tasks=2, embedding=embedding, data=data,
+                                     elite_fraction=fraction)
+    assert isinstance(conditioning, EliteEpisodeConditioning) and conditioning.dim == 4
+    z = embedding.embed(data)[0]
+    current, following = conditioning.contexts(data)
+    torch.testing.assert_close(current, following)  # one code per episode, at t and t + 1
+    episode = data["global_episode"]
+    returns = episode_discounted_return(data["next", "reward"].squeeze(-1), episode, data["step_count"])
+    for task in (0, 1):
+        codes, ranked = {}, []
+        for e in episode[data["task_id"] == task].unique().tolist():
+            rows = episode == e
+            torch.testing.assert_close(current[rows], z[rows].mean(0).expand(int(rows.sum()), 4))
+            codes[e] = z[rows].mean(0)
+            ranked.append((float(returns[rows][0]), e))
+        best = [e for _, e in sorted(ranked, reverse=True)[:kept]]
+        torch.testing.assert_close(conditioning.codes[task], torch.stack([codes[e] for e in best]).mean(0))
+        assert conditioning.selection[task]["episodes"] == kept and conditioning.selection[task]["of"] == 3
+    online = conditioning.online()  # the task's elite code, whatever the agent does
+    online.reset(torch.tensor([1, 0]), data["observation"][:2])
+    online.observe(data["action"][:2], data["next", "reward"][:2], data["next", "observation"][:2])
+    torch.testing.assert_close(online.current(), conditioning.codes[[1, 0]])
+
+
+def test_task_elite_embedding_refuses_a_fraction_outside_0_1():
+    data, embedding = three_episodes_per_task()
+    with pytest.raises(SrtdError, match=r"elite_fraction.*expected a fraction in \(0, 1\]"):
+        make_conditioning("task_elite_embedding", num_tasks=2, embedding=embedding, data=data, elite_fraction=0.0)
+    with pytest.raises(SrtdError, match=r"task 2 has no episodes"):
+        make_conditioning("task_elite_embedding", num_tasks=3, embedding=embedding, data=data)
 
 
 def test_one_hot_is_the_identity_code():
