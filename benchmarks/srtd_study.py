@@ -79,6 +79,8 @@ CELLS: dict[str, list[str]] = {
     "srtd_e30+norm_global+elite_z": [*SRTD_E30, "method.conditioning=task_elite_embedding", GLOBAL],
     "srtd_e30+norm_global+episode_code_z": [*SRTD_E30, "method.conditioning=task_elite_embedding",
                                             "method.elite_fraction=1.0", GLOBAL],
+    # suspect 5's question of z: the same steering with no z, one-hot TD3+BC told the elite episodes' return rank
+    "td3bc+norm_global+return_rank": ["method=td3bc", "method.conditioning=one_hot_return_rank", GLOBAL],
 }
 
 

@@ -18,10 +18,14 @@ produces the same vector online. ``conf/method/<name>.yaml``'s ``conditioning`` 
 - ``task_elite_embedding``: trained on each episode's mean ``z``, evaluated on the task's *elite*
   code, the mean episode code of its highest-return episodes (:class:`EliteEpisodeConditioning`):
   the agent learns a policy per kind of episode and is told, online, to act as the best ones did.
-  Its online context is on purpose not the one its own steps would give.
+  Its online context is on purpose not the one its own steps would give;
+- ``one_hot_return_rank``: the one-hot id followed by the episode's return rank in its task
+  (0 the worst, 1 the best), evaluated on the mean rank of the same elite episodes
+  (:class:`ReturnRankConditioning`): the same steering with no ``z``, for one-hot agents (the
+  control that says whether ``z``'s code adds anything to a quality label).
 
-The last five need the method's embedding stage. ``embedding`` and ``episode_mean_embedding``
-need no task id, so only they can meet unseen tasks (zero-shot).
+``embedding`` .. ``task_elite_embedding`` need the method's embedding stage. ``embedding`` and
+``episode_mean_embedding`` need no task id, so only they can meet unseen tasks (zero-shot).
 
 Example:
     >>> import torch
@@ -44,11 +48,11 @@ from srtd_torchrl.data.quality import episode_discounted_return
 from srtd_torchrl.data.samplers import episode_ids, transition_episode_bounds
 from srtd_torchrl.modules import TASK_CONTEXT
 
-CONDITIONINGS = ("one_hot", "embedding", "one_hot_embedding", "task_mean_embedding", "episode_mean_embedding",
-                 "task_elite_embedding")
-EMBEDDING_CONDITIONINGS = CONDITIONINGS[1:]  # the ones built from the embedding stage's z
+EMBEDDING_CONDITIONINGS = ("embedding", "one_hot_embedding", "task_mean_embedding", "episode_mean_embedding",
+                           "task_elite_embedding")  # the ones built from the embedding stage's z
+CONDITIONINGS = ("one_hot", *EMBEDDING_CONDITIONINGS, "one_hot_return_rank")
 LABEL_FREE_CONDITIONINGS = ("embedding", "episode_mean_embedding")  # no task id: these can meet unseen tasks
-STEERED_CONDITIONINGS = ("task_elite_embedding",)  # online, a chosen code, not what the agent's own steps give
+STEERED_CONDITIONINGS = ("task_elite_embedding", "one_hot_return_rank")  # online: the elite episodes' context
 
 
 class TaskContext(Protocol):
@@ -188,10 +192,11 @@ class EliteEpisodeConditioning(Conditioning):
 
     def __init__(self, inner: Conditioning, data: TensorDictBase, *, num_tasks: int, elite_fraction: float = 0.2,
                  gamma: float = 0.99) -> None:
-        if not 0.0 < elite_fraction <= 1.0:
-            raise ValueError(f"elite_fraction: got {elite_fraction}, expected a fraction in (0, 1]")
         self.inner, self.dim = inner, inner.dim
-        self.codes = self._elite_codes(data, num_tasks=num_tasks, elite_fraction=elite_fraction, gamma=gamma)
+        episodes = EliteEpisodes(data, num_tasks=num_tasks, elite_fraction=elite_fraction, gamma=gamma)
+        self.selection = episodes.selection
+        code = self.episode_codes(data)
+        self.codes = torch.stack([code[episodes.first[best]].mean(0) for best in episodes.elite])
 
     def contexts(self, data: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
         code = self.episode_codes(data)
@@ -205,26 +210,88 @@ class EliteEpisodeConditioning(Conditioning):
         steps = (end - start + 1).unsqueeze(1).to(torch.float64)
         return ((prefix[end + 1] - prefix[start]) / steps).to(torch.float32)
 
-    def _elite_codes(self, data: TensorDictBase, *, num_tasks: int, elite_fraction: float,
-                     gamma: float) -> torch.Tensor:
-        code = self.episode_codes(data)
+    def online(self) -> TaskContext:
+        return _TaskCodeContext(TaskCodeConditioning(self.codes))
+
+
+class EliteEpisodes:
+    """Each task's episodes ranked by discounted return, and its ``elite_fraction`` best (at least one).
+
+    Attributes:
+        first: ``[E]`` the first transition of every episode, in storage order.
+        rank: ``[E]`` each episode's return rank in its task, 0 the worst and 1 the best (ties by order).
+        elite: per task, the indices into ``first`` of its elite episodes.
+        selection: per task, how many episodes are elite, of how many, and their mean return against all's.
+    """
+
+    def __init__(self, data: TensorDictBase, *, num_tasks: int, elite_fraction: float, gamma: float = 0.99) -> None:
+        if not 0.0 < elite_fraction <= 1.0:
+            raise ValueError(f"elite_fraction: got {elite_fraction}, expected a fraction in (0, 1]")
         start, _ = transition_episode_bounds(data)
-        first = torch.unique(start)  # one row per episode
-        task_id = data.get("task_id").long()[first]
+        self.first = torch.unique(start)
+        task_id = data.get("task_id").long()[self.first]
         returns = episode_discounted_return(data.get(("next", "reward")).squeeze(-1).double(), episode_ids(data),
-                                            data.get("step_count"), gamma=gamma)[first]
-        codes = torch.empty(num_tasks, self.dim)
-        self.selection: dict[int, dict[str, float]] = {}  # per task: how many episodes made the code, their return
+                                            data.get("step_count"), gamma=gamma)[self.first]
+        self.rank = torch.empty(len(self.first), dtype=torch.float64)
+        self.elite: list[torch.Tensor] = []
+        self.selection: dict[int, dict[str, float]] = {}
         for task in range(num_tasks):
             rows = (task_id == task).nonzero().flatten()
             if len(rows) == 0:
-                raise ValueError(f"task_elite_embedding: task {task} has no episodes")
+                raise ValueError(f"elite episodes: task {task} has no episodes")
+            ranked = rows[returns[rows].argsort(descending=True, stable=True)]  # best first
+            self.rank[ranked] = 1.0 - torch.arange(len(rows), dtype=torch.float64) / max(len(rows) - 1, 1)
             keep = max(1, round(elite_fraction * len(rows)))
-            best = rows[returns[rows].argsort(descending=True, stable=True)[:keep]]
-            codes[task] = code[first[best]].mean(0)
-            self.selection[task] = {"episodes": keep, "of": len(rows), "elite_return": float(returns[best].mean()),
-                                    "mean_return": float(returns[rows].mean())}
-        return codes
+            self.elite.append(ranked[:keep])
+            self.selection[task] = {"episodes": keep, "of": len(rows), "mean_return": float(returns[rows].mean()),
+                                    "elite_return": float(returns[ranked[:keep]].mean())}
+
+    def per_transition(self, values: torch.Tensor, data: TensorDictBase) -> torch.Tensor:
+        """``values[E]`` of each episode, repeated for its transitions of ``data``."""
+        start, _ = transition_episode_bounds(data)
+        position = torch.searchsorted(self.first, start).clamp_max(len(self.first) - 1)
+        if not torch.equal(self.first[position], start):
+            raise ValueError("elite episodes: asked for episodes other than those they were ranked on")
+        return values[position]
+
+
+class ReturnRankConditioning(Conditioning):
+    """``one_hot(task_id)`` followed by the episode's return rank in its task; online, the elite episodes' mean rank.
+
+    The quality-steering of :class:`EliteEpisodeConditioning` without ``z``: the agent learns how each rank of
+    episode acted, then is asked to act as its task's ``elite_fraction`` best episodes did.
+
+    Args:
+        data: the training data the ranks are read from (``task_id``, ``("next", "reward")``, ``step_count``).
+
+    Keyword Args:
+        num_tasks: tasks of the suite; each needs episodes in ``data``.
+        elite_fraction: the share of each task's episodes, by return, whose mean rank is the online target.
+        gamma: the return's discount.
+
+    Example:
+        >>> from tensordict import TensorDict
+        >>> data = TensorDict({"task_id": torch.tensor([0, 0, 0]), "episode": torch.tensor([0, 1, 2]),
+        ...                    "step_count": torch.tensor([0, 0, 0]),
+        ...                    "next": {"reward": torch.tensor([[0.5], [0.0], [1.0]])}}, [3])
+        >>> conditioning = ReturnRankConditioning(data, num_tasks=1, elite_fraction=0.34)
+        >>> conditioning.contexts(data)[0][:, 1].tolist(), conditioning.codes.tolist()
+        ([0.5, 0.0, 1.0], [[1.0, 1.0]])
+    """
+
+    def __init__(self, data: TensorDictBase, *, num_tasks: int, elite_fraction: float = 0.2,
+                 gamma: float = 0.99) -> None:
+        self.one_hot = OneHotConditioning(num_tasks=num_tasks)
+        self.dim = num_tasks + 1
+        self.episodes = EliteEpisodes(data, num_tasks=num_tasks, elite_fraction=elite_fraction, gamma=gamma)
+        self.selection = self.episodes.selection
+        target = torch.stack([self.episodes.rank[best].mean() for best in self.episodes.elite]).to(torch.float32)
+        self.codes = torch.cat([self.one_hot.codes, target.unsqueeze(1)], dim=1)
+
+    def contexts(self, data: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
+        rank = self.episodes.per_transition(self.episodes.rank, data).to(torch.float32).unsqueeze(1)
+        code = torch.cat([self.one_hot.encode(data.get("task_id")), rank], dim=1)
+        return code, code.clone()
 
     def online(self) -> TaskContext:
         return _TaskCodeContext(TaskCodeConditioning(self.codes))
@@ -242,15 +309,17 @@ def task_means(conditioning: Conditioning, data: TensorDictBase, *, num_tasks: i
 
 
 def make_conditioning(name: str, *, num_tasks: int, embedding: Conditioning | None = None,
-                      data: TensorDictBase | None = None, elite_fraction: float = 0.2) -> Conditioning:
-    """The conditioning a method's config names; ``embedding`` (and, for task or elite codes, ``data``) where it
-    needs them."""
+                      data: TensorDictBase | None = None, elite_fraction: float | None = None) -> Conditioning:
+    """The conditioning a method's config names; ``embedding`` (and, for task or elite codes, ``data`` and
+    ``elite_fraction``) where it needs them."""
     from srtd_torchrl.errors import SrtdError
 
     if name not in CONDITIONINGS:
         raise SrtdError("conf/method", "conditioning", f"got {name!r}, expected one of {CONDITIONINGS}")
     if name == "one_hot":
         return OneHotConditioning(num_tasks=num_tasks)
+    if name == "one_hot_return_rank":
+        return _steered(ReturnRankConditioning, data, num_tasks=num_tasks, elite_fraction=elite_fraction)
     if embedding is None:
         raise SrtdError("conf/method", "conditioning", f"{name!r} needs the method's embedding stage (te, srtd, "
                         "srtd_id, srtd_hca); a one-hot method takes 'one_hot'")
@@ -261,12 +330,22 @@ def make_conditioning(name: str, *, num_tasks: int, embedding: Conditioning | No
     if name == "episode_mean_embedding":
         return EpisodeMeanConditioning(embedding)
     if name == "task_elite_embedding":
-        try:
-            return EliteEpisodeConditioning(embedding, data, num_tasks=num_tasks, elite_fraction=elite_fraction)
-        except ValueError as err:
-            raise SrtdError("conf/method", "elite_fraction" if "elite_fraction" in str(err) else "conditioning",
-                            str(err)) from None
+        return _steered(EliteEpisodeConditioning, embedding, data, num_tasks=num_tasks, elite_fraction=elite_fraction)
     return TaskCodeConditioning(task_means(embedding, data, num_tasks=num_tasks))
+
+
+def _steered(kind: type[Conditioning], *args: object, num_tasks: int, elite_fraction: float | None) -> Conditioning:
+    """A conditioning steered to the elite episodes, its refusals as the config's errors."""
+    from srtd_torchrl.errors import SrtdError
+
+    if elite_fraction is None:
+        raise SrtdError("conf/method", "elite_fraction", "missing: the steered conditionings "
+                        f"{list(STEERED_CONDITIONINGS)} need it (e.g. +method.elite_fraction=0.2)")
+    try:
+        return kind(*args, num_tasks=num_tasks, elite_fraction=elite_fraction)
+    except ValueError as err:
+        raise SrtdError("conf/method", "elite_fraction" if "elite_fraction" in str(err) else "conditioning",
+                        str(err)) from None
 
 
 class _TaskCodeContext:

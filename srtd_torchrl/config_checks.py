@@ -180,6 +180,7 @@ TRAIN_SETTINGS: tuple[Setting, ...] = (
     _positive("scale.embedding.log_every", int),
     _positive("scale.embedding.hca_steps", int),
     _row("method.conditioning", str, choices=CONDITIONINGS),
+    _row("method.elite_fraction", float, low=0, high=1, above_low=True),
 )
 """What ``srtd-train`` checks first (:func:`srtd_torchrl.train.prepare`)."""
 

@@ -31,9 +31,11 @@ from srtd_torchrl.atomic import write_json_atomic
 from srtd_torchrl.conditioning import (
     EMBEDDING_CONDITIONINGS,
     LABEL_FREE_CONDITIONINGS,
+    STEERED_CONDITIONINGS,
     Conditioning,
     EliteEpisodeConditioning,
     EpisodeMeanConditioning,
+    ReturnRankConditioning,
     make_conditioning,
 )
 from srtd_torchrl.config import HYDRA_CONFIG_PATH
@@ -60,7 +62,8 @@ from srtd_torchrl.trainers.run_identity import claim_run
 from srtd_torchrl.versions import package_versions, source_fingerprint
 
 RESULTS = "results.json"
-ONE_HOT_LED = ("one_hot", "one_hot_embedding")  # conditionings whose context starts with the one-hot id
+ONE_HOT_LED = ("one_hot", "one_hot_embedding", "one_hot_return_rank")  # contexts that start with the one-hot id
+STEERED = (EliteEpisodeConditioning, ReturnRankConditioning)  # online: the elite episodes' context
 CHANGING_CONTEXTS = (EmbeddingConditioning, EpisodeMeanConditioning)  # online contexts that move within an episode
 
 
@@ -143,6 +146,10 @@ def check_evaluation(cfg: DictConfig) -> None:
         raise SrtdError("conf/train.yaml", "zero_shot", f"{cfg.method.name} conditions on {conditioning}, "
                         "which needs task ids that unseen tasks do not have; use a conditioning in "
                         f"{list(LABEL_FREE_CONDITIONINGS)} (te, srtd, srtd_id, srtd_hca)")
+    if conditioning in STEERED_CONDITIONINGS and cfg.method.get("elite_fraction") is None:
+        raise SrtdError(f"conf/method/{cfg.method.name}.yaml", "elite_fraction", f"missing: conditioning "
+                        f"{conditioning!r} needs the share of each task's best episodes that give its online context "
+                        "(e.g. +method.elite_fraction=0.2)")
     if cfg.scale.train.normalize_observations == "per_task" and conditioning not in ONE_HOT_LED:
         raise SrtdError(f"conf/scale/{cfg.scale.name}.yaml", "train.normalize_observations",
                         f"'per_task' picks each task's statistics by the one-hot id, which conditioning "
@@ -172,9 +179,9 @@ def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> Trainin
     run_stages(stages, context, run_dir, after_conditioning=False)
     conditioning = make_conditioning(cfg.method.conditioning, num_tasks=mix.suite.num_tasks,
                                      embedding=context.embedding, data=mix.data,
-                                     elite_fraction=float(cfg.method.get("elite_fraction", 0.2)))
+                                     elite_fraction=cfg.method.get("elite_fraction"))
     conditioning.annotate(mix.data)
-    if isinstance(conditioning, EliteEpisodeConditioning):  # which episodes the online code came from
+    if isinstance(conditioning, STEERED):  # which episodes the online code came from
         context.report["elite_codes"] = {mix.suite.tasks[task]: chosen
                                          for task, chosen in conditioning.selection.items()}
     if cfg.method.conditioning in EMBEDDING_CONDITIONINGS and cfg.method.conditioning != "embedding":

@@ -12,6 +12,7 @@ from srtd_torchrl.conditioning import (
     EliteEpisodeConditioning,
     EpisodeMeanConditioning,
     OneHotConditioning,
+    ReturnRankConditioning,
     TaskCodeConditioning,
     make_conditioning,
     task_means,
@@ -131,12 +132,39 @@ def test_task_elite_embedding_trains_on_episode_codes_and_steers_to_the_best_epi
     torch.testing.assert_close(online.current(), conditioning.codes[[1, 0]])
 
 
+def test_one_hot_return_rank_is_the_id_and_the_episodes_rank_steered_to_the_elite_mean_rank():
+    data, _ = three_episodes_per_task()
+    conditioning = make_conditioning("one_hot_return_rank", num_tasks=2, data=data, elite_fraction=0.67)
+    assert isinstance(conditioning, ReturnRankConditioning) and conditioning.dim == 3
+    current, following = conditioning.contexts(data)
+    torch.testing.assert_close(current, following)
+    torch.testing.assert_close(current[:, :2], torch.nn.functional.one_hot(data["task_id"], 2).float())
+    episode = data["global_episode"]
+    returns = episode_discounted_return(data["next", "reward"].squeeze(-1), episode, data["step_count"])
+    for task in (0, 1):
+        ranked = sorted(episode[data["task_id"] == task].unique().tolist(), key=lambda e: float(returns[episode == e][0]))
+        for rank, e in enumerate(ranked):  # 0, 0.5, 1 from the worst to the best episode
+            assert current[episode == e, 2].eq(rank / 2).all()
+    torch.testing.assert_close(conditioning.codes, torch.tensor([[1.0, 0.0, 0.75], [0.0, 1.0, 0.75]]))  # top 2
+    online = conditioning.online()
+    online.reset(torch.tensor([1]), data["observation"][:1])
+    torch.testing.assert_close(online.current(), conditioning.codes[[1]])
+    with pytest.raises(ValueError, match="episodes other than those they were ranked on"):
+        conditioning.contexts(data[1:])
+
+
+def test_a_steered_conditioning_needs_an_elite_fraction():
+    data, _ = three_episodes_per_task()
+    with pytest.raises(SrtdError, match=r"elite_fraction: missing"):
+        make_conditioning("one_hot_return_rank", num_tasks=2, data=data)
+
+
 def test_task_elite_embedding_refuses_a_fraction_outside_0_1():
     data, embedding = three_episodes_per_task()
     with pytest.raises(SrtdError, match=r"elite_fraction.*expected a fraction in \(0, 1\]"):
         make_conditioning("task_elite_embedding", num_tasks=2, embedding=embedding, data=data, elite_fraction=0.0)
     with pytest.raises(SrtdError, match=r"task 2 has no episodes"):
-        make_conditioning("task_elite_embedding", num_tasks=3, embedding=embedding, data=data)
+        make_conditioning("task_elite_embedding", num_tasks=3, embedding=embedding, data=data, elite_fraction=0.2)
 
 
 def test_one_hot_is_the_identity_code():

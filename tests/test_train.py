@@ -184,11 +184,24 @@ def test_the_conditioning_ablations_train_with_their_normalization(store, tmp_pa
     (["method=srtd", "scale.train.normalize_observations=per_task"], "'per_task' picks each task's statistics"),
     (["method=srtd_id", "method.conditioning=one_hot_embedding"], "but stage 'imaginary' expects one of \\['embedding'\\]"),
     (["scale.train.normalize_observations=true"], "normalize_observations: got True, expected one of"),
+    (["method=cql", "method.conditioning=one_hot_return_rank"], r"cql.yaml: elite_fraction: missing"),
+    (["method.conditioning=one_hot_return_rank", "method.elite_fraction=0"], r"td3bc.yaml: elite_fraction: got 0"),
 ])
 def test_a_conditioning_that_does_not_fit_the_method_is_refused_before_any_work(store, tmp_path, overrides, problem):
     with pytest.raises(SrtdError, match=problem):
         prepare(train_cfg(store.root, *overrides), tmp_path)
     assert not (tmp_path / "embedding").exists() and not (tmp_path / "run.json").exists()
+
+
+def test_a_one_hot_agent_trains_on_return_ranks_and_is_steered_to_its_tasks_elite(store, tmp_path):
+    cfg = train_cfg(store.root, "method.conditioning=one_hot_return_rank", "scale.train.normalize_observations=per_task")
+    setup = prepare(cfg, tmp_path / "prepared")
+    assert setup.conditioning.dim == 10 + 1
+    rank = setup.mix.data["task_context"][:, -1]
+    assert rank.min() == 0.0 and rank.max() == 1.0
+    results = run_training(cfg, tmp_path / "run", progress=False)
+    assert set(results["elite_codes"]) == set(results["per_task"]) and "context_diagnostics" not in results
+    assert all(chosen["elite_return"] >= chosen["mean_return"] for chosen in results["elite_codes"].values())
 
 
 def test_evaluating_on_other_configurations_than_the_datas_is_refused(store, tmp_path):

@@ -8,4 +8,3 @@ defaults:
 
 name: srtd
 conditioning: embedding          # task_context = z = q_theta(tau) of the agent's own last n steps
-elite_fraction: 0.2              # conditioning=task_elite_embedding only: each task's top 20% episodes make its code

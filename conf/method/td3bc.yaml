@@ -3,6 +3,7 @@
 # method=td3bc_torchrl runs the same math on torchrl.objectives.TD3BCLoss.
 name: td3bc
 conditioning: one_hot            # task_context = one_hot(task_id)
+elite_fraction: 0.2              # steered conditionings only: the top 20% episodes (by return) give the online context
 stages: {}                       # what runs between loading the mix and the agent (conf/stage)
 agent:
   _target_: srtd_torchrl.methods.FusedTD3BC

@@ -53,7 +53,7 @@ def check_stages(stages: dict[str, Stage], *, conditioning: str, where: str) -> 
         provided |= stage.provides
     if conditioning in EMBEDDING_CONDITIONINGS and "embedding" not in provided:
         raise SrtdError(where, "conditioning", f"got {conditioning!r}, which needs an embedding stage this method "
-                        "lacks; expected 'one_hot' (or use te, srtd, srtd_id, srtd_hca)")
+                        "lacks; expected 'one_hot' or 'one_hot_return_rank' (or use te, srtd, srtd_id, srtd_hca)")
 
 
 def run_stages(stages: dict[str, Stage], context: StageContext, run_dir: Path, *, after_conditioning: bool) -> None:
