@@ -137,27 +137,30 @@ def scores(result: dict[str, Any]) -> list[float]:
 
 def rliable_estimates(by_cell: dict[str, np.ndarray], baseline: str, reps: int, seed: int = 0
                       ) -> dict[str, dict[str, Any]]:
-    """IQM and P(cell > baseline), each with rliable's stratified-bootstrap 95% interval (seeded resamples)."""
+    """IQM and P(cell > baseline), each with rliable's stratified-bootstrap 95% interval (seeded resamples).
+
+    Each estimate draws its own resamples from ``seed``, so a cell's interval is the same in any table,
+    whatever other cells it is tabulated with and in whatever order."""
     try:
         from rliable import library as rly
         from rliable import metrics
     except ImportError:
         raise SystemExit('srtd_study: the table needs rliable: pip install -e ".[study]"') from None
-    # rliable 1.2's StratifiedBootstrap draws its resamples from NumPy's global generator (its random_state
-    # reaches only arch's unused one), so the global generator is seeded before each estimate
-    np.random.seed(seed)
-    iqm_point, iqm_interval = rly.get_interval_estimates(
-        by_cell, lambda s: np.array([metrics.aggregate_iqm(s)]), reps=reps)
-    out = {cell: {"iqm": float(iqm_point[cell][0]), "iqm_ci": [float(v) for v in iqm_interval[cell][:, 0]]}
-           for cell in by_cell}
-    pairs = {cell: (by_cell[cell], by_cell[baseline]) for cell in by_cell
-             if cell != baseline and len(by_cell[cell]) and len(by_cell[baseline])}
-    if pairs:
+    def estimate(scores: Any, metric: Any) -> tuple[Any, np.ndarray]:
+        # rliable 1.2's StratifiedBootstrap draws its resamples from NumPy's global generator (its random_state
+        # reaches only arch's unused one), so the global generator is seeded before each estimate
         np.random.seed(seed)
-        prob_point, prob_interval = rly.get_interval_estimates(pairs, metrics.probability_of_improvement, reps=reps)
-        for cell in pairs:
-            out[cell]["p_improvement"] = float(prob_point[cell])
-            out[cell]["p_improvement_ci"] = [float(v) for v in np.ravel(prob_interval[cell])]
+        point, interval = rly.get_interval_estimates({"cell": scores}, metric, reps=reps)
+        return point["cell"], interval["cell"]
+
+    out = {}
+    for cell, scores in by_cell.items():
+        point, interval = estimate(scores, lambda s: np.array([metrics.aggregate_iqm(s)]))
+        out[cell] = {"iqm": float(point[0]), "iqm_ci": [float(v) for v in interval[:, 0]]}
+        if cell != baseline and len(scores) and len(by_cell[baseline]):
+            point, interval = estimate((scores, by_cell[baseline]), metrics.probability_of_improvement)
+            out[cell]["p_improvement"] = float(point)
+            out[cell]["p_improvement_ci"] = [float(v) for v in np.ravel(interval)]
     return out
 
 

@@ -65,6 +65,15 @@ def test_the_table_gives_mean_iqm_and_the_probability_of_improvement(tmp_path, c
     assert "Trained by more than one version of the package's source: srtd_e3." in text
 
 
+def test_a_cells_intervals_do_not_depend_on_the_cells_beside_it():
+    rng = np.random.default_rng(0)
+    scores = {cell: rng.uniform(size=(5, 10)) for cell in ("base", "a", "b")}
+    alone = srtd_study.rliable_estimates({"base": scores["base"], "a": scores["a"]}, "base", reps=200)
+    beside = srtd_study.rliable_estimates({"b": scores["b"], "base": scores["base"], "a": scores["a"]}, "base", reps=200)
+    assert alone["a"] == beside["a"] and alone["base"] == beside["base"]
+    assert beside["a"]["iqm_ci"] != beside["b"]["iqm_ci"] and "p_improvement" not in beside["base"]
+
+
 def test_finished_runs_are_skipped_and_each_job_gets_its_share_of_the_cores(tmp_path, monkeypatch):
     fake_run(tmp_path, "me10", "td3bc", 0, [0.0] * 10)
     calls = []
