@@ -59,7 +59,8 @@ def flat_settings(settings: DictConfig | dict[str, Any], *, skip: tuple[str, ...
 
 # a setting that runs and collections recorded before it existed ran with this value
 ADDED_LATER = {"env.configurations": "mt1", "scale.scripted.noise_correlation": 0.0,
-               "method.stages.embedding.precision": "fp32"}
+               "method.stages.embedding.precision": "fp32",
+               "method.elite_fraction": 0.2}  # used by no conditioning before it existed: today's default
 EARLIER_VALUES = {"scale.train.normalize_observations": {False: "none"}}  # a value an earlier version wrote, now
 
 
