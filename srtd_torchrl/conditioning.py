@@ -193,22 +193,16 @@ class EliteEpisodeConditioning(Conditioning):
     def __init__(self, inner: Conditioning, data: TensorDictBase, *, num_tasks: int, elite_fraction: float = 0.2,
                  gamma: float = 0.99) -> None:
         self.inner, self.dim = inner, inner.dim
-        episodes = EliteEpisodes(data, num_tasks=num_tasks, elite_fraction=elite_fraction, gamma=gamma)
-        self.selection = episodes.selection
-        code = self.episode_codes(data)
-        self.codes = torch.stack([code[episodes.first[best]].mean(0) for best in episodes.elite])
+        self.episodes = EliteEpisodes(data, num_tasks=num_tasks, elite_fraction=elite_fraction, gamma=gamma)
+        self.selection = self.episodes.selection
+        running, _ = EpisodeMeanConditioning(inner).contexts(data)  # at an episode's last step: its whole mean
+        _, end = transition_episode_bounds(data)
+        self.episode_code = running[end[self.episodes.first]]  # [E, dim]
+        self.codes = torch.stack([self.episode_code[best].mean(0) for best in self.episodes.elite])
 
     def contexts(self, data: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
-        code = self.episode_codes(data)
+        code = self.episodes.per_transition(self.episode_code, data)
         return code, code.clone()
-
-    def episode_codes(self, data: TensorDictBase) -> torch.Tensor:
-        """``[N, dim]``: each transition's episode code, the mean of ``inner``'s context over its episode."""
-        current, _ = self.inner.contexts(data)
-        start, end = transition_episode_bounds(data)
-        prefix = torch.cat([current.new_zeros(1, self.dim, dtype=torch.float64), current.double().cumsum(0)])
-        steps = (end - start + 1).unsqueeze(1).to(torch.float64)
-        return ((prefix[end + 1] - prefix[start]) / steps).to(torch.float32)
 
     def online(self) -> TaskContext:
         return _TaskCodeContext(TaskCodeConditioning(self.codes))
@@ -393,4 +387,3 @@ class _EpisodeMeanContext:
     def observe(self, action: torch.Tensor, reward: torch.Tensor, next_observation: torch.Tensor) -> None:
         self.inner.observe(action, reward, next_observation)
         self.total, self.steps = self.total + self.inner.current().to(torch.float64), self.steps + 1
-

@@ -33,9 +33,7 @@ from srtd_torchrl.conditioning import (
     LABEL_FREE_CONDITIONINGS,
     STEERED_CONDITIONINGS,
     Conditioning,
-    EliteEpisodeConditioning,
     EpisodeMeanConditioning,
-    ReturnRankConditioning,
     make_conditioning,
 )
 from srtd_torchrl.config import HYDRA_CONFIG_PATH
@@ -63,7 +61,6 @@ from srtd_torchrl.versions import package_versions, source_fingerprint
 
 RESULTS = "results.json"
 ONE_HOT_LED = ("one_hot", "one_hot_embedding", "one_hot_return_rank")  # contexts that start with the one-hot id
-STEERED = (EliteEpisodeConditioning, ReturnRankConditioning)  # online: the elite episodes' context
 CHANGING_CONTEXTS = (EmbeddingConditioning, EpisodeMeanConditioning)  # online contexts that move within an episode
 
 
@@ -181,7 +178,7 @@ def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> Trainin
                                      embedding=context.embedding, data=mix.data,
                                      elite_fraction=cfg.method.get("elite_fraction"))
     conditioning.annotate(mix.data)
-    if isinstance(conditioning, STEERED):  # which episodes the online code came from
+    if cfg.method.conditioning in STEERED_CONDITIONINGS:  # which episodes the online code came from
         context.report["elite_codes"] = {mix.suite.tasks[task]: chosen
                                          for task, chosen in conditioning.selection.items()}
     if cfg.method.conditioning in EMBEDDING_CONDITIONINGS and cfg.method.conditioning != "embedding":
