@@ -81,6 +81,8 @@ CELLS: dict[str, list[str]] = {
                                             "method.elite_fraction=1.0", GLOBAL],
     # suspect 5's question of z: the same steering with no z, one-hot TD3+BC told the elite episodes' return rank
     "td3bc+norm_global+return_rank": ["method=td3bc", "method.conditioning=one_hot_return_rank", GLOBAL],
+    # and whether z adds to that label: the id, the rank and the episode code, all steered to the same elite
+    "srtd_e30+norm_global+return_rank_z": [*SRTD_E30, "method.conditioning=one_hot_return_rank_embedding", GLOBAL],
 }
 
 

@@ -22,9 +22,14 @@ produces the same vector online. ``conf/method/<name>.yaml``'s ``conditioning`` 
 - ``one_hot_return_rank``: the one-hot id followed by the episode's return rank in its task
   (0 the worst, 1 the best), evaluated on the mean rank of the same elite episodes
   (:class:`ReturnRankConditioning`): the same steering with no ``z``, for one-hot agents (the
-  control that says whether ``z``'s code adds anything to a quality label).
+  control that says whether ``z``'s code adds anything to a quality label);
+- ``one_hot_return_rank_embedding``: ``one_hot_return_rank``'s context followed by
+  ``task_elite_embedding``'s, both steered to the same elite episodes
+  (:class:`ReturnRankEliteConditioning`): whether ``z``'s episode code adds anything to the id and
+  a return label together.
 
-``embedding`` .. ``task_elite_embedding`` need the method's embedding stage. ``embedding`` and
+``embedding`` .. ``task_elite_embedding`` and ``one_hot_return_rank_embedding`` need the method's
+embedding stage. ``embedding`` and
 ``episode_mean_embedding`` need no task id, so only they can meet unseen tasks (zero-shot).
 
 Example:
@@ -49,10 +54,11 @@ from srtd_torchrl.data.samplers import episode_ids, transition_episode_bounds
 from srtd_torchrl.modules import TASK_CONTEXT
 
 EMBEDDING_CONDITIONINGS = ("embedding", "one_hot_embedding", "task_mean_embedding", "episode_mean_embedding",
-                           "task_elite_embedding")  # the ones built from the embedding stage's z
+                           "task_elite_embedding", "one_hot_return_rank_embedding")  # built from the stage's z
 CONDITIONINGS = ("one_hot", *EMBEDDING_CONDITIONINGS, "one_hot_return_rank")
 LABEL_FREE_CONDITIONINGS = ("embedding", "episode_mean_embedding")  # no task id: these can meet unseen tasks
-STEERED_CONDITIONINGS = ("task_elite_embedding", "one_hot_return_rank")  # online: the elite episodes' context
+STEERED_CONDITIONINGS = ("task_elite_embedding", "one_hot_return_rank",
+                         "one_hot_return_rank_embedding")  # online: the elite episodes' context
 
 
 class TaskContext(Protocol):
@@ -291,6 +297,42 @@ class ReturnRankConditioning(Conditioning):
         return _TaskCodeContext(TaskCodeConditioning(self.codes))
 
 
+class ReturnRankEliteConditioning(ConcatConditioning):
+    """:class:`ReturnRankConditioning`'s context followed by :class:`EliteEpisodeConditioning`'s, steered alike.
+
+    ``one_hot(task_id)``, the episode's return rank and its code; online, the task's one-hot, its elite episodes'
+    mean rank and their mean code. Both parts rank the same episodes the same way, so the elite is one set.
+    Beside ``one_hot_return_rank`` it says whether ``z``'s episode code adds anything to a return label.
+
+    Args:
+        inner: the per-step conditioning whose episode means are the codes (SRTD's ``z``).
+        data: the training data the ranks and codes are read from.
+
+    Keyword Args:
+        num_tasks: tasks of the suite; each needs episodes in ``data``.
+        elite_fraction: the share of each task's episodes, by return, that make its online context.
+        gamma: the return's discount.
+
+    Example (with the one-hot id as the per-step context):
+        >>> from tensordict import TensorDict
+        >>> data = TensorDict({"task_id": torch.tensor([0, 0]), "episode": torch.tensor([0, 1]),
+        ...                    "step_count": torch.tensor([0, 0]),
+        ...                    "next": {"reward": torch.tensor([[0.0], [1.0]])}}, [2])
+        >>> conditioning = ReturnRankEliteConditioning(OneHotConditioning(num_tasks=1), data, num_tasks=1,
+        ...                                            elite_fraction=0.5)
+        >>> conditioning.contexts(data)[0].tolist(), conditioning.codes.tolist()
+        ([[1.0, 0.0, 1.0], [1.0, 1.0, 1.0]], [[1.0, 1.0, 1.0]])
+    """
+
+    def __init__(self, inner: Conditioning, data: TensorDictBase, *, num_tasks: int, elite_fraction: float = 0.2,
+                 gamma: float = 0.99) -> None:
+        rank = ReturnRankConditioning(data, num_tasks=num_tasks, elite_fraction=elite_fraction, gamma=gamma)
+        code = EliteEpisodeConditioning(inner, data, num_tasks=num_tasks, elite_fraction=elite_fraction, gamma=gamma)
+        super().__init__(rank, code)
+        self.selection = rank.selection
+        self.codes = torch.cat([rank.codes, code.codes], dim=1)
+
+
 def task_means(conditioning: Conditioning, data: TensorDictBase, *, num_tasks: int) -> torch.Tensor:
     """``[num_tasks, dim]``: the mean of ``conditioning``'s context over each task's transitions in ``data``."""
     current, _ = conditioning.contexts(data)
@@ -325,6 +367,9 @@ def make_conditioning(name: str, *, num_tasks: int, embedding: Conditioning | No
         return EpisodeMeanConditioning(embedding)
     if name == "task_elite_embedding":
         return _steered(EliteEpisodeConditioning, embedding, data, num_tasks=num_tasks, elite_fraction=elite_fraction)
+    if name == "one_hot_return_rank_embedding":
+        return _steered(ReturnRankEliteConditioning, embedding, data, num_tasks=num_tasks,
+                        elite_fraction=elite_fraction)
     return TaskCodeConditioning(task_means(embedding, data, num_tasks=num_tasks))
 
 

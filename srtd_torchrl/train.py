@@ -60,7 +60,8 @@ from srtd_torchrl.trainers.run_identity import claim_run
 from srtd_torchrl.versions import package_versions, source_fingerprint
 
 RESULTS = "results.json"
-ONE_HOT_LED = ("one_hot", "one_hot_embedding", "one_hot_return_rank")  # contexts that start with the one-hot id
+ONE_HOT_LED = ("one_hot", "one_hot_embedding", "one_hot_return_rank",
+               "one_hot_return_rank_embedding")  # contexts that start with the one-hot id
 CHANGING_CONTEXTS = (EmbeddingConditioning, EpisodeMeanConditioning)  # online contexts that move within an episode
 
 

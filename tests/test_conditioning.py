@@ -13,6 +13,7 @@ from srtd_torchrl.conditioning import (
     EpisodeMeanConditioning,
     OneHotConditioning,
     ReturnRankConditioning,
+    ReturnRankEliteConditioning,
     TaskCodeConditioning,
     make_conditioning,
     task_means,
@@ -151,6 +152,28 @@ def test_one_hot_return_rank_is_the_id_and_the_episodes_rank_steered_to_the_elit
     torch.testing.assert_close(online.current(), conditioning.codes[[1]])
     with pytest.raises(ValueError, match="episodes other than those they were ranked on"):
         conditioning.contexts(data[1:])
+
+
+def test_one_hot_return_rank_embedding_is_the_rank_context_beside_the_episode_code_steered_to_one_elite():
+    data, embedding = three_episodes_per_task()
+    conditioning = make_conditioning("one_hot_return_rank_embedding", num_tasks=2, embedding=embedding, data=data,
+                                     elite_fraction=0.34)
+    assert isinstance(conditioning, ReturnRankEliteConditioning) and conditioning.dim == 2 + 1 + 4
+    rank = make_conditioning("one_hot_return_rank", num_tasks=2, data=data, elite_fraction=0.34)
+    code = make_conditioning("task_elite_embedding", num_tasks=2, embedding=embedding, data=data, elite_fraction=0.34)
+    current, following = conditioning.contexts(data)
+    torch.testing.assert_close(current, torch.cat([rank.contexts(data)[0], code.contexts(data)[0]], dim=1))
+    torch.testing.assert_close(current, following)
+    torch.testing.assert_close(conditioning.codes, torch.cat([rank.codes, code.codes], dim=1))
+    assert conditioning.selection == rank.selection == code.selection  # one elite for both parts
+    elite = current[:, 2] == 1.0  # the best episode of each task (top 1 of 3) has rank 1 and the elite code
+    torch.testing.assert_close(current[elite, 3:], conditioning.codes[data["task_id"][elite], 3:])
+    online = conditioning.online()
+    online.reset(torch.tensor([1, 0]), data["observation"][:2])
+    online.observe(data["action"][:2], data["next", "reward"][:2], data["next", "observation"][:2])
+    torch.testing.assert_close(online.current(), conditioning.codes[[1, 0]])
+    with pytest.raises(SrtdError, match=r"elite_fraction: missing"):
+        make_conditioning("one_hot_return_rank_embedding", num_tasks=2, embedding=embedding, data=data)
 
 
 def test_a_steered_conditioning_needs_an_elite_fraction():

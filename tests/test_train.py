@@ -153,7 +153,8 @@ def test_embedding_methods_run_end_to_end(store, tmp_path, method):
 
 @pytest.mark.parametrize(("conditioning", "normalize", "context_dim"),
                          [("one_hot_embedding", "per_task", 10 + 4), ("task_mean_embedding", "global", 4),
-                          ("episode_mean_embedding", "global", 4), ("task_elite_embedding", "global", 4)])
+                          ("episode_mean_embedding", "global", 4), ("task_elite_embedding", "global", 4),
+                          ("one_hot_return_rank_embedding", "per_task", 10 + 1 + 4)])
 def test_the_conditioning_ablations_train_with_their_normalization(store, tmp_path, conditioning, normalize,
                                                                    context_dim):
     cfg = train_cfg(store.root, "method=srtd", f"method.conditioning={conditioning}",
@@ -172,7 +173,7 @@ def test_the_conditioning_ablations_train_with_their_normalization(store, tmp_pa
         assert set(results["online_embedding"]["per_task"]) == set(results["per_task"])
     else:
         assert results["online_embedding"] is None
-    if conditioning == "task_elite_embedding":  # which episodes each task's online code came from
+    if conditioning in ("task_elite_embedding", "one_hot_return_rank_embedding"):  # where the online code came from
         assert set(results["elite_codes"]) == set(results["per_task"])
         assert all(chosen["elite_return"] >= chosen["mean_return"] for chosen in results["elite_codes"].values())
     else:
