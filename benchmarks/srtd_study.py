@@ -83,6 +83,8 @@ CELLS: dict[str, list[str]] = {
     "td3bc+norm_global+return_rank": ["method=td3bc", "method.conditioning=one_hot_return_rank", GLOBAL],
     # and whether z adds to that label: the id, the rank and the episode code, all steered to the same elite
     "srtd_e30+norm_global+return_rank_z": [*SRTD_E30, "method.conditioning=one_hot_return_rank_embedding", GLOBAL],
+    # the elite code with no task id online: the code of the task the agent's running mean z is nearest
+    "srtd_e30+norm_global+nearest_elite_z": [*SRTD_E30, "method.conditioning=nearest_elite_embedding", GLOBAL],
 }
 
 

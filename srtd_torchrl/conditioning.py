@@ -26,11 +26,15 @@ produces the same vector online. ``conf/method/<name>.yaml``'s ``conditioning`` 
 - ``one_hot_return_rank_embedding``: ``one_hot_return_rank``'s context followed by
   ``task_elite_embedding``'s, both steered to the same elite episodes
   (:class:`ReturnRankEliteConditioning`): whether ``z``'s episode code adds anything to the id and
-  a return label together.
+  a return label together;
+- ``nearest_elite_embedding``: ``task_elite_embedding`` with no task id online
+  (:class:`NearestEliteConditioning`): each step, the elite code of the task whose mean ``z`` lies
+  nearest the mean of the agent's own ``z`` over the episode so far.
 
 ``embedding`` .. ``task_elite_embedding`` and ``one_hot_return_rank_embedding`` need the method's
-embedding stage. ``embedding`` and
-``episode_mean_embedding`` need no task id, so only they can meet unseen tasks (zero-shot).
+embedding stage. ``embedding``,
+``episode_mean_embedding`` and ``nearest_elite_embedding`` need no task id online, so only they can meet
+unseen tasks (zero-shot; the last gives an unseen task the elite code of the seen task it looks like).
 
 Example:
     >>> import torch
@@ -54,11 +58,13 @@ from srtd_torchrl.data.samplers import episode_ids, transition_episode_bounds
 from srtd_torchrl.modules import TASK_CONTEXT
 
 EMBEDDING_CONDITIONINGS = ("embedding", "one_hot_embedding", "task_mean_embedding", "episode_mean_embedding",
-                           "task_elite_embedding", "one_hot_return_rank_embedding")  # built from the stage's z
+                           "task_elite_embedding", "one_hot_return_rank_embedding",
+                           "nearest_elite_embedding")  # built from the stage's z
 CONDITIONINGS = ("one_hot", *EMBEDDING_CONDITIONINGS, "one_hot_return_rank")
-LABEL_FREE_CONDITIONINGS = ("embedding", "episode_mean_embedding")  # no task id: these can meet unseen tasks
-STEERED_CONDITIONINGS = ("task_elite_embedding", "one_hot_return_rank",
-                         "one_hot_return_rank_embedding")  # online: the elite episodes' context
+LABEL_FREE_CONDITIONINGS = ("embedding", "episode_mean_embedding",
+                            "nearest_elite_embedding")  # no task id online: these can meet unseen tasks
+STEERED_CONDITIONINGS = ("task_elite_embedding", "one_hot_return_rank", "one_hot_return_rank_embedding",
+                         "nearest_elite_embedding")  # online: the elite episodes' context
 
 
 class TaskContext(Protocol):
@@ -333,6 +339,85 @@ class ReturnRankEliteConditioning(ConcatConditioning):
         self.codes = torch.cat([rank.codes, code.codes], dim=1)
 
 
+class NearestEliteConditioning(Conditioning):
+    """:class:`EliteEpisodeConditioning` with no task id online: the code of the task its ``z`` is nearest.
+
+    In the data, every transition's context is its episode's code, as in :class:`EliteEpisodeConditioning`. Online,
+    at every step, the running mean of ``inner``'s context over the episode so far (:class:`EpisodeMeanConditioning`)
+    picks the task whose training centroid (its mean context over its transitions, :func:`task_means`) is nearest
+    in Euclidean distance, and the agent is given that task's elite code. An env's own task id is never read, so
+    the agent can meet unseen tasks; the context records which task it picked at each step
+    (:meth:`NearestEliteContext.report`).
+
+    Args:
+        inner: the per-step conditioning (SRTD's :class:`~srtd_torchrl.embedding.EmbeddingConditioning`).
+        data: the training data the codes and centroids are read from.
+
+    Keyword Args:
+        num_tasks: tasks of the suite; each needs episodes in ``data``.
+        elite_fraction: the share of each task's episodes, by return, that make its elite code.
+        gamma: the return's discount.
+
+    Example (with the one-hot id as the per-step context, each task's centroid and code are its one-hot):
+        >>> from tensordict import TensorDict
+        >>> data = TensorDict({"task_id": torch.tensor([0, 1]), "episode": torch.tensor([0, 1]),
+        ...                    "step_count": torch.tensor([0, 0]), "next": {"reward": torch.zeros(2, 1)}}, [2])
+        >>> conditioning = NearestEliteConditioning(OneHotConditioning(num_tasks=2), data, num_tasks=2)
+        >>> conditioning.centroids.tolist(), conditioning.codes.tolist()
+        ([[1.0, 0.0], [0.0, 1.0]], [[1.0, 0.0], [0.0, 1.0]])
+    """
+
+    def __init__(self, inner: Conditioning, data: TensorDictBase, *, num_tasks: int, elite_fraction: float = 0.2,
+                 gamma: float = 0.99) -> None:
+        self.elite = EliteEpisodeConditioning(inner, data, num_tasks=num_tasks, elite_fraction=elite_fraction,
+                                              gamma=gamma)
+        self.inner, self.dim, self.codes, self.selection = inner, inner.dim, self.elite.codes, self.elite.selection
+        self.centroids = task_means(inner, data, num_tasks=num_tasks)
+
+    def contexts(self, data: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.elite.contexts(data)
+
+    def online(self) -> NearestEliteContext:
+        return NearestEliteContext(EpisodeMeanConditioning(self.inner).online(), centroids=self.centroids,
+                                   codes=self.codes)
+
+
+class NearestEliteContext:
+    """Online context of :class:`NearestEliteConditioning`; keeps, per step, each env's task and the task it picked."""
+
+    def __init__(self, running: TaskContext, *, centroids: torch.Tensor, codes: torch.Tensor) -> None:
+        self.running, self.centroids, self.codes = running, centroids, codes
+        self.picks: list[tuple[torch.Tensor, torch.Tensor]] = []
+        self._task_ids: torch.Tensor | None = None
+
+    def reset(self, task_ids: torch.Tensor, observation: torch.Tensor) -> None:
+        self._task_ids = task_ids.clone()  # for the report only: the context never reads it
+        self.running.reset(task_ids, observation)
+
+    def current(self) -> torch.Tensor:
+        mean = self.running.current()
+        picked = torch.cdist(mean, self.centroids.to(mean)).argmin(1)
+        self.picks.append((self._task_ids.to(picked.device), picked))
+        return self.codes.to(mean)[picked]
+
+    def observe(self, action: torch.Tensor, reward: torch.Tensor, next_observation: torch.Tensor) -> None:
+        self.running.observe(action, reward, next_observation)
+
+    def report(self, names: list[str]) -> dict[str, object]:
+        """For an evaluation on the training suite (``names`` its tasks), per task: the share of its steps whose
+        running mean was nearest its own task's centroid (so it was given its own elite code), the task picked most
+        often and the steps; and the shares' mean."""
+        own = torch.cat([task for task, _ in self.picks]).long().cpu()
+        picked = torch.cat([chosen for _, chosen in self.picks]).cpu()
+        per_task = {}
+        for task in own.unique().tolist():
+            chosen = picked[own == task]
+            per_task[names[task]] = {"nearest_is_own": float((chosen == task).float().mean()),
+                                     "most_picked": names[int(chosen.mode().values)], "steps": len(chosen)}
+        shares = [v["nearest_is_own"] for v in per_task.values()]
+        return {"per_task": per_task, "mean_nearest_is_own": sum(shares) / len(shares) if shares else None}
+
+
 def task_means(conditioning: Conditioning, data: TensorDictBase, *, num_tasks: int) -> torch.Tensor:
     """``[num_tasks, dim]``: the mean of ``conditioning``'s context over each task's transitions in ``data``."""
     current, _ = conditioning.contexts(data)
@@ -370,6 +455,8 @@ def make_conditioning(name: str, *, num_tasks: int, embedding: Conditioning | No
     if name == "one_hot_return_rank_embedding":
         return _steered(ReturnRankEliteConditioning, embedding, data, num_tasks=num_tasks,
                         elite_fraction=elite_fraction)
+    if name == "nearest_elite_embedding":
+        return _steered(NearestEliteConditioning, embedding, data, num_tasks=num_tasks, elite_fraction=elite_fraction)
     return TaskCodeConditioning(task_means(embedding, data, num_tasks=num_tasks))
 
 

@@ -34,6 +34,7 @@ from srtd_torchrl.conditioning import (
     STEERED_CONDITIONINGS,
     Conditioning,
     EpisodeMeanConditioning,
+    NearestEliteContext,
     make_conditioning,
 )
 from srtd_torchrl.config import HYDRA_CONFIG_PATH
@@ -269,6 +270,8 @@ def _train_and_evaluate(cfg: DictConfig, run_dir: Path, *, progress: bool, label
         online_embedding = online_embedding_report(recorder, train_z=setup.mix.data.get(TASK_CONTEXT),
                                                    train_task=setup.mix.data.get("task_id"),
                                                    names=list(setup.mix.suite.tasks))
+    if isinstance(context, NearestEliteContext):  # how often the agent's own z picked its own task's elite code
+        online_embedding = context.report(list(setup.mix.suite.tasks))
     results = {
         "method": cfg.method.name,
         "method_label": label or str(cfg.method.name),

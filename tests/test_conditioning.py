@@ -11,6 +11,7 @@ from srtd_torchrl.conditioning import (
     ConcatConditioning,
     EliteEpisodeConditioning,
     EpisodeMeanConditioning,
+    NearestEliteConditioning,
     OneHotConditioning,
     ReturnRankConditioning,
     ReturnRankEliteConditioning,
@@ -174,6 +175,31 @@ def test_one_hot_return_rank_embedding_is_the_rank_context_beside_the_episode_co
     torch.testing.assert_close(online.current(), conditioning.codes[[1, 0]])
     with pytest.raises(SrtdError, match=r"elite_fraction: missing"):
         make_conditioning("one_hot_return_rank_embedding", num_tasks=2, embedding=embedding, data=data)
+
+
+def test_nearest_elite_embedding_gives_the_code_of_the_task_its_running_mean_z_is_nearest_without_its_id():
+    data, embedding = three_episodes_per_task()
+    conditioning = make_conditioning("nearest_elite_embedding", num_tasks=2, embedding=embedding, data=data,
+                                     elite_fraction=0.34)
+    assert isinstance(conditioning, NearestEliteConditioning) and conditioning.dim == 4
+    elite = make_conditioning("task_elite_embedding", num_tasks=2, embedding=embedding, data=data, elite_fraction=0.34)
+    torch.testing.assert_close(conditioning.contexts(data)[0], elite.contexts(data)[0])  # trained as the elite's
+    torch.testing.assert_close(conditioning.codes, elite.codes)
+    torch.testing.assert_close(conditioning.centroids, task_means(embedding, data, num_tasks=2))
+    running = EpisodeMeanConditioning(embedding).contexts(data)[0]
+    first = data["step_count"] == 0
+    rows = first.nonzero().flatten()[[0, 3]]  # the first steps of an episode of each task
+    online = conditioning.online()
+    online.reset(torch.tensor([1, 1]), data["observation"][rows])  # the envs' ids are wrong on purpose: unread
+    expected = torch.cdist(running[rows], conditioning.centroids).argmin(1)
+    torch.testing.assert_close(online.current(), conditioning.codes[expected])
+    online.observe(data["action"][rows], data["next", "reward"][rows], data["next", "observation"][rows])
+    expected_next = torch.cdist(running[rows + 1], conditioning.centroids).argmin(1)
+    torch.testing.assert_close(online.current(), conditioning.codes[expected_next], atol=1e-6, rtol=1e-5)
+    report = online.report(["push", "pull"])
+    assert report["per_task"]["pull"]["steps"] == 4 and set(report["per_task"]) == {"pull"}
+    own = float((torch.cat([expected, expected_next]) == 1).float().mean())
+    assert report["per_task"]["pull"]["nearest_is_own"] == own == report["mean_nearest_is_own"]
 
 
 def test_a_steered_conditioning_needs_an_elite_fraction():

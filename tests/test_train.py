@@ -10,6 +10,7 @@ import torch
 from hydra.errors import MissingConfigException
 
 import srtd_torchrl.device as device_module
+from srtd_torchrl.conditioning import STEERED_CONDITIONINGS
 from srtd_torchrl.device import FlushDenormalWarning, ReducedPrecisionWarning
 from srtd_torchrl.embedding.imagination_quality import ImaginationQualityWarning
 from srtd_torchrl.errors import DatasetError, MixError, SrtdError
@@ -154,7 +155,8 @@ def test_embedding_methods_run_end_to_end(store, tmp_path, method):
 @pytest.mark.parametrize(("conditioning", "normalize", "context_dim"),
                          [("one_hot_embedding", "per_task", 10 + 4), ("task_mean_embedding", "global", 4),
                           ("episode_mean_embedding", "global", 4), ("task_elite_embedding", "global", 4),
-                          ("one_hot_return_rank_embedding", "per_task", 10 + 1 + 4)])
+                          ("one_hot_return_rank_embedding", "per_task", 10 + 1 + 4),
+                          ("nearest_elite_embedding", "global", 4)])
 def test_the_conditioning_ablations_train_with_their_normalization(store, tmp_path, conditioning, normalize,
                                                                    context_dim):
     cfg = train_cfg(store.root, "method=srtd", f"method.conditioning={conditioning}",
@@ -169,11 +171,12 @@ def test_the_conditioning_ablations_train_with_their_normalization(store, tmp_pa
     assert results["config"]["scale"]["train"]["normalize_observations"] == normalize
     context = results["context_diagnostics"]  # what the agent's own context carries, beside z's
     assert context["rows"] == 400 and set(context["task_probe_accuracy"]) == {"z", "observation", "observation_and_z"}
-    if conditioning == "episode_mean_embedding":  # its online context moves within an episode: where it lands
+    if conditioning in ("episode_mean_embedding", "nearest_elite_embedding"):  # moves within an episode
         assert set(results["online_embedding"]["per_task"]) == set(results["per_task"])
+        assert 0.0 <= results["online_embedding"]["mean_nearest_is_own"] <= 1.0
     else:
         assert results["online_embedding"] is None
-    if conditioning in ("task_elite_embedding", "one_hot_return_rank_embedding"):  # where the online code came from
+    if conditioning in STEERED_CONDITIONINGS:  # which episodes each task's online code came from
         assert set(results["elite_codes"]) == set(results["per_task"])
         assert all(chosen["elite_return"] >= chosen["mean_return"] for chosen in results["elite_codes"].values())
     else:
@@ -229,7 +232,7 @@ def test_the_agent_does_not_move_the_frozen_task_encoder(store, tmp_path):
         assert torch.equal(value, embedding[f"task_encoder.{name}"])
 
 
-@pytest.mark.parametrize("conditioning", ["embedding", "episode_mean_embedding"])
+@pytest.mark.parametrize("conditioning", ["embedding", "episode_mean_embedding", "nearest_elite_embedding"])
 def test_zero_shot_evaluation_runs_on_a_label_free_context(store, tmp_path, conditioning):
     results = run_training(train_cfg(store.root, "method=te", f"method.conditioning={conditioning}", "zero_shot=mt10",
                                      "method.stages.embedding.task_hidden=[32]"), tmp_path, progress=False)
