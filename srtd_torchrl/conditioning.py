@@ -344,7 +344,7 @@ class NearestEliteConditioning(Conditioning):
 
     In the data, every transition's context is its episode's code, as in :class:`EliteEpisodeConditioning`. Online,
     at every step, the running mean of ``inner``'s context over the episode so far (:class:`EpisodeMeanConditioning`)
-    picks the task whose training centroid (its mean context over its transitions, :func:`task_means`) is nearest
+    picks the task whose training centroid (its mean training context, :func:`task_means`: its mean ``z``) is nearest
     in Euclidean distance, and the agent is given that task's elite code. An env's own task id is never read, so
     the agent can meet unseen tasks; the context records which task it picked at each step
     (:meth:`NearestEliteContext.report`).
@@ -372,7 +372,7 @@ class NearestEliteConditioning(Conditioning):
         self.elite = EliteEpisodeConditioning(inner, data, num_tasks=num_tasks, elite_fraction=elite_fraction,
                                               gamma=gamma)
         self.inner, self.dim, self.codes, self.selection = inner, inner.dim, self.elite.codes, self.elite.selection
-        self.centroids = task_means(inner, data, num_tasks=num_tasks)
+        self.centroids = task_means(self.elite, data, num_tasks=num_tasks)  # = each task's mean z, not encoded again
 
     def contexts(self, data: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
         return self.elite.contexts(data)
