@@ -96,6 +96,7 @@ VARIANTS = {  # row -> (conf/method entry, extra overrides)
     "td3bc:bf16+compile": ("td3bc", ["method.agent.precision=bf16", "method.agent.compile=true"]),
     "td3bc:matmul-medium": ("td3bc", ["matmul_precision=medium"]),
     "td3bc:torch-rows": ("td3bc", ["method.agent.row_blocks=false"]),  # PyTorch's kernels for every batch
+    "td3bc:autograd": ("td3bc", ["method.agent.hand_gradients=false"]),  # row-block networks, autograd's gradients
     "srtd_agent": ("srtd", []),
     "srtd_agent:bf16": ("srtd", ["method.agent.precision=bf16"]),
     "srtd_agent:matmul-medium": ("srtd", ["matmul_precision=medium"]),
@@ -131,7 +132,8 @@ PLAIN_ROWS = {"plain_td3bc": PlainTD3BC, "plain_cql": PlainCQL}  # row -> the pl
 ROWS = [*VARIANTS, *PLAIN_ROWS, *PRETRAIN_ROWS]
 JAX_ROW = "jax_td3bc"  # jax_td3bc.py in its own interpreter: --jax-python
 TD3BC_ROWS = {"td3bc": TASKS, "td3bc:bf16": TASKS, "td3bc:bf16+compile": TASKS, "td3bc:matmul-medium": TASKS,
-              "td3bc:torch-rows": TASKS, "td3bc_torchrl": TASKS, "plain_td3bc": TASKS, JAX_ROW: TASKS,
+              "td3bc:torch-rows": TASKS, "td3bc:autograd": TASKS, "td3bc_torchrl": TASKS, "plain_td3bc": TASKS,
+              JAX_ROW: TASKS,
               "srtd_agent": LATENT, "srtd_agent:bf16": LATENT, "srtd_agent:matmul-medium": LATENT}  # row -> context
 CQL_ROWS = ("cql", "cql:bf16", "cql:matmul-medium", "cql:torch-rows",  # rows whose update is the reference CQL(H) math
             "plain_cql")

@@ -15,6 +15,7 @@ agent:
   precision: fp32                 # bf16: autocast networks on bfloat16 (CPUs with AMX or AVX512-BF16, GPUs), float32 losses
   compile: false                  # true: torch.compile the losses (tens of seconds to compile)
   row_blocks: true                # float32 CPU batches on numpy's one-thread BLAS in row blocks (modules/row_threads.py)
+  hand_gradients: true            # with row_blocks: both steps' gradients by hand in the blocks (objectives/td3bc_row_blocks.py)
   loss:                           # swap with method.agent.loss._target_=your_module.YourLoss (a FusedTD3BCLoss subclass)
     _target_: srtd_torchrl.objectives.FusedTD3BCLoss
     _partial_: true

@@ -92,15 +92,23 @@ class DelayedActorMethod(OfflineMethod):
     _actor_loss: Callable[[TensorDictBase], tuple[torch.Tensor, Any]]
 
     def _update(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
+        losses = {"loss_qvalue": self._critic_step(batch)}
+        if (self.updates_done + 1) % self.policy_delay == 0:
+            losses["loss_actor"] = self._actor_step(batch)
+            self._update_targets()
+        return losses
+
+    def _critic_step(self, batch: TensorDictBase) -> torch.Tensor:
+        """One step of the ``"critic"`` optimizer on :attr:`_qvalue_loss`; returns the loss."""
         loss_qvalue, _ = self._qvalue_loss(batch)
         step(self.optimizers["critic"], loss_qvalue)
-        losses = {"loss_qvalue": loss_qvalue}
-        if (self.updates_done + 1) % self.policy_delay == 0:
-            loss_actor, _ = self._actor_loss(batch)
-            step(self.optimizers["actor"], loss_actor)
-            self._update_targets()
-            losses["loss_actor"] = loss_actor
-        return losses
+        return loss_qvalue
+
+    def _actor_step(self, batch: TensorDictBase) -> torch.Tensor:
+        """One step of the ``"actor"`` optimizer on :attr:`_actor_loss`; returns the loss."""
+        loss_actor, _ = self._actor_loss(batch)
+        step(self.optimizers["actor"], loss_actor)
+        return loss_actor
 
     @abstractmethod
     def _update_targets(self) -> None:

@@ -3,7 +3,9 @@
 Same update rule, hyperparameters and networks as :class:`~srtd_torchrl.methods.TD3BC` (the
 reference on TorchRL's ``TD3BCLoss``, ``method=td3bc_torchrl``); the twin critics are one
 ensemble network, Adam is PyTorch's fused kernel, the critic is detached inside the actor's
-loss, and ``precision="bf16"`` / ``compile=True`` are opt-in speed-ups
+loss, a large float32 CPU batch's gradients are computed by hand in row blocks
+(:class:`~srtd_torchrl.objectives.td3bc_row_blocks.RowBlockTD3BCGradients`), and ``precision="bf16"`` /
+``compile=True`` are opt-in speed-ups
 (``benchmarks/throughput.py`` measures each).
 
 Example:
@@ -27,6 +29,7 @@ from collections.abc import Callable
 from typing import Annotated
 
 import torch
+from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule
 
 from srtd_torchrl.methods.base import DelayedActorMethod
@@ -34,6 +37,7 @@ from srtd_torchrl.modules import ObservationNormalizer
 from srtd_torchrl.modules.agents import BodyFactory, make_deterministic_actor, make_ensemble_qvalue
 from srtd_torchrl.objectives.ensemble_critic import PRECISIONS
 from srtd_torchrl.objectives.fused_td3bc import FusedTD3BCLoss
+from srtd_torchrl.objectives.td3bc_row_blocks import RowBlockTD3BCGradients
 from srtd_torchrl.settings import Fraction, OneOf, Positive, PositiveFraction, PositiveInt, Widths, checked
 
 
@@ -60,6 +64,10 @@ class FusedTD3BC(DelayedActorMethod):
         row_blocks: run the default MLP networks' float32 CPU batches of 512 rows per thread or more on
             numpy's one-thread BLAS, in row blocks (:mod:`srtd_torchrl.modules.row_threads`; another ``body``
             runs on PyTorch's kernels). Changes the rounding, not the math.
+        hand_gradients: with ``row_blocks`` and the default loss, compute both steps' gradients by hand in the
+            row blocks where a batch allows it (:mod:`srtd_torchrl.objectives.td3bc_row_blocks`: two pool runs
+            per update instead of six, no autograd graph); autograd otherwise. Changes the rounding, not the
+            math.
     """
 
     def __init__(
@@ -79,6 +87,7 @@ class FusedTD3BC(DelayedActorMethod):
         compile: bool = False,
         body: BodyFactory | None = None,
         row_blocks: bool = True,
+        hand_gradients: bool = True,
     ) -> None:
         super().__init__()
         sizes = dict(observation_dim=observation_dim, context_dim=context_dim, action_dim=action_dim,
@@ -93,6 +102,26 @@ class FusedTD3BC(DelayedActorMethod):
         }
         self._qvalue_loss = torch.compile(self.loss_module.qvalue_loss) if compile else self.loss_module.qvalue_loss
         self._actor_loss = torch.compile(self.loss_module.actor_loss) if compile else self.loss_module.actor_loss
+        self._hand_gradients = (RowBlockTD3BCGradients(self.loss_module)
+                                if hand_gradients and row_blocks and not compile else None)
+
+    def _critic_step(self, batch: TensorDictBase) -> torch.Tensor:
+        if not self._by_hand(batch):
+            return super()._critic_step(batch)
+        return self._stepped("critic", self._hand_gradients.qvalue(batch))
+
+    def _actor_step(self, batch: TensorDictBase) -> torch.Tensor:
+        if not self._by_hand(batch):
+            return super()._actor_step(batch)
+        return self._stepped("actor", self._hand_gradients.actor(batch))
+
+    def _stepped(self, optimizer: str, loss: torch.Tensor) -> torch.Tensor:
+        """``loss`` after a step of ``optimizer`` on the gradients the by-hand step set."""
+        self.optimizers[optimizer].step()
+        return loss
+
+    def _by_hand(self, batch: TensorDictBase) -> bool:
+        return self._hand_gradients is not None and self._hand_gradients.applies(batch)
 
     @property
     def policy(self) -> TensorDictModule:

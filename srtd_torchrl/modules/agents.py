@@ -41,7 +41,9 @@ def _body(body: BodyFactory | None, hidden: Sequence[int], row_blocks: bool) -> 
     return body if body is not None else partial(mlp_body, hidden=tuple(hidden), row_blocks=row_blocks)
 
 
-class _Tanh(nn.Module):
+class TanhOutput(nn.Module):
+    """``tanh(body(*inputs))``: a deterministic actor's action in ``[-1, 1]``."""
+
     def __init__(self, body: nn.Module) -> None:
         super().__init__()
         self.body = body
@@ -62,7 +64,7 @@ def make_deterministic_actor(
     """
     net = _body(body, hidden, row_blocks)(input_dim=observation_dim, context_dim=context_dim,
                                           output_dim=action_dim, normalizer=normalizer)
-    return TensorDictModule(_Tanh(net), in_keys=["observation", TASK_CONTEXT], out_keys=["action"])
+    return TensorDictModule(TanhOutput(net), in_keys=["observation", TASK_CONTEXT], out_keys=["action"])
 
 
 def make_qvalue(

@@ -25,7 +25,7 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
-from srtd_torchrl.modules.normalization import ObservationNormalizer
+from srtd_torchrl.modules.normalization import ObservationNormalizer, normalized_concat
 from srtd_torchrl.modules.row_threads import ensemble_over_row_blocks, row_blocks_apply
 
 
@@ -81,10 +81,7 @@ class EnsembleMLP(nn.Module):
         ``detach=True`` uses the parameters without tracking their gradients (gradients still
         flow to the inputs), as a critic inside an actor's loss.
         """
-        first, *rest = inputs
-        if self.normalizer is not None:
-            first = self.normalizer(first, rest[0])
-        x = torch.cat([first, *rest], dim=-1)
+        x = self.network_input(*inputs)
         batch_shape = x.shape[:-1]
         k = self.members if members is None else members
         weights = [first_members(w, k) for w in self.weights]
@@ -101,3 +98,7 @@ class EnsembleMLP(nn.Module):
             if i < last:
                 x = torch.relu_(x)
         return x.reshape(k, *batch_shape, x.shape[-1])
+
+    def network_input(self, *inputs: torch.Tensor) -> torch.Tensor:
+        """What every member's first layer reads: the inputs concatenated, the first one normalized."""
+        return normalized_concat(self.normalizer, inputs)

@@ -15,7 +15,7 @@ import torch
 from torch import nn
 from torchrl.modules import MLP
 
-from srtd_torchrl.modules.normalization import ObservationNormalizer
+from srtd_torchrl.modules.normalization import ObservationNormalizer, normalized_concat
 from srtd_torchrl.modules.row_threads import mlp_over_row_blocks
 
 
@@ -59,11 +59,13 @@ class ConcatMLP(nn.Module):
         self.row_blocks = row_blocks
 
     def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
-        first, *rest = inputs
-        if self.normalizer is not None:
-            first = self.normalizer(first, rest[0])
-        x = torch.cat([first, *rest], dim=-1)
+        x = self.network_input(*inputs)
         return mlp_over_row_blocks(self.net, x) if self.row_blocks else self.net(x)
+
+    def network_input(self, *inputs: torch.Tensor) -> torch.Tensor:
+        """What ``net`` reads: the inputs concatenated, the first one normalized (given the second)."""
+        return normalized_concat(self.normalizer, inputs)
+
 
 
 BodyFactory = Callable[..., nn.Module]

@@ -17,6 +17,7 @@ Example:
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Annotated
 
 import torch
@@ -63,6 +64,15 @@ class ObservationNormalizer(nn.Module):
             return (observation - self.loc) / self.scale
         one_hot = task_context[..., : self.loc.shape[0]]  # the one-hot id leads the context
         return (observation - one_hot @ self.loc) / (one_hot @ self.scale)
+
+
+def normalized_concat(normalizer: ObservationNormalizer | None, inputs: Sequence[torch.Tensor]) -> torch.Tensor:
+    """``cat(inputs, -1)``, its first input (the observation) through ``normalizer(observation, task_context)``
+    first where there is one."""
+    first, *rest = inputs
+    if normalizer is not None:
+        first = normalizer(first, rest[0])
+    return torch.cat([first, *rest], dim=-1)
 
 
 @checked

@@ -53,6 +53,7 @@ Example:
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import functools
 import os
 import queue
@@ -85,11 +86,11 @@ def mlp_over_row_blocks(net: nn.Module, x: torch.Tensor, *, min_block_rows: int 
     :func:`row_blocks_apply` refuses, go through :func:`mlp_with_products`. ``products`` is the
     dtype the layers multiply in, ``torch.float32`` or ``torch.bfloat16``; the output is float32.
     """
-    arithmetic, layers = _arithmetic(products), _linear_layers(net)
+    arithmetic, layers = _arithmetic(products), linear_layers(net)
     if layers is not None:
         params = [p for layer in layers for p in (layer.weight, layer.bias)]
         if row_blocks_apply(x, params, min_block_rows=min_block_rows):
-            return _RowBlocksMLP.apply(x.contiguous(), _take_cores(), False, arithmetic, *params)
+            return _RowBlocksMLP.apply(x.contiguous(), take_cores(), False, arithmetic, *params)
     return mlp_with_products(net, x, products=products)
 
 
@@ -117,7 +118,7 @@ def ensemble_over_row_blocks(x: torch.Tensor, weights: Sequence[torch.Tensor], b
     Each thread takes its rows through every member.
     """
     params = [p for pair in zip(weights, biases, strict=True) for p in pair]
-    return _RowBlocksMLP.apply(x.contiguous(), _take_cores(), True, _ARITHMETIC[torch.float32], *params)
+    return _RowBlocksMLP.apply(x.contiguous(), take_cores(), True, _ARITHMETIC[torch.float32], *params)
 
 
 def row_blocks_apply(x: torch.Tensor, params: Sequence[torch.Tensor], *, min_block_rows: int = MIN_BLOCK_ROWS
@@ -183,7 +184,7 @@ def block_threads() -> int:
     return _step.threads if _step is not None else torch.get_num_threads()
 
 
-def _take_cores() -> int:
+def take_cores() -> int:
     """:func:`block_threads`; in :func:`row_block_step`, PyTorch's own ops go to one thread from here on."""
     if _step is not None and not _step.handed_over and _step.threads > 1:
         torch.set_num_threads(1)
@@ -217,12 +218,86 @@ def map_over_threads(fn: Callable[[Sequence[T]], R], items: Sequence[T]) -> list
     return results  # type: ignore[return-value]
 
 
+def run_row_blocks(block: Callable[[int, slice], None], rows: int, threads: int) -> None:
+    """``block(j, part)`` for every ``PART_ROWS`` part of block ``j`` of ``rows``, one block per thread, the
+    blocks at once (the first in this thread) and each thread's parts in order.
+
+    Example:
+        >>> seen = []
+        >>> run_row_blocks(lambda j, part: seen.append((j, part.start, part.stop)), 3000, 2)
+        >>> sorted(seen)
+        [(0, 0, 1024), (0, 1024, 1500), (1, 1500, 2524), (1, 2524, 3000)]
+    """
+    def take(j: int, rows: slice) -> None:
+        for part in _parts(rows):
+            block(j, part)
+
+    _POOL.run([functools.partial(take, j, rows) for j, rows in enumerate(_blocks(rows, threads))])
+
+
+def forward_layers(x: Array, weights: Sequence[Array], biases: Sequence[Array], outs: Sequence[Array], *,
+                   ar: type[_Float32] | None = None) -> None:
+    """Rows ``x`` through one network's layers (``weights[i]`` ``[in, out]``, ``biases[i]`` broadcast to a row),
+    each layer's output into ``outs[i]``, a ReLU on every one but the last; float32 numpy arrays, or
+    ``ar``'s arithmetic."""
+    ar = ar or _Float32
+    h, last = x, len(weights) - 1
+    for i, (weight, bias, out) in enumerate(zip(weights, biases, outs, strict=True)):
+        ar.affine(h, weight, bias, out)
+        if i < last:
+            ar.relu_(out)
+        h = out
+
+
+@dataclasses.dataclass
+class LayerGradients:
+    """Where :func:`backward_layers` adds a network's parameter gradients: each weight's, in the weight's own
+    layout (a stack member's ``[in, out]`` with ``stacked``, ``nn.Linear``'s ``[out, in]`` without), each bias's
+    (``[1, out]`` or ``[out]``), and a buffer per layer for its weight product before it is added (``None``:
+    a new one)."""
+
+    weights: Sequence[Array]
+    biases: Sequence[Array]
+    stacked: bool
+    products: Sequence[Array | None]
+
+
+def backward_layers(g: Array, inputs: Sequence[Array], weights: Sequence[Array], *, sums: LayerGradients | None,
+                    input_weight: Array | None = None, out: Array | None = None, ar: type[_Float32] | None = None
+                    ) -> Array | None:
+    """Back from ``g``, the gradient of a network's output on some rows, through its layers (as
+    :func:`forward_layers` ran them).
+
+    ``inputs[i]`` is layer ``i``'s input on those rows (the network's input, then the hidden ReLUs'
+    outputs) and ``weights[i]`` its weight as ``[out, in]``. The parameter gradients are added into ``sums``
+    (none are computed where it is ``None``). With ``input_weight`` (the first layer's ``[out, in]`` weight,
+    or some of its input columns) the gradient of those inputs is returned, into ``out`` where given.
+    Float32 numpy arrays, or ``ar``'s arithmetic, as in :func:`forward_layers`.
+    """
+    ar = ar or _Float32
+    for i in range(len(weights) - 1, -1, -1):
+        inp = inputs[i]
+        if sums is not None:
+            sums.biases[i] += ar.column_sums(g).reshape(sums.biases[i].shape)
+        g_operand = ar.rounded(g)  # bfloat16 products: g rounded once for both of them
+        if sums is not None:  # ``inp``, the saved input or activation, is an operand already
+            if sums.stacked:
+                sums.weights[i] += ar.matmul(inp.T, g_operand, out=sums.products[i])
+            else:
+                sums.weights[i] += ar.matmul(g_operand.T, inp, out=sums.products[i])
+        if i > 0:  # the ReLU's backward: its output is this layer's input
+            g = ar.relu_backward(_times_weight(ar, g_operand, weights[i]), inp)
+        elif input_weight is not None:
+            return _times_weight(ar, g_operand, input_weight, out=out)
+    return None
+
+
 def _shares(items: Sequence[T], parts: int) -> list[Sequence[T]]:
     """``items`` in at most ``parts`` contiguous, non-empty shares of near-equal length (:func:`_blocks`)."""
     return [items[share] for share in _blocks(len(items), parts) if share.stop > share.start]
 
 
-def _linear_layers(net: nn.Module) -> list[nn.Linear] | None:
+def linear_layers(net: nn.Module) -> list[nn.Linear] | None:
     """The linear layers of a Linear-ReLU-...-Linear stack, or ``None`` for any other network."""
     modules = list(net.children()) if isinstance(net, nn.Sequential) else [net]
     linears, relus = modules[0::2], modules[1::2]
@@ -409,20 +484,15 @@ class _RowBlocksMLP(torch.autograd.Function):
                    _empty(*shapes[-1], dtype=ar.activations)]
         out_arrays = [_members(ar.array(o), stacked) for o in outputs]
         x_operand = ar.rounded(x.detach())  # rounded once, for the first layer's products both ways
-        x_array, last = ar.array(x_operand), len(weights) - 1
+        x_array = ar.array(x_operand)
 
-        def block(rows: slice) -> None:
-            for part in _parts(rows):  # every layer on PART_ROWS rows, while they are in cache
-                for k in range(members):
-                    h = x_array[part]
-                    for i, (weight, bias, out) in enumerate(zip(weights, biases, out_arrays, strict=True)):
-                        inp, h = h, out[k, part]
-                        ar.affine(inp, weight[k], bias[k], h)
-                        if i < last:
-                            ar.relu_(h)
+        def block(_: int, part: slice) -> None:
+            for k in range(members):
+                forward_layers(x_array[part], [w[k] for w in weights], [b[k] for b in biases],
+                               [out[k, part] for out in out_arrays], ar=ar)
 
         with ar.scope():
-            _POOL.run([lambda rows=rows: block(rows) for rows in _blocks(x.shape[0], threads)])
+            run_row_blocks(block, x.shape[0], threads)
         ctx.threads, ctx.stacked, ctx.arithmetic = threads, stacked, ar
         ctx.save_for_backward(x_operand, *outputs[:-1], *params[0::2])
         return ar.result(outputs[-1])
@@ -442,28 +512,20 @@ class _RowBlocksMLP(torch.autograd.Function):
         grad_biases = [ar.zeros(len(blocks), members, w.shape[1]) for w in weights] if want_params else []
         grad_x = ar.empty(members, *x_array.shape) if ctx.needs_input_grad[0] else None
 
-        def block(j: int, rows: slice) -> None:
-            products = [ar.product_buffer(*w.shape[-2:]) for w in own]
-            for part in _parts(rows):
-                for k in range(members):
-                    g = grad[k, part]
-                    for i in range(layers - 1, -1, -1):
-                        inp = x_array[part] if i == 0 else activations[i - 1][k, part]
-                        if want_params:  # in the weight's own layout: a stack's [in, out], nn.Linear's [out, in]
-                            grad_biases[i][j, k] += ar.column_sums(g)
-                        g_operand = ar.rounded(g)  # bfloat16 products: g rounded once for both of them
-                        if want_params:  # ``inp``, the saved input or activation, is an operand already
-                            if stacked:
-                                grad_weights[i][j, k] += ar.matmul(inp.T, g_operand, out=products[i])
-                            else:
-                                grad_weights[i][j] += ar.matmul(g_operand.T, inp, out=products[i])
-                        if i > 0:  # the ReLU's backward: its output is this layer's input
-                            g = ar.relu_backward(_times_weight(ar, g_operand, weights[i][k]), inp)
-                        elif grad_x is not None:
-                            _times_weight(ar, g_operand, weights[0][k], out=grad_x[k, part])
+        products = [[ar.product_buffer(*w.shape[-2:]) for w in own] for _ in blocks]
+
+        def block(j: int, part: slice) -> None:
+            for k in range(members):
+                sums = LayerGradients(weights=[g[j, k] if stacked else g[j] for g in grad_weights],
+                                      biases=[g[j, k] for g in grad_biases], stacked=stacked,
+                                      products=products[j]) if want_params else None
+                backward_layers(grad[k, part], [x_array[part], *(a[k, part] for a in activations)],
+                                [w[k] for w in weights], sums=sums,
+                                input_weight=weights[0][k] if grad_x is not None else None,
+                                out=None if grad_x is None else grad_x[k, part], ar=ar)
 
         with ar.scope():
-            _POOL.run([lambda j=j, rows=rows: block(j, rows) for j, rows in enumerate(blocks)])
+            run_row_blocks(block, grad.shape[1], ctx.threads)
         grads: list[torch.Tensor | None] = [None] * (2 * layers)
         if want_params:
             bias_grads = [g.sum(0)[:, None] if stacked else g.sum(0)[0] for g in grad_biases]

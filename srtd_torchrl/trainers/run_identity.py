@@ -32,11 +32,12 @@ from srtd_torchrl.atomic import temporary_sibling, write_json_atomic
 from srtd_torchrl.errors import SrtdError
 
 RUN_FILE = "run.json"
+# keys (and the keys under them) that a resumed run may change
 NOT_IDENTITY = ("scale.train.updates", "scale.train.log_every", "scale.train.checkpoint_every",
                 "scale.embedding.log_every", "scale.embedding.checkpoint_every", "logger", "data_root", "threads",
                 # how the products run, as `threads`: the rounding, not the run
-                "method.stages.embedding.row_blocks", "method.agent.row_blocks", "method.agent.loss.chunk_rows",
-                "zero_shot", "stage_cache")  # keys (and the keys under them) that a resumed run may change
+                "method.stages.embedding.row_blocks", "method.agent.row_blocks", "method.agent.hand_gradients",
+                "method.agent.loss.chunk_rows", "zero_shot", "stage_cache")
 STARTED_WORK = ("checkpoint.pt", "embedding")  # what a run folder holds once a session has trained in it
 
 

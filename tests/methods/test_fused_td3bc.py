@@ -97,7 +97,8 @@ def test_compiled_losses_give_the_eager_values():
 
 
 def test_networks_in_row_blocks_take_pytorch_s_steps(monkeypatch):
-    assert_row_blocks_take_pytorch_s_steps(make, make_batch(n=600), monkeypatch)  # 600 rows: blocks on one thread
+    # 600 rows: blocks on one thread; autograd's gradients through them (the by-hand ones: test_td3bc_row_blocks.py)
+    assert_row_blocks_take_pytorch_s_steps(partial(make, hand_gradients=False), make_batch(n=600), monkeypatch)
 
 
 def test_soft_modular_networks_train_on_the_fused_loss_each_critic_he_initialized():

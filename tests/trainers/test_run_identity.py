@@ -133,12 +133,13 @@ def test_an_old_method_record_with_another_setting_still_differs_in_todays_key()
         "method.agent.loss.alpha: was 1.0, now 2.5", "method.stages.embedding.n: was 8, now 4"]
 
 
-def test_row_blocks_are_how_it_runs_not_which_run_it_is():
+def test_row_blocks_and_hand_gradients_are_how_it_runs_not_which_run_it_is():
     # like `threads`, they change the rounding only; a run recorded before they existed resumes
     with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
         on, off = (run_identity(compose("train", overrides=["method=srtd", "scale=smoke", *extra]))
-                   for extra in ([], ["method.stages.embedding.row_blocks=false", "method.agent.row_blocks=false"]))
-    assert on == off and not any("row_blocks" in key for key in on)
+                   for extra in ([], ["method.stages.embedding.row_blocks=false", "method.agent.row_blocks=false",
+                                      "method.agent.hand_gradients=false"]))
+    assert on == off and not any("row_blocks" in key or "hand_gradients" in key for key in on)
 
 
 def test_a_cql_run_recorded_with_other_critic_calls_resumes_as_today_s():
