@@ -3,7 +3,7 @@
 Same update rule, hyperparameters and networks as :class:`~srtd_torchrl.methods.TD3BC` (the
 reference on TorchRL's ``TD3BCLoss``, ``method=td3bc_torchrl``); the twin critics are one
 ensemble network, Adam is PyTorch's fused kernel, the critic is detached inside the actor's
-loss, a large float32 CPU batch's gradients are computed by hand in row blocks
+loss, a float32 CPU batch's gradients are computed by hand in row blocks
 (:class:`~srtd_torchrl.objectives.td3bc_row_blocks.RowBlockTD3BCGradients`), and ``precision="bf16"`` /
 ``compile=True`` are opt-in speed-ups
 (``benchmarks/throughput.py`` measures each).

@@ -10,6 +10,11 @@ and their backward in one pool run. The actor's loss needs one number from the w
 ``lambda = alpha / mean|Q|``, so :meth:`RowBlockTD3BCGradients.actor` makes two: the actor and the first
 critic forward, then the backward through both.
 
+Without autograd's graph, the blocks pay at batches where the networks' own row blocks do not
+(``MIN_BLOCK_ROWS``): on the 2-core Zen 3 EPYC of ``benchmarks/README.md``, TD3+BC's update at batch
+256 ran 1.12x faster on one thread than autograd's on PyTorch's kernels and 1.15x on two, and at 64
+rows per thread 1.08-1.13x. So they apply from ``HAND_MIN_BLOCK_ROWS`` rows per thread.
+
 The gradients are the loss's, as autograd computes them (``tests/objectives/test_td3bc_row_blocks.py``
 compares them); their sums run in another order, so they agree to float32 rounding. A run stays
 reproducible for a given thread count.
@@ -22,7 +27,7 @@ Example:
     >>> actor = make_deterministic_actor(observation_dim=3, context_dim=2, action_dim=2, hidden=(8,), row_blocks=True)
     >>> critics = EnsembleMLP(members=2, in_features=7, out_features=1, hidden=(8,), row_blocks=True)
     >>> gradients = RowBlockTD3BCGradients(FusedTD3BCLoss(actor, critics))
-    >>> n = 1024
+    >>> n = 256
     >>> td = TensorDict({"observation": torch.randn(n, 3), "task_context": torch.zeros(n, 2),
     ...     "action": torch.zeros(n, 2), "next": {"observation": torch.randn(n, 3),
     ...     "task_context": torch.zeros(n, 2), "reward": torch.ones(n, 1),
@@ -56,6 +61,8 @@ from srtd_torchrl.modules.row_threads import (
     take_cores,
 )
 from srtd_torchrl.objectives.fused_td3bc import FusedTD3BCLoss
+
+HAND_MIN_BLOCK_ROWS = 32  # rows per thread from which the by-hand step applies (measured down to 32: 1.13x)
 
 
 @dataclasses.dataclass
@@ -127,7 +134,8 @@ class RowBlockTD3BCGradients:
     It applies to the loss itself (a subclass may change the math: it keeps autograd), with
     ``reduction="mean"`` and ``precision="fp32"``, whose actor is ``tanh`` of a default MLP body and whose
     critics are an :class:`~srtd_torchrl.modules.EnsembleMLP`, all built with ``row_blocks``; and to
-    batches that the row blocks take (:func:`~srtd_torchrl.modules.row_threads.row_blocks_apply`).
+    batches that the row blocks take (:func:`~srtd_torchrl.modules.row_threads.row_blocks_apply`) from
+    ``HAND_MIN_BLOCK_ROWS`` rows per thread.
     :meth:`applies` says whether a batch's gradients come from here; the caller uses autograd otherwise.
 
     Args:
@@ -148,7 +156,7 @@ class RowBlockTD3BCGradients:
 
     def applies(self, td: TensorDictBase) -> bool:
         """Whether :meth:`qvalue` and :meth:`actor` compute ``td``'s gradients (``[B, features]`` float32 CPU
-        entries, rewards and terminations ``[B, 1]``, enough rows for the row blocks)."""
+        entries, rewards and terminations ``[B, 1]``, ``HAND_MIN_BLOCK_ROWS`` rows per thread)."""
         if not self._supported:
             return False
         keys, action = self.loss.tensor_keys, td.get(self.loss.tensor_keys.action)
@@ -157,7 +165,7 @@ class RowBlockTD3BCGradients:
         ends = [td.get(("next", keys.reward)), td.get(("next", keys.terminated))]
         return (all(t.dim() == 2 and t.shape[0] == rows for t in entries) and action.dim() == 2
                 and all(t.shape == (rows, 1) for t in ends) and ends[1].dtype == torch.bool
-                and row_blocks_apply(action, [*entries, ends[0], *self._params]))
+                and row_blocks_apply(action, [*entries, ends[0], *self._params], min_block_rows=HAND_MIN_BLOCK_ROWS))
 
     @torch.no_grad()
     def qvalue(self, td: TensorDictBase) -> torch.Tensor:

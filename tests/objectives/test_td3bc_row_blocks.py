@@ -11,7 +11,7 @@ from srtd_torchrl.methods import FusedTD3BC
 from srtd_torchrl.modules import EnsembleMLP, ObservationNormalizer, SoftModularBody, make_deterministic_actor
 from srtd_torchrl.modules.row_threads import MIN_BLOCK_ROWS, PART_ROWS, row_block_step
 from srtd_torchrl.objectives import FusedTD3BCLoss
-from srtd_torchrl.objectives.td3bc_row_blocks import RowBlockTD3BCGradients
+from srtd_torchrl.objectives.td3bc_row_blocks import HAND_MIN_BLOCK_ROWS, RowBlockTD3BCGradients
 
 OBS, CTX, ACT, HIDDEN = 5, 3, 2, (32, 32)
 
@@ -94,7 +94,7 @@ def assert_same(hand, reference):
 @pytest.mark.parametrize("count", [1, 2])
 def test_losses_and_gradients_are_autograd_s(threads, which, norm, count):
     threads(count)
-    loss, td = make_loss(norm=norm), batch(count * MIN_BLOCK_ROWS + 37)
+    loss, td = make_loss(norm=norm), batch(count * HAND_MIN_BLOCK_ROWS + 37)
     reference = by_autograd(loss, td, which, seed=3)
     assert_same(by_hand(loss, td, which, seed=3), reference)
     critic_grads = [p.grad for p in loss.qvalue_network.parameters()]
@@ -159,7 +159,7 @@ def test_it_does_not_apply_where_the_math_or_the_batch_is_not_its_own(threads, c
     else:
         loss = make_loss(**kwargs)
     if case == "small batch":
-        td = batch(MIN_BLOCK_ROWS - 1)
+        td = batch(HAND_MIN_BLOCK_ROWS - 1)
     elif case == "float64":
         td = td.double()
         loss = loss.double()
@@ -206,10 +206,10 @@ def test_the_method_uses_it_only_where_it_applies(monkeypatch):
     calls = []
     original = RowBlockTD3BCGradients.qvalue
     monkeypatch.setattr(RowBlockTD3BCGradients, "qvalue", lambda self, td: calls.append(1) or original(self, td))
-    learner, big = method(True), batch(torch.get_num_threads() * MIN_BLOCK_ROWS)
+    learner, big = method(True), batch(torch.get_num_threads() * HAND_MIN_BLOCK_ROWS)
     learner.update(big)
     assert calls == [1]
-    learner.update(batch(64))  # too few rows for the blocks: autograd's step
+    learner.update(batch(HAND_MIN_BLOCK_ROWS - 1))  # too few rows for the blocks: autograd's step
     assert calls == [1]
     method(False).update(big)
     assert calls == [1]
