@@ -8,7 +8,9 @@ and CQL hand-written in plain PyTorch, ``plain_td3bc.py`` / ``plain_cql.py``) an
 ``td3bc_torchrl`` / ``cql_torchrl`` (the straightforward loop over TorchRL's ``TD3BCLoss`` /
 ``CQLLoss``; ``softmod_td3bc_torchrl`` / ``softmod_torchrl`` run them with Soft-Mod networks);
 each row's ratio is against the TorchRL loop of its family (SRTD pre-training's, against the same step
-with its row blocks left to PyTorch's kernels, ``srtd_pretrain:torch-rows``). With ``--jax-python``, the row
+with its row blocks left to PyTorch's kernels, ``srtd_pretrain:torch-rows``). ``td3bc:autograd`` is the fused
+TD3+BC step with autograd's gradients through its row-block networks (``method.agent.hand_gradients=false``),
+beside ``td3bc``'s by-hand ones. With ``--jax-python``, the row
 ``jax_td3bc`` (``jax_td3bc.py``: the same TD3+BC fully jitted in JAX, the authors' stack, run by an
 interpreter that has jax) joins the rounds, and each TD3+BC row gets its ratio to it. Rows are timed in
 interleaved rounds (every row once per round; the median round is reported), so a machine whose
