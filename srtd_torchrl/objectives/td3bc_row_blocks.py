@@ -75,10 +75,10 @@ class _Layers:
     biases: list[list[np.ndarray]]
     params: list[tuple[nn.Parameter, nn.Parameter]]
     stacked: bool
-    pointers: tuple[int, ...] = ()
+    pointers: tuple[int, ...] = dataclasses.field(init=False)  # where the parameters' data was
 
     def __post_init__(self) -> None:
-        self.pointers = tuple(t.data_ptr() for pair in self.params for t in pair)
+        self.pointers = _data_pointers(self.params)
 
     @classmethod
     def of(cls, network: ConcatMLP | EnsembleMLP) -> _Layers:
@@ -97,8 +97,7 @@ class _Layers:
 
     def current(self) -> bool:
         """Whether the views still show the parameters (which a ``.data`` assignment, say ``.double()``, moves)."""
-        return all(w.data_ptr() == self.pointers[2 * i] and b.data_ptr() == self.pointers[2 * i + 1]
-                   for i, (w, b) in enumerate(self.params))
+        return _data_pointers(self.params) == self.pointers
 
     def widths(self) -> list[int]:
         return [w.shape[1] for w in self.forward[0]]
@@ -118,6 +117,10 @@ class _Layers:
         """Every parameter's ``.grad``: its blocks' gradients summed."""
         for (weight, bias), gw, gb in zip(self.params, weights, biases, strict=True):
             weight.grad, bias.grad = torch.from_numpy(gw.sum(0)), torch.from_numpy(gb.sum(0))
+
+
+def _data_pointers(params: list[tuple[nn.Parameter, nn.Parameter]]) -> tuple[int, ...]:
+    return tuple(t.data_ptr() for pair in params for t in pair)
 
 
 def _hidden(rows: int, layers: _Layers) -> list[np.ndarray]:
