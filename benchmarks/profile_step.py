@@ -7,7 +7,9 @@ roof measured in the same run, the share of the step's time spent in matrix prod
 rate those products ran at (the analytic FLOPs over their time), and the ops that take the rest.
 The products' rate bounds what removing the rest could give: a step whose products run at 87%
 of the roof cannot pass 87% however little else it does. The embedding networks' MLPs in row blocks
-(``srtd_torchrl/modules/row_threads.py``) count as products, their bias and ReLU passes with them.
+(``srtd_torchrl/modules/row_threads.py``) count as products, their bias and ReLU passes with them, and so do
+the pool runs of TD3+BC's by-hand gradients (``srtd_torchrl/objectives/td3bc_row_blocks.py``), which also hold
+the per-row loss arithmetic.
 Like ``throughput.py``, it runs under the OpenMP wait policy that training runs with. Prints a table
 and writes
 ``benchmarks/results/profile-<row>-<date>.json``.
@@ -51,12 +53,14 @@ from torch.profiler import ProfilerActivity, profile
 
 from srtd_torchrl.config import CONFIG_MODULE
 from srtd_torchrl.device import set_flush_denormal
+from srtd_torchrl.objectives.td3bc_row_blocks import PROFILE_LABEL
 from srtd_torchrl.threads import wait_settings
 from srtd_torchrl.versions import package_versions
 
 PRODUCTS = ("aten::mm", "aten::bmm", "aten::addmm", "aten::baddbmm", "aten::addmm_", "aten::baddbmm_",
             "aten::addbmm", "aten::matmul_out", "aten::_addmm_activation",  # ops whose self time is a GEMM
-            "_RowBlocksMLP", "_RowBlocksMLPBackward")  # an MLP's products on threads, with its bias and ReLU passes
+            "_RowBlocksMLP", "_RowBlocksMLPBackward",  # an MLP's products on threads, with its bias and ReLU passes
+            PROFILE_LABEL)  # TD3+BC's by-hand steps' pool runs: their networks' products, bias and ReLU passes
 
 
 def op_times(prof: profile, updates: int) -> dict[str, dict[str, float]]:
@@ -106,9 +110,10 @@ def main() -> None:
         report |= {"gflop_per_update": flops / 1e9, "gflops": flops * rate / 1e9,
                    "fraction_of_roof": flops * rate / 1e9 / peak,
                    "products_gflops": flops / 1e9 / (products / 1e3) if products else None}
+        at = (f"at {report['products_gflops']:.0f} GFLOP/s ({report['products_gflops'] / peak:.0%} of the roof)"
+              if products else "(no products seen by the profiler)")
         print(f"step: {report['gflops']:.0f} GFLOP/s, {report['fraction_of_roof']:.0%} of the roof; products: "
-              f"{report['products_share']:.0%} of the profiled time at {report['products_gflops']:.0f} GFLOP/s "
-              f"({report['products_gflops'] / peak:.0%} of the roof)")
+              f"{report['products_share']:.0%} of the profiled time {at}")
     print("\n| op | ms per update | share | calls per update |\n|---|---|---|---|")
     for key, op in list(ops.items())[:args.top]:
         print(f"| {key}{' (product)' if key in PRODUCTS else ''} | {op['ms_per_update']:.2f} | "

@@ -47,6 +47,7 @@ import numpy as np
 import torch
 from tensordict import TensorDictBase
 from torch import nn
+from torch.profiler import record_function
 
 from srtd_torchrl.modules.agents import TanhOutput
 from srtd_torchrl.modules.ensemble import EnsembleMLP
@@ -63,6 +64,7 @@ from srtd_torchrl.modules.row_threads import (
 from srtd_torchrl.objectives.fused_td3bc import FusedTD3BCLoss
 
 HAND_MIN_BLOCK_ROWS = 32  # rows per thread from which the by-hand step applies (measured down to 32: 1.13x)
+PROFILE_LABEL = "RowBlockTD3BCGradients"  # torch.profiler's name for the pool runs, numpy's products inside
 
 
 @dataclasses.dataclass
@@ -213,7 +215,8 @@ class RowBlockTD3BCGradients:
                 backward_layers(error * (2.0 / rows), [critic_in[part], *outs[:-1]], critic_layers.backward[k],
                                 sums=critic_layers.sums(weight_sums, bias_sums, j, k))
 
-        run_row_blocks(block, rows, threads)
+        with record_function(PROFILE_LABEL):
+            run_row_blocks(block, rows, threads)
         critic_layers.set_gradients(weight_sums, bias_sums)
         return torch.tensor(squared.sum() / rows, dtype=torch.float32)
 
@@ -244,7 +247,8 @@ class RowBlockTD3BCGradients:
             q, error = critic_outs[-1][part, 0], (policy_action - data_action[part]).ravel()
             totals[:, j] += (float(np.abs(q).sum()), float(q.sum()), float(np.dot(error, error)))
 
-        run_row_blocks(forward, rows, threads)
+        with record_function(PROFILE_LABEL):
+            run_row_blocks(forward, rows, threads)
         lmbd = loss.alpha / (totals[0].sum() / rows)
         weight_sums, bias_sums = actor_layers.gradient_sums(threads)
 
@@ -259,7 +263,8 @@ class RowBlockTD3BCGradients:
             backward_layers(g_action, [actor_in[part], *(o[part] for o in actor_outs[:-1])],
                             actor_layers.backward[0], sums=actor_layers.sums(weight_sums, bias_sums, j, 0))
 
-        run_row_blocks(backward, rows, threads)
+        with record_function(PROFILE_LABEL):
+            run_row_blocks(backward, rows, threads)
         actor_layers.set_gradients(weight_sums, bias_sums)
         return torch.tensor(-lmbd * totals[1].sum() / rows + totals[2].sum() / (rows * width), dtype=torch.float32)
 

@@ -12,11 +12,13 @@ from srtd_torchrl.threads import wait_settings
 ROOT = Path(__file__).resolve().parents[2]
 
 
-@pytest.mark.parametrize("method", ["td3bc", "srtd_pretrain"])
-def test_profile_reports_the_products_share_and_the_fraction_of_the_roof(tmp_path, method):
+@pytest.mark.parametrize(("method", "threads"), [("td3bc", 2), ("td3bc", 1), ("srtd_pretrain", 2)])
+def test_profile_reports_the_products_share_and_the_fraction_of_the_roof(tmp_path, method, threads):
+    # TD3+BC at 32 rows: autograd's step on two threads, the by-hand one in row blocks on one
     done = subprocess.run(
         [sys.executable, str(ROOT / "benchmarks" / "profile_step.py"), "--method", method, "--batch", "32",
-         "--updates", "3", "--blocks", "2", "--seconds", "0.05", "--warmup", "1", "--output-dir", str(tmp_path)],
+         "--threads", str(threads), "--updates", "3", "--blocks", "2", "--seconds", "0.05", "--warmup", "1",
+         "--output-dir", str(tmp_path)],
         capture_output=True, text=True, timeout=300,
     )
     assert done.returncode == 0, done.stderr[-2000:]
@@ -27,6 +29,7 @@ def test_profile_reports_the_products_share_and_the_fraction_of_the_roof(tmp_pat
     assert report["command"].startswith(f"python benchmarks/profile_step.py --method {method} --batch 32 ")
     assert report["openmp_wait"] == wait_settings()
     assert 0 < report["products_ms_per_update"] < report["profiled_ms_per_update"]
+    assert ("RowBlockTD3BCGradients" in report["ops"]) == (method == "td3bc" and threads == 1)
     assert report["products_share"] == report["products_ms_per_update"] / report["profiled_ms_per_update"]
     assert report["fraction_of_roof"] == pytest.approx(report["gflops"] / report["roof_gflops"])
     assert report["gflops"] == pytest.approx(report["gflop_per_update"] * report["updates_per_s"])
