@@ -270,7 +270,7 @@ def _train_and_evaluate(cfg: DictConfig, run_dir: Path, *, progress: bool, label
         online_embedding = online_embedding_report(recorder, train_z=setup.mix.data.get(TASK_CONTEXT),
                                                    train_task=setup.mix.data.get("task_id"),
                                                    names=list(setup.mix.suite.tasks))
-    if isinstance(context, NearestEliteContext):  # how often the agent's own z picked its own task's elite code
+    elif isinstance(context, NearestEliteContext):  # how often the agent's own z picked its own task's elite code
         online_embedding = context.report(list(setup.mix.suite.tasks))
     results = {
         "method": cfg.method.name,

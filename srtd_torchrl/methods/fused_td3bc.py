@@ -104,14 +104,20 @@ class FusedTD3BC(DelayedActorMethod):
         self._actor_loss = torch.compile(self.loss_module.actor_loss) if compile else self.loss_module.actor_loss
         self._hand_gradients = (RowBlockTD3BCGradients(self.loss_module)
                                 if hand_gradients and row_blocks and not compile else None)
+        self._by_hand = False  # whether this update's steps take the by-hand gradients (set by _update)
+
+    def _update(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
+        # decided once per update: both steps read the same batch
+        self._by_hand = self._hand_gradients is not None and self._hand_gradients.applies(batch)
+        return super()._update(batch)
 
     def _critic_step(self, batch: TensorDictBase) -> torch.Tensor:
-        if not self._by_hand(batch):
+        if not self._by_hand:
             return super()._critic_step(batch)
         return self._stepped("critic", self._hand_gradients.qvalue(batch))
 
     def _actor_step(self, batch: TensorDictBase) -> torch.Tensor:
-        if not self._by_hand(batch):
+        if not self._by_hand:
             return super()._actor_step(batch)
         return self._stepped("actor", self._hand_gradients.actor(batch))
 
@@ -119,9 +125,6 @@ class FusedTD3BC(DelayedActorMethod):
         """``loss`` after a step of ``optimizer`` on the gradients the by-hand step set."""
         self.optimizers[optimizer].step()
         return loss
-
-    def _by_hand(self, batch: TensorDictBase) -> bool:
-        return self._hand_gradients is not None and self._hand_gradients.applies(batch)
 
     @property
     def policy(self) -> TensorDictModule:

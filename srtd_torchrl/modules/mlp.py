@@ -67,7 +67,6 @@ class ConcatMLP(nn.Module):
         return normalized_concat(self.normalizer, inputs)
 
 
-
 BodyFactory = Callable[..., nn.Module]
 """``body(input_dim=, context_dim=, output_dim=, normalizer=) -> module(observation, task_context, *rest)``."""
 
