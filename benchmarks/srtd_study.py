@@ -212,6 +212,10 @@ def table(args: argparse.Namespace, mix: str) -> dict[str, Any]:
     return {"mix": mix, "cells": cells}
 
 
+def _runs(count: int) -> str:
+    return f"{count} run" if count == 1 else f"{count} runs"
+
+
 def markdown(report: dict[str, Any]) -> str:
     lines = [f"SRTD study: MT10 success rate (%) at the last step; {report['behavior']} data at "
              f"scale={report['scale']}, {report['updates']} agent updates, alpha {report['alpha']}, "
@@ -220,8 +224,8 @@ def markdown(report: dict[str, Any]) -> str:
              "from z; copycat: R² of a_{t-1} from z; the same two of the agent's context, where its conditioning "
              "makes it from z; online own: the share of the final evaluation's steps whose online context is "
              "nearest its own task's training centroid.", "",
-             f"Machine: {report['machine']}. Success rates, not timings: {report['jobs']} runs at a time shared the "
-             "cores.", "", f"Command: `{report['command']}`"
+             f"Machine: {report['machine']}. Success rates, not timings: {_runs(report['jobs'])} at a time shared "
+             "the cores.", "", f"Command: `{report['command']}`"
              + (" (it tabulates finished runs; the same command without --skip-train trains them)"
                 if report["tabulated_only"] else ""), ""]
     for row in report["rows"]:

@@ -60,6 +60,8 @@ def test_the_table_gives_mean_iqm_and_the_probability_of_improvement(tmp_path, c
     assert f"| {mean_z} | 50.0 ± 0.0 | 2 |" in text and "| 50% | 0.20 | 75% | 0.03 | 70% |" in text
     assert "| td3bc | 10.0 ± 24.8 | 3 | 10.0 [5.0, 14.4] |  |  |  |  |  |  |" in text  # one-hot: no z
     assert "Command: `python benchmarks/srtd_study.py --out" in text
+    assert f"Success rates, not timings: {report['jobs']} runs at a time shared the cores." in text
+    assert "1 run at a time" in srtd_study.markdown({**report, "jobs": 1})
     assert "--behavior 'scripted, rho 0.9'" in text  # a command that reruns as printed
     assert f"Per seed: td3bc 0, 10, 20; srtd_e30 90, 90, 90; srtd_e3 10, 30; {mean_z} 50, 50." in text
     assert "Trained by more than one version of the package's source: srtd_e3." in text
