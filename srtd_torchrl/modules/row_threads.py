@@ -235,6 +235,17 @@ def run_row_blocks(block: Callable[[int, slice], None], rows: int, threads: int)
     _POOL.run([functools.partial(take, j, rows) for j, rows in enumerate(_blocks(rows, threads))])
 
 
+def first_parts(rows: int, threads: int) -> set[int]:
+    """Where :func:`run_row_blocks`'s non-empty blocks of ``rows`` begin: a part that starts there is its
+    block's first, whose gradients a :class:`LayerGradients` with ``first`` writes instead of adding.
+
+    Example:
+        >>> sorted(first_parts(3000, 2)), sorted(first_parts(1, 2))
+        ([0, 1500], [0])
+    """
+    return {rows.start for rows in _blocks(rows, threads) if rows.stop > rows.start}
+
+
 def forward_layers(x: Array, weights: Sequence[Array], biases: Sequence[Array], outs: Sequence[Array], *,
                    ar: type[_Float32] | None = None) -> None:
     """Rows ``x`` through one network's layers (``weights[i]`` ``[in, out]``, ``biases[i]`` broadcast to a row),
@@ -254,12 +265,14 @@ class LayerGradients:
     """Where :func:`backward_layers` adds a network's parameter gradients: each weight's, in the weight's own
     layout (a stack member's ``[in, out]`` with ``stacked``, ``nn.Linear``'s ``[out, in]`` without), each bias's
     (``[1, out]`` or ``[out]``), and a buffer per layer for its weight product before it is added (``None``:
-    a new one)."""
+    a new one). With ``first`` the rows are the first these sums see: each gradient is written into them
+    (whatever they held), with no buffer and no addition."""
 
     weights: Sequence[Array]
     biases: Sequence[Array]
     stacked: bool
     products: Sequence[Array | None]
+    first: bool = False
 
 
 def backward_layers(g: Array, inputs: Sequence[Array], weights: Sequence[Array], *, sums: LayerGradients | None,
@@ -278,13 +291,17 @@ def backward_layers(g: Array, inputs: Sequence[Array], weights: Sequence[Array],
     for i in range(len(weights) - 1, -1, -1):
         inp = inputs[i]
         if sums is not None:
-            sums.biases[i] += ar.column_sums(g).reshape(sums.biases[i].shape)
+            if sums.first:
+                ar.column_sums(g, out=sums.biases[i])
+            else:
+                sums.biases[i] += ar.column_sums(g).reshape(sums.biases[i].shape)
         g_operand = ar.rounded(g)  # bfloat16 products: g rounded once for both of them
         if sums is not None:  # ``inp``, the saved input or activation, is an operand already
-            if sums.stacked:
-                sums.weights[i] += ar.matmul(inp.T, g_operand, out=sums.products[i])
+            a, b = (inp.T, g_operand) if sums.stacked else (g_operand.T, inp)
+            if sums.first:
+                ar.matmul(a, b, out=sums.weights[i])
             else:
-                sums.weights[i] += ar.matmul(g_operand.T, inp, out=sums.products[i])
+                sums.weights[i] += ar.matmul(a, b, out=sums.products[i])
         if i > 0:  # the ReLU's backward: its output is this layer's input
             g = ar.relu_backward(_times_weight(ar, g_operand, weights[i]), inp)
         elif input_weight is not None:
@@ -370,9 +387,11 @@ class _Float32:
         return g
 
     @staticmethod
-    def column_sums(g: np.ndarray) -> np.ndarray:
-        """``g``'s sum over rows, in float32 (a bias's gradient)."""
-        return g.sum(0)
+    def column_sums(g: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """``g``'s sum over rows, in float32 (a bias's gradient), into ``out`` (``[out]`` or ``[1, out]``) where
+        given: one product with a row of ones, twice as fast as numpy's ``sum`` over a ``[640, 256]`` block."""
+        ones = _ones(g.shape[0])
+        return np.matmul(ones if out is None or out.ndim == 1 else ones[None], g, out=out)
 
     @staticmethod
     def scope() -> contextlib.AbstractContextManager:
@@ -446,8 +465,9 @@ class _BFloat16(_Float32):
         return torch.ops.aten.threshold_backward(g, output, 0.0)  # ``g *= output > 0`` took 8x as long
 
     @staticmethod
-    def column_sums(g: torch.Tensor) -> torch.Tensor:
-        return g.sum(0, dtype=torch.float32)
+    def column_sums(g: torch.Tensor, out: torch.Tensor | None = None) -> torch.Tensor:
+        sums = g.sum(0, dtype=torch.float32)
+        return sums if out is None else out.view(-1).copy_(sums)
 
     @staticmethod
     def scope() -> contextlib.AbstractContextManager:
@@ -508,17 +528,19 @@ class _RowBlocksMLP(torch.autograd.Function):
         grad = _members(ar.array(grad_output.contiguous()), stacked)
         members, blocks = grad.shape[0], _blocks(grad.shape[1], ctx.threads)
         want_params = any(ctx.needs_input_grad[4:])
-        grad_weights = [ar.zeros(len(blocks), *w.shape) for w in own] if want_params else []
-        grad_biases = [ar.zeros(len(blocks), members, w.shape[1]) for w in weights] if want_params else []
+        first = first_parts(grad.shape[1], ctx.threads)
+        sums = ar.empty if len(first) == len(blocks) else ar.zeros  # a block's first part writes its sums
+        grad_weights = [sums(len(blocks), *w.shape) for w in own] if want_params else []
+        grad_biases = [sums(len(blocks), members, w.shape[1]) for w in weights] if want_params else []
         grad_x = ar.empty(members, *x_array.shape) if ctx.needs_input_grad[0] else None
-
-        products = [[ar.product_buffer(*w.shape[-2:]) for w in own] for _ in blocks]
+        products = [[ar.product_buffer(*w.shape[-2:]) for w in own] if len(_parts(rows)) > 1 else [None] * len(own)
+                    for rows in blocks]  # where a block's later parts' weight products go before they are added
 
         def block(j: int, part: slice) -> None:
             for k in range(members):
                 sums = LayerGradients(weights=[g[j, k] if stacked else g[j] for g in grad_weights],
                                       biases=[g[j, k] for g in grad_biases], stacked=stacked,
-                                      products=products[j]) if want_params else None
+                                      products=products[j], first=part.start in first) if want_params else None
                 backward_layers(grad[k, part], [x_array[part], *(a[k, part] for a in activations)],
                                 [w[k] for w in weights], sums=sums,
                                 input_weight=weights[0][k] if grad_x is not None else None,
@@ -550,6 +572,14 @@ def _times_weight(ar: type[_Float32], g: Array, weight: Array, out: Array | None
     if weight.shape[0] == 1:
         return ar.multiply(g, weight, out=out)
     return ar.matmul(g, weight, out=out)
+
+
+@functools.cache
+def _ones(rows: int) -> np.ndarray:
+    """A read-only ``[rows]`` of float32 ones."""
+    ones = np.ones(rows, np.float32)
+    ones.flags.writeable = False
+    return ones
 
 
 @functools.cache

@@ -55,6 +55,7 @@ from srtd_torchrl.modules.mlp import ConcatMLP
 from srtd_torchrl.modules.row_threads import (
     LayerGradients,
     backward_layers,
+    first_parts,
     forward_layers,
     linear_layers,
     row_blocks_apply,
@@ -105,20 +106,23 @@ class _Layers:
         return [w.shape[1] for w in self.forward[0]]
 
     def gradient_sums(self, blocks: int) -> tuple[list[np.ndarray], list[np.ndarray]]:
-        """Zeroed per-block gradients of every weight and bias, ``[blocks, *parameter.shape]``."""
-        return ([np.zeros((blocks, *w.shape), np.float32) for w, _ in self.params],
-                [np.zeros((blocks, *b.shape), np.float32) for _, b in self.params])
+        """Per-block gradients of every weight and bias, ``[blocks, *parameter.shape]``, not zeroed: each block's
+        first part writes them (every block has rows: :meth:`RowBlockTD3BCGradients.applies`)."""
+        return ([np.empty((blocks, *w.shape), np.float32) for w, _ in self.params],
+                [np.empty((blocks, *b.shape), np.float32) for _, b in self.params])
 
-    def sums(self, weights: list[np.ndarray], biases: list[np.ndarray], j: int, k: int) -> LayerGradients:
-        """Block ``j``'s gradient sums of member ``k``, as :func:`backward_layers` adds into them."""
+    def sums(self, weights: list[np.ndarray], biases: list[np.ndarray], j: int, k: int, *, first: bool
+             ) -> LayerGradients:
+        """Block ``j``'s gradient sums of member ``k``, as :func:`backward_layers` writes (``first``: the block's
+        first part) or adds into them."""
         index = (j, k) if self.stacked else (j,)
         return LayerGradients(weights=[g[index] for g in weights], biases=[g[index] for g in biases],
-                              stacked=self.stacked, products=[None] * len(weights))
+                              stacked=self.stacked, products=[None] * len(weights), first=first)
 
     def set_gradients(self, weights: list[np.ndarray], biases: list[np.ndarray]) -> None:
         """Every parameter's ``.grad``: its blocks' gradients summed."""
         for (weight, bias), gw, gb in zip(self.params, weights, biases, strict=True):
-            weight.grad, bias.grad = torch.from_numpy(gw.sum(0)), torch.from_numpy(gb.sum(0))
+            weight.grad, bias.grad = (torch.from_numpy(g[0] if len(g) == 1 else g.sum(0)) for g in (gw, gb))
 
 
 def _data_pointers(params: list[tuple[nn.Parameter, nn.Parameter]]) -> tuple[int, ...]:
@@ -190,6 +194,7 @@ class RowBlockTD3BCGradients:
         rows, threads = action.shape[0], take_cores()
         actor_layers, target_layers, critic_layers = (self._layers_of(net) for net in (actor, targets, critics))
         weight_sums, bias_sums = critic_layers.gradient_sums(threads)
+        first = first_parts(rows, threads)
         squared = np.zeros(threads)
         next_action_columns = slice(actor_in.shape[1], target_in.shape[1])
 
@@ -213,7 +218,7 @@ class RowBlockTD3BCGradients:
                 error = outs[-1] - target
                 squared[j] += float(np.dot(error[:, 0], error[:, 0]))
                 backward_layers(error * (2.0 / rows), [critic_in[part], *outs[:-1]], critic_layers.backward[k],
-                                sums=critic_layers.sums(weight_sums, bias_sums, j, k))
+                                sums=critic_layers.sums(weight_sums, bias_sums, j, k, first=part.start in first))
 
         with record_function(PROFILE_LABEL):
             run_row_blocks(block, rows, threads)
@@ -251,6 +256,7 @@ class RowBlockTD3BCGradients:
             run_row_blocks(forward, rows, threads)
         lmbd = loss.alpha / (totals[0].sum() / rows)
         weight_sums, bias_sums = actor_layers.gradient_sums(threads)
+        first = first_parts(rows, threads)
 
         def backward(j: int, part: slice) -> None:
             policy_action = critic_in[part, policy_columns]
@@ -261,7 +267,8 @@ class RowBlockTD3BCGradients:
             g_action += (policy_action - data_action[part]) * (2.0 / (rows * width))
             g_action *= 1.0 - policy_action * policy_action  # through the tanh
             backward_layers(g_action, [actor_in[part], *(o[part] for o in actor_outs[:-1])],
-                            actor_layers.backward[0], sums=actor_layers.sums(weight_sums, bias_sums, j, 0))
+                            actor_layers.backward[0],
+                            sums=actor_layers.sums(weight_sums, bias_sums, j, 0, first=part.start in first))
 
         with record_function(PROFILE_LABEL):
             run_row_blocks(backward, rows, threads)

@@ -368,3 +368,40 @@ def test_training_calls_write_their_activations_into_the_same_memory_each_update
     with torch.no_grad():  # an evaluation's call keeps nothing
         mlp_over_row_blocks(net, x, min_block_rows=1000)
     assert update() == first
+
+
+@pytest.mark.parametrize("stacked", [False, True])
+def test_a_block_s_first_rows_write_their_gradients_and_later_rows_add_theirs(stacked):
+    rng = np.random.default_rng(0)
+    widths = [5, 8, 3]
+    weights = [rng.standard_normal((o, i)).astype(np.float32) for i, o in zip(widths[:-1], widths[1:], strict=True)]
+    biases = [rng.standard_normal(o).astype(np.float32) for o in widths[1:]]
+    x, g = rng.standard_normal((40, 5)).astype(np.float32), rng.standard_normal((40, 3)).astype(np.float32)
+    outs = [np.empty((40, o), np.float32) for o in widths[1:]]
+    row_threads.forward_layers(x, [w.T for w in weights], biases, outs)
+    layout = (lambda w: w.T) if stacked else (lambda w: w)  # a stack member's [in, out], else nn.Linear's
+    bias_shape = (lambda b: (1, *b.shape)) if stacked else (lambda b: b.shape)
+
+    def gradients(parts, fill):
+        sums = row_threads.LayerGradients(
+            weights=[np.full(layout(w).shape, fill, np.float32) for w in weights],
+            biases=[np.full(bias_shape(b), fill, np.float32) for b in biases], stacked=stacked,
+            products=[None] * len(weights))
+        for k, rows in enumerate(parts):
+            sums.first = k == 0
+            row_threads.backward_layers(g[rows], [x[rows], *(o[rows] for o in outs[:-1])], weights, sums=sums)
+        return sums
+
+    whole = gradients([slice(0, 40)], np.nan)  # written over whatever the buffers held
+    split = gradients([slice(0, 15), slice(15, 40)], np.nan)
+    relu = outs[0] > 0
+    expected_first = layout((g @ weights[1] * relu).T @ x)
+    for sums in (whole, split):
+        np.testing.assert_allclose(sums.weights[0], expected_first, rtol=1e-5, atol=1e-5)
+        np.testing.assert_allclose(sums.biases[1].reshape(-1), g.sum(0), rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(split.weights[1], whole.weights[1], rtol=1e-5, atol=1e-5)
+    added = row_threads.LayerGradients(weights=[np.ones(layout(w).shape, np.float32) for w in weights],
+                                       biases=[np.ones(bias_shape(b), np.float32) for b in biases], stacked=stacked,
+                                       products=[None] * len(weights))
+    row_threads.backward_layers(g, [x, *outs[:-1]], weights, sums=added)  # not first: added to what is there
+    np.testing.assert_allclose(added.weights[0], expected_first + 1.0, rtol=1e-5, atol=1e-5)
