@@ -170,7 +170,7 @@ def prepare(cfg: DictConfig, run_dir: Path, *, progress: bool = True) -> Trainin
     mix = load_checked_mix(cfg)
     check_evaluation(cfg)
     stages = build_stages(cfg.method)
-    claim_run(cfg, run_dir, updates=updates_for(cfg))  # the last check: every stage after it writes into run_dir
+    claim_run(cfg, run_dir, updates=updates_for(cfg), data=mix.fingerprint)  # the last check: stages write after it
 
     cache = StageCache(cfg.stage_cache) if cfg.get("stage_cache") else None
     context = StageContext(mix=mix, data=mix.data, seed=int(cfg.seed), device=device, scale=cfg.scale, env=cfg.env,
@@ -282,6 +282,7 @@ def _train_and_evaluate(cfg: DictConfig, run_dir: Path, *, progress: bool, label
         "scale": cfg.scale.name,
         "threads": setup.threads,
         "behavior_sources": sorted({d.metadata.behavior_source for d in setup.mix.datasets}),
+        "datasets": setup.mix.fingerprint,
         **final.as_dict(),
         "headline": headline(final, setup.mix),
         **setup.stage_report,  # embedding_stage, embedding_diagnostics, imagination_quality, ...

@@ -57,6 +57,13 @@ class MixData:
     def action_dim(self) -> int:
         return self.datasets[0].metadata.action_dim
 
+    @property
+    def fingerprint(self) -> list[dict[str, str]]:
+        """Which datasets the mix joined, in its order: each one's task, quality, behaviour source and the
+        checksum of its tensors (``dataset.json``'s, verified when it was loaded)."""
+        return [{"task": d.metadata.task, "quality": d.metadata.quality, "behavior_source": d.metadata.behavior_source,
+                 "checksum": d.metadata.checksum} for d in self.datasets]
+
     @cached_property
     def episode_bounds(self) -> tuple[torch.Tensor, torch.Tensor]:
         """First and last index of each transition's episode in :attr:`data`."""

@@ -5,7 +5,9 @@ same run. The first session writes ``run.json`` before any stage writes anything
 identity (every resolved setting of the config but those in :data:`NOT_IDENTITY`: the update
 budget, logging, checkpoint cadence, where the store lives, the threads, the embedding's row blocks,
 the zero-shot evaluation, the stage cache), the files Hydra wrote into ``.hydra/`` for its last
-accepted session, and one line per session. A later session with other settings is refused
+accepted session, the mix's datasets (task, quality, behaviour source, checksum: the same settings
+over a recollected store are another run), and one line per session. A later session with other
+settings or other data is refused
 before any work, naming each key that differs with both values, and ``.hydra/``, which Hydra has
 already overwritten by then, is written back as it was.
 A larger update budget trains a finished run further; each session's budget is in ``sessions``.
@@ -129,11 +131,16 @@ def differences(recorded: dict[str, Any], current: dict[str, Any]) -> list[str]:
             for key in keys if recorded.get(key, absent) != current.get(key, absent)]
 
 
-def claim_run(cfg: DictConfig, run_dir: Path, *, updates: int) -> None:
+def claim_run(cfg: DictConfig, run_dir: Path, *, updates: int, data: list[dict[str, str]]) -> None:
     """Record this session in ``run_dir/run.json``, or refuse a folder that holds another run.
 
-    Raises :class:`~srtd_torchrl.errors.SrtdError` naming ``run.json`` when its settings differ from
-    ``cfg``'s (``.hydra/`` is restored first), when the file is not one this package wrote, and when
+    ``data`` is the mix's :attr:`~srtd_torchrl.data.mix_data.MixData.fingerprint`: the run is also the datasets it
+    trains on, so a session whose store holds other data under the same mix (``data_root`` is not part of the
+    identity: the store may move) is refused. A ``run.json`` written before it recorded its data takes this
+    session's.
+
+    Raises :class:`~srtd_torchrl.errors.SrtdError` naming ``run.json`` when its settings or its data differ from
+    this session's (``.hydra/`` is restored first), when the file is not one this package wrote, and when
     the folder holds a started run with no ``run.json`` (an earlier version's), whose settings are unknown.
     """
     path, identity = run_dir / RUN_FILE, run_identity(cfg)
@@ -145,7 +152,8 @@ def claim_run(cfg: DictConfig, run_dir: Path, *, updates: int) -> None:
                             "settings are unknown; resume it with the version that started it, or train into a "
                             "new folder (hydra.run.dir=...)")
         run_dir.mkdir(parents=True, exist_ok=True)
-        write_json_atomic(path, {"identity": identity, "hydra": _hydra_files(run_dir), "sessions": [session]})
+        write_json_atomic(path, {"identity": identity, "data": data, "hydra": _hydra_files(run_dir),
+                                 "sessions": [session]})
         return
     record = _read(path)
     changed = differences(in_todays_terms(record["identity"], identity), identity)
@@ -153,7 +161,33 @@ def claim_run(cfg: DictConfig, run_dir: Path, *, updates: int) -> None:
         _restore_hydra_files(run_dir, record["hydra"])
         raise SrtdError(path, None, "this folder holds a run of other settings (" + "; ".join(changed) + "); "
                         "resume it with its own settings, or train into a new folder (hydra.run.dir=...)")
-    write_json_atomic(path, {**record, "hydra": _hydra_files(run_dir), "sessions": [*record["sessions"], session]})
+    other_data = data_differences(record.get("data", data), data)
+    if other_data:
+        _restore_hydra_files(run_dir, record["hydra"])
+        raise SrtdError(path, "data", "this folder's run trained on other datasets (" + "; ".join(other_data) + "); "
+                        "resume it on its own data (data_root=...), or train into a new folder (hydra.run.dir=...)")
+    write_json_atomic(path, {**record, "data": data, "hydra": _hydra_files(run_dir),
+                             "sessions": [*record["sessions"], session]})
+
+
+def data_differences(recorded: list[dict[str, str]], current: list[dict[str, str]]) -> list[str]:
+    """``task quality: was X, now Y`` for each dataset of a mix fingerprint that differs, in the mix's order.
+
+    Example:
+        >>> was = [{"task": "reach-v3", "quality": "RP", "behavior_source": "scripted", "checksum": "sha256:ab"}]
+        >>> data_differences(was, [{**was[0], "behavior_source": "sac", "checksum": "sha256:cd"}])
+        ['reach-v3 RP: was scripted data sha256:ab, now sac data sha256:cd']
+    """
+    def name(entry: dict[str, str] | None) -> str:
+        return "(absent)" if entry is None else f"{entry['behavior_source']} data {entry['checksum']}"
+
+    changed = []
+    for k in range(max(len(recorded), len(current))):
+        was, now = (entries[k] if k < len(entries) else None for entries in (recorded, current))
+        if was != now:
+            where = was or now
+            changed.append(f"{where['task']} {where['quality']}: was {name(was)}, now {name(now)}")
+    return changed
 
 
 def _read(path: Path) -> dict[str, Any]:

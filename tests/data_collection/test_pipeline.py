@@ -19,7 +19,12 @@ def test_pipeline_collects_only_the_mix_and_reuses_it(tmp_path, capsys):
     store = DatasetStore(tmp_path / "data")
     qualities = {(e.task, e.quality) for e in store.entries()}
     assert len(qualities) == 10 and {q for _, q in qualities} == {"MR", "ME"}
-    assert json.loads((tmp_path / "run/results.json").read_text())["behavior_sources"] == ["scripted"]
+    recorded = json.loads((tmp_path / "run/results.json").read_text())
+    assert recorded["behavior_sources"] == ["scripted"]
+    checksums = {(e.task, e.quality): e.metadata.checksum for e in store.entries()}
+    assert recorded["datasets"] == [{"task": d["task"], "quality": d["quality"], "behavior_source": "scripted",
+                                     "checksum": checksums[d["task"], d["quality"]]} for d in recorded["datasets"]]
+    assert {(d["task"], d["quality"]) for d in recorded["datasets"]} == qualities
     assert results["updates"] == 30
     out = capsys.readouterr().out
     assert "mean" in out and "behaviour source: scripted, scale: smoke" in out

@@ -9,10 +9,13 @@ import pytest
 from hydra import compose, initialize_config_module
 
 from srtd_torchrl.config import CONFIG_MODULE
+from srtd_torchrl.data.named_mixes import named_mix
+from srtd_torchrl.envs import get_suite
 from srtd_torchrl.errors import SrtdError
 from srtd_torchrl.folder_lock import FolderBusyError, FolderLock
 from srtd_torchrl.train import run_training
 from srtd_torchrl.trainers.run_identity import RUN_FILE, differences, in_todays_terms, method_in_stages, run_identity
+from tests.conftest import write_synthetic
 from tests.train_fixtures import SMALL_NETS, synthetic_mt10_store, train_cfg
 
 
@@ -48,6 +51,35 @@ def test_a_larger_budget_trains_a_finished_run_further_and_is_recorded(store, tm
     assert [s["updates"] for s in record["sessions"]] == [30, 40]
     assert record["identity"] == run_identity(train_cfg(store.root))
     assert "scale.train.updates.default" not in record["identity"] and record["identity"]["seed"] == 0
+
+
+def test_a_rerun_on_other_data_under_the_same_mix_is_refused_and_changes_nothing(store, tmp_path):
+    run, other = tmp_path / "run", synthetic_mt10_store(tmp_path / "other")
+    task, quality = "push-v3", named_mix("mr5_rp3_me2").assign(get_suite("mt10").tasks)["push-v3"]
+    write_synthetic(other, task, quality, episodes=4, lengths=(10,), seed=99, max_episode_steps=10, overwrite=True)
+    first = run_training(train_cfg(store.root), run, progress=False)
+    assert first["datasets"] == json.loads((run / RUN_FILE).read_text())["data"]
+    assert [d["task"] for d in first["datasets"]] == list(get_suite("mt10").tasks)
+    before = contents(run)
+    with pytest.raises(SrtdError) as refused:  # the same settings, a store whose push-v3 data is not the run's
+        run_training(train_cfg(other.root, "scale.train.updates.default=40"), run, progress=False)
+    was = next(d["checksum"] for d in first["datasets"] if d["task"] == task)
+    now = other.load(get_suite("mt10").name, task, quality).metadata.checksum
+    assert str(refused.value) == (
+        f"{run / RUN_FILE}: data: this folder's run trained on other datasets ({task} {quality}: was synthetic data "
+        f"{was}, now synthetic data {now}); resume it on its own data (data_root=...), or train into a new folder "
+        "(hydra.run.dir=...)")
+    assert contents(run) == before
+
+
+def test_a_record_from_before_it_named_its_data_resumes_and_names_it(store, tmp_path):
+    run = tmp_path / "run"
+    first = run_training(train_cfg(store.root), run, progress=False)
+    record = json.loads((run / RUN_FILE).read_text())
+    (run / RUN_FILE).write_text(json.dumps({k: v for k, v in record.items() if k != "data"}))  # an earlier version's
+    further = run_training(train_cfg(store.root, "scale.train.updates.default=40"), run, progress=False)
+    assert further["resumed_from"] == 30
+    assert json.loads((run / RUN_FILE).read_text())["data"] == first["datasets"]
 
 
 def test_a_started_folder_without_a_record_is_refused(store, tmp_path):
