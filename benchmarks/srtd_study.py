@@ -16,6 +16,11 @@ rliable comes with the ``study`` extra (``pip install -e ".[study]"``).
     python benchmarks/srtd_study.py --out runs/study --cells td3bc srtd_e30 --skip-train   # tabulate only
 
 The datasets must exist (``srtd-collect behavior=scripted scale=small 'qualities=[MR,RP,ME]'``).
+
+A table pools only runs this command would have trained: a finished run trained to another budget, under
+other settings (an edited cell, another ``--alpha``) or, within a mix, on other datasets than its row's other
+runs (a store recollected with another behaviour) stops the tabulation with the file and what differs. The
+header's data source is the one the runs recorded.
 """
 
 from __future__ import annotations
@@ -37,11 +42,22 @@ from typing import Any
 
 import numpy as np
 from flops import cpu_model  # benchmarks/flops.py, beside this script
+from hydra import compose, initialize_config_module
+from omegaconf import DictConfig
 from tqdm import tqdm
 
 from srtd_torchrl.atomic import write_text_atomic
+from srtd_torchrl.config import CONFIG_MODULE
 from srtd_torchrl.evaluation.stats import mean_ci95
 from srtd_torchrl.threads import usable_cores
+from srtd_torchrl.train import updates_for
+from srtd_torchrl.trainers.run_identity import (
+    data_differences,
+    differences,
+    flat_settings,
+    in_todays_terms,
+    run_identity,
+)
 
 HERE = Path(__file__).resolve().parent
 RESULTS = "results.json"
@@ -92,13 +108,30 @@ def run_dir(out: Path, mix: str, cell: str, seed: int) -> Path:
     return out / mix / cell / f"seed{seed}"
 
 
-def train_command(args: argparse.Namespace, mix: str, cell: str, seed: int) -> list[str]:
+def train_overrides(args: argparse.Namespace, mix: str, cell: str, seed: int) -> list[str]:
+    """The ``srtd-train`` overrides of one run of the study."""
     budget = [f"scale.train.updates.default={args.updates}", f"scale.train.eval_every={args.eval_every}"]
-    return [sys.executable, "-m", "srtd_torchrl.train", f"dataset={mix}", *CELLS[cell], f"seed={seed}",
-            f"scale={args.scale}", f"method.agent.loss.alpha={args.alpha}", *budget, f"data_root={args.data_root}",
-            "logger=csv", f"hydra.run.dir={run_dir(args.out, mix, cell, seed)}",
+    return [f"dataset={mix}", *CELLS[cell], f"seed={seed}", f"scale={args.scale}",
+            f"method.agent.loss.alpha={args.alpha}", *budget, f"data_root={args.data_root}", "logger=csv",
+            f"hydra.run.dir={run_dir(args.out, mix, cell, seed)}",
             f"stage_cache={args.out / 'stage_cache'}",  # cells that differ only in the agent share the embedding
             *args.train_overrides]
+
+
+def train_command(args: argparse.Namespace, mix: str, cell: str, seed: int) -> list[str]:
+    return [sys.executable, "-m", "srtd_torchrl.train", *train_overrides(args, mix, cell, seed)]
+
+
+def run_config(args: argparse.Namespace, mix: str, cell: str, seed: int) -> DictConfig:
+    """The config ``srtd-train`` composes for one run of this command (Hydra's own settings aside)."""
+    overrides = [o for o in train_overrides(args, mix, cell, seed) if not o.startswith("hydra.")]
+    with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
+        return compose("train", overrides=overrides)
+
+
+def trained_updates(path: Path) -> int | None:
+    """The updates a run folder's ``results.json`` reports, None when it has none."""
+    return json.loads(path.read_text())["updates"] if path.exists() else None
 
 
 def job_order(mixes: list[str], cells: list[str], seeds: list[int], *, jobs: int) -> list[tuple[str, str, int]]:
@@ -111,8 +144,15 @@ def job_order(mixes: list[str], cells: list[str], seeds: list[int], *, jobs: int
 
 
 def train_all(args: argparse.Namespace, jobs: list[tuple[str, str, int]]) -> list[str]:
-    """Run every unfinished job, ``--jobs`` at once; return the failures' log paths."""
-    todo = [job for job in jobs if not (run_dir(args.out, *job) / RESULTS).exists()]
+    """Run every job not yet trained to its budget, ``--jobs`` at once; return the failures' log paths.
+
+    A run trained to fewer updates than this command asks is trained further (``srtd-train`` resumes it); one
+    whose folder holds other settings is refused by ``srtd-train`` itself and counted as a failure."""
+    def unfinished(job: tuple[str, str, int]) -> bool:  # one trained to another budget is trained to this one
+        done = trained_updates(run_dir(args.out, *job) / RESULTS)
+        return done is None or done < updates_for(run_config(args, *job))
+
+    todo = [job for job in jobs if unfinished(job)]
     env = {**os.environ, "OMP_NUM_THREADS": str(max(1, usable_cores() // args.jobs))}
     logs = args.out / "logs"
     logs.mkdir(parents=True, exist_ok=True)
@@ -189,13 +229,54 @@ def diagnostics_summary(results: list[dict[str, Any]]) -> dict[str, float | None
             "online_own": _mean([(r.get("online_embedding") or {}).get("mean_nearest_is_own") for r in found])}
 
 
+def checked_result(args: argparse.Namespace, mix: str, cell: str, seed: int) -> dict[str, Any] | None:
+    """A finished run's ``results.json``, refused (``SystemExit`` naming the file) unless this command would
+    have trained it: the same settings (read in today's keys) and the same update budget."""
+    path = run_dir(args.out, mix, cell, seed) / RESULTS
+    if not path.exists():
+        return None
+    result = json.loads(path.read_text())
+    cfg = run_config(args, mix, cell, seed)
+    if result["updates"] != updates_for(cfg):
+        raise SystemExit(f"srtd_study: {path}: key 'updates': the run trained {result['updates']} updates, this "
+                         f"command's cell has {updates_for(cfg)}; tabulate it with --updates {result['updates']}, or "
+                         "train it to this budget (the command without --skip-train trains a shorter run further)")
+    identity = run_identity(cfg)
+    changed = differences(in_todays_terms(flat_settings(result["config"]), identity), identity)
+    if changed:
+        raise SystemExit(f"srtd_study: {path}: the run is not this command's {cell} (" + "; ".join(changed)
+                         + "); tabulate it with the options that trained it, or train this cell into another --out")
+    return result
+
+
+def data_of(args: argparse.Namespace, mix: str, results: dict[tuple[str, int], dict[str, Any]]) -> list[str]:
+    """The behaviour sources a row's runs trained on; ``SystemExit`` when its runs trained on different datasets
+    (a store recollected under the same mix) or different sources. Runs from before ``results.json`` named
+    its datasets (or its sources) count as ``unrecorded``."""
+    def first_other(key: str) -> tuple[tuple[str, int], tuple[str, int]] | None:
+        recorded = [(job, r[key]) for job, r in results.items() if key in r]
+        other = next(((job, value) for job, value in recorded if value != recorded[0][1]), None)
+        return (recorded[0][0], other[0]) if other else None
+
+    for key in ("datasets", "behavior_sources"):
+        pair = first_other(key)
+        if pair:
+            (a, b), paths = pair, [run_dir(args.out, mix, *job) / RESULTS for job in pair]
+            what = (data_differences(results[a]["datasets"], results[b]["datasets"]) if key == "datasets"
+                    else [f"{results[a][key]} and {results[b][key]}"])
+            raise SystemExit(f"srtd_study: {paths[0]} and {paths[1]}: key {key!r}: the runs of {mix} trained on other "
+                             "data (" + "; ".join(what) + "); a row pools runs of one store: retrain the stale ones "
+                             "into another --out")
+    return sorted({s for r in results.values() for s in r.get("behavior_sources", ["unrecorded"])})
+
+
 def table(args: argparse.Namespace, mix: str) -> dict[str, Any]:
+    found = {(cell, seed): checked_result(args, mix, cell, seed) for cell in args.cells for seed in args.seeds}
+    found = {job: result for job, result in found.items() if result is not None}
+    sources = data_of(args, mix, found)
     results: dict[str, list[dict[str, Any]]] = {}
-    for cell in args.cells:
-        for seed in args.seeds:
-            path = run_dir(args.out, mix, cell, seed) / RESULTS
-            if path.exists():
-                results.setdefault(cell, []).append(json.loads(path.read_text()))
+    for (cell, _), result in found.items():
+        results.setdefault(cell, []).append(result)
     by_cell = {cell: np.array([scores(r) for r in rs]) / 100.0 for cell, rs in results.items()}
     estimates = rliable_estimates(by_cell, args.baseline, args.reps) if args.baseline in by_cell else {}
     cells = {}
@@ -209,7 +290,7 @@ def table(args: argparse.Namespace, mix: str) -> dict[str, Any]:
                        "sources": sorted({r.get("source", "unrecorded") for r in rs}),  # which code trained them
                        **estimates.get(cell, {}),
                        "diagnostics": diagnostics_summary(rs)}
-    return {"mix": mix, "cells": cells}
+    return {"mix": mix, "behavior_sources": sources, "cells": cells}
 
 
 def _runs(count: int) -> str:
@@ -217,7 +298,9 @@ def _runs(count: int) -> str:
 
 
 def markdown(report: dict[str, Any]) -> str:
-    lines = [f"SRTD study: MT10 success rate (%) at the last step; {report['behavior']} data at "
+    data = " and ".join(report["behavior_sources"]) + " data" + (f" ({report['data_note']})"
+                                                                 if report["data_note"] else "")
+    lines = [f"SRTD study: MT10 success rate (%) at the last step; {data} at "
              f"scale={report['scale']}, {report['updates']} agent updates, alpha {report['alpha']}, "
              f"seeds {report['seeds']}, {report['date']}. IQM and P(cell > {report['baseline']}) from rliable "
              f"({report['reps']} stratified-bootstrap resamples, 95% intervals); probe z: held-out task accuracy "
@@ -257,7 +340,7 @@ def _share(value: float | None, *, percent: bool = False) -> str:
     return f"{100 * value:.0f}%" if percent else f"{value:.2f}"
 
 
-def main(argv: Sequence[str] | None = None) -> None:
+def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=Path, required=True, help="folder of the study's runs and its table")
     parser.add_argument("--data-root", type=Path, default=Path("data"), help="the dataset store")
@@ -266,7 +349,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     parser.add_argument("--baseline", default="td3bc", choices=list(CELLS))
     parser.add_argument("--scale", default="small")
-    parser.add_argument("--behavior", default="scripted", help="the data's source, for the table's header")
+    parser.add_argument("--behavior", default=None,
+                        help="a note on the data for the table's header, beside the source its runs recorded")
     parser.add_argument("--updates", type=int, default=10000, help="agent updates of every run")
     parser.add_argument("--eval-every", type=int, default=5000)
     parser.add_argument("--alpha", type=float, default=0.25, help="TD3+BC's alpha for every cell (README, Table 1)")
@@ -277,14 +361,21 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--name", default=None, help="the table's file stem (default: srtd-study-<date>)")
     args = parser.parse_args(argv)
     args.out, args.data_root = args.out.resolve(), args.data_root.resolve()
+    return args
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    args = parse_args(argv)
     jobs = job_order(args.mixes, args.cells, args.seeds, jobs=args.jobs)
     failures = [] if args.skip_train else train_all(args, jobs)
-    report = {"behavior": args.behavior, "scale": args.scale, "updates": args.updates, "alpha": args.alpha,
+    rows = [table(args, mix) for mix in args.mixes]
+    report = {"behavior_sources": sorted({s for row in rows for s in row["behavior_sources"]}),
+              "data_note": args.behavior, "scale": args.scale, "updates": args.updates, "alpha": args.alpha,
               "seeds": args.seeds, "baseline": args.baseline, "reps": args.reps, "jobs": args.jobs,
               "machine": f"{cpu_model()}, {usable_cores()} usable cores", "tabulated_only": args.skip_train,
               "date": datetime.date.today().isoformat(),
               "command": "python benchmarks/srtd_study.py " + shlex.join(sys.argv[1:] if argv is None else argv),
-              "rows": [table(args, mix) for mix in args.mixes], "failed_runs": failures}
+              "rows": rows, "failed_runs": failures}
     text = markdown(report)
     print("\n" + text)
     name = args.name or f"srtd-study-{report['date']}"

@@ -14,31 +14,44 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import srtd_study  # noqa: E402
+from omegaconf import OmegaConf  # noqa: E402
+
+from srtd_torchrl.train import updates_for  # noqa: E402
 
 TASKS = [f"task-{i}" for i in range(10)]
 
 
-def fake_run(out: Path, mix: str, cell: str, seed: int, per_task: list[float], conditioning: str = "one_hot",
-             source: str = "a", **extra) -> None:
+SCRIPTED = [{"task": task, "quality": "ME", "behavior_source": "scripted", "checksum": f"sha256:{task}"}
+            for task in TASKS]
+
+
+def fake_run(out: Path, mix: str, cell: str, seed: int, per_task: list[float], source: str = "a",
+             study: tuple[str, ...] = (), datasets: list[dict[str, str]] = SCRIPTED, **extra) -> None:
+    """A finished run as ``srtd-train`` leaves it for the study command ``--out out *study``: its config is the
+    one that command composes, trained to its budget on ``datasets``."""
+    args = srtd_study.parse_args(["--out", str(out), *study])
+    cfg = srtd_study.run_config(args, mix, cell, seed)
     folder = srtd_study.run_dir(out, mix, cell, seed)
     folder.mkdir(parents=True)
-    diagnostics = None if conditioning == "one_hot" else {"task_probe_accuracy": {"z": 0.5}, "copycat_r2": 0.2}
+    diagnostics = (None if cfg.method.conditioning == "one_hot"
+                   else {"task_probe_accuracy": {"z": 0.5}, "copycat_r2": 0.2})
     (folder / "results.json").write_text(json.dumps({
-        **extra, "seed": seed, "train_wall_time_s": 30.0, "embedding_diagnostics": diagnostics, "source": source,
+        "seed": seed, "train_wall_time_s": 30.0, "embedding_diagnostics": diagnostics, "source": source,
+        "updates": updates_for(cfg), "config": OmegaConf.to_container(cfg, resolve=True), "datasets": datasets,
+        "behavior_sources": sorted({d["behavior_source"] for d in datasets}),
         "headline": {"metric": "success_last", "value": float(np.mean(per_task)),
-                     "per_task": dict(zip(TASKS, per_task, strict=True))},
-        "config": {"method": {"conditioning": conditioning}, "scale": {"embedding": {"epochs": 30}}}}))
+                     "per_task": dict(zip(TASKS, per_task, strict=True))}, **extra}))
 
 
 def test_the_table_gives_mean_iqm_and_the_probability_of_improvement(tmp_path, capsys):
     for seed in range(3):
         fake_run(tmp_path, "me10", "td3bc", seed, [10.0 * seed] * 10)
-        fake_run(tmp_path, "me10", "srtd_e30", seed, [90.0] * 10, conditioning="embedding")
-    fake_run(tmp_path, "me10", "srtd_e3", 0, [10.0] * 10, conditioning="embedding")  # one seed of three
-    fake_run(tmp_path, "me10", "srtd_e3", 1, [30.0] * 10, conditioning="embedding", source="b")  # other code
+        fake_run(tmp_path, "me10", "srtd_e30", seed, [90.0] * 10)
+    fake_run(tmp_path, "me10", "srtd_e3", 0, [10.0] * 10)  # one seed of three
+    fake_run(tmp_path, "me10", "srtd_e3", 1, [30.0] * 10, source="b")  # other code
     mean_z = "srtd_e30+norm_global+episode_mean_z"  # its context is made from z: its own probes beside z's
     for seed, own in ((0, 0.6), (1, 0.8)):
-        fake_run(tmp_path, "me10", mean_z, seed, [50.0] * 10, conditioning="episode_mean_embedding",
+        fake_run(tmp_path, "me10", mean_z, seed, [50.0] * 10,
                  context_diagnostics={"task_probe_accuracy": {"z": 0.75}, "copycat_r2": 0.03},
                  online_embedding={"mean_nearest_is_own": own})
     srtd_study.main(["--out", str(tmp_path), "--cells", "td3bc", "srtd_e30", "srtd_e3", mean_z, "--skip-train",
@@ -63,6 +76,7 @@ def test_the_table_gives_mean_iqm_and_the_probability_of_improvement(tmp_path, c
     assert f"Success rates, not timings: {report['jobs']} runs at a time shared the cores." in text
     assert "1 run at a time" in srtd_study.markdown({**report, "jobs": 1})
     assert "--behavior 'scripted, rho 0.9'" in text  # a command that reruns as printed
+    assert "at the last step; scripted data (scripted, rho 0.9) at scale=small, 10000 agent updates" in text
     assert f"Per seed: td3bc 0, 10, 20; srtd_e30 90, 90, 90; srtd_e3 10, 30; {mean_z} 50, 50." in text
     assert "Trained by more than one version of the package's source: srtd_e3." in text
 
@@ -76,19 +90,53 @@ def test_a_cells_intervals_do_not_depend_on_the_cells_beside_it():
     assert beside["a"]["iqm_ci"] != beside["b"]["iqm_ci"] and "p_improvement" not in beside["base"]
 
 
-def test_finished_runs_are_skipped_and_each_job_gets_its_share_of_the_cores(tmp_path, monkeypatch):
-    fake_run(tmp_path, "me10", "td3bc", 0, [0.0] * 10)
+def test_runs_trained_to_the_budget_are_skipped_and_each_job_gets_its_share_of_the_cores(tmp_path, monkeypatch):
+    study = ("--updates", "100", "--scale", "smoke")
+    fake_run(tmp_path, "me10", "td3bc", 0, [0.0] * 10, study=study)
+    fake_run(tmp_path, "me10", "td3bc", 1, [0.0] * 10, study=("--updates", "50", "--scale", "smoke"))  # shorter
     calls = []
     monkeypatch.setattr(srtd_study.subprocess, "call", lambda cmd, **kw: calls.append((cmd, kw["env"])) or 0)
     monkeypatch.setattr(srtd_study, "usable_cores", lambda: 4)
-    args = srtd_study.main.__globals__["argparse"].Namespace(
-        out=tmp_path, data_root=tmp_path / "data", jobs=2, updates=100, eval_every=50, scale="smoke", alpha=0.25,
-        train_overrides=[])
+    args = srtd_study.parse_args(["--out", str(tmp_path), "--data-root", str(tmp_path / "data"), "--jobs", "2",
+                                  *study])
     failures = srtd_study.train_all(args, [("me10", "td3bc", 0), ("me10", "td3bc", 1), ("me10", "srtd_e3", 0)])
     assert failures == [] and len(calls) == 2
     assert all(env["OMP_NUM_THREADS"] == "2" for _, env in calls)
-    assert any(f"hydra.run.dir={tmp_path / 'me10' / 'srtd_e3' / 'seed0'}" in cmd for cmd, _ in calls)
-    assert not any(f"hydra.run.dir={tmp_path / 'me10' / 'td3bc' / 'seed0'}" in cmd for cmd, _ in calls)
+    trained = {cmd[cmd.index("-m") + 2:][-1 - len(args.train_overrides)] for cmd, _ in calls}
+    assert trained == {f"stage_cache={tmp_path / 'stage_cache'}"}
+    dirs = {next(o for o in cmd if o.startswith("hydra.run.dir=")) for cmd, _ in calls}
+    assert dirs == {f"hydra.run.dir={tmp_path / 'me10' / 'td3bc' / 'seed1'}",  # trained further, to 100
+                    f"hydra.run.dir={tmp_path / 'me10' / 'srtd_e3' / 'seed0'}"}
+    assert all("scale.train.updates.default=100" in cmd for cmd, _ in calls)
+
+
+def test_a_run_this_command_would_not_have_trained_stops_the_table(tmp_path):
+    table = ["--cells", "td3bc", "--seeds", "0", "--skip-train", "--reps", "50", "--name", "t"]
+    fake_run(tmp_path / "short", "me10", "td3bc", 0, [0.0] * 10, study=("--updates", "5000"))
+    with pytest.raises(SystemExit, match=r"short/me10/td3bc/seed0/results.json: key 'updates': the run trained 5000 "
+                                         r"updates, this command's cell has 10000; tabulate it with --updates 5000"):
+        srtd_study.main(["--out", str(tmp_path / "short"), *table])
+    fake_run(tmp_path / "alpha", "me10", "td3bc", 0, [0.0] * 10, study=("--alpha", "2.5"))
+    with pytest.raises(SystemExit, match=r"the run is not this command's td3bc \(method.agent.loss.alpha: was 2.5, "
+                                         r"now 0.25\)"):
+        srtd_study.main(["--out", str(tmp_path / "alpha"), *table])
+    srtd_study.main(["--out", str(tmp_path / "alpha"), *table, "--alpha", "2.5"])  # the command that trained it
+    assert not (tmp_path / "short" / "t.md").exists() and (tmp_path / "alpha" / "t.md").exists()
+
+
+def test_a_row_pools_runs_of_one_store_and_its_header_names_their_source(tmp_path):
+    sac = [{**d, "behavior_source": "sac", "checksum": "sha256:sac-" + d["task"]} for d in SCRIPTED]
+    fake_run(tmp_path, "me10", "td3bc", 0, [0.0] * 10, datasets=sac)
+    fake_run(tmp_path, "me10", "td3bc", 1, [10.0] * 10, datasets=sac)
+    table = ["--out", str(tmp_path), "--cells", "td3bc", "--skip-train", "--reps", "50", "--seeds", "0", "1"]
+    srtd_study.main([*table, "--name", "sac"])
+    assert "at the last step; sac data at scale=small" in (tmp_path / "sac.md").read_text()
+    fake_run(tmp_path, "me10", "td3bc", 2, [0.0] * 10)  # trained before the store was recollected with SAC
+    with pytest.raises(SystemExit, match=r"seed0/results.json and .*seed2/results.json: key 'datasets': the runs of "
+                                         r"me10 trained on other data \(task-0 ME: was sac data sha256:sac-task-0, now "
+                                         r"scripted data sha256:task-0; task-1 ME"):
+        srtd_study.main([*table, "2", "--name", "mixed"])
+    assert not (tmp_path / "mixed.md").exists()
 
 
 @pytest.mark.slow
@@ -112,7 +160,7 @@ def test_a_tiny_study_trains_then_tabulates(tmp_path):
 def test_the_bootstrap_intervals_are_seeded(tmp_path):
     for seed in range(3):
         fake_run(tmp_path, "me10", "td3bc", seed, [10.0 * (seed + t % 3) for t in range(10)])
-        fake_run(tmp_path, "me10", "srtd_e30", seed, [5.0 * (seed + t % 4) for t in range(10)], conditioning="embedding")
+        fake_run(tmp_path, "me10", "srtd_e30", seed, [5.0 * (seed + t % 4) for t in range(10)])
     reports = []
     for name in ("a", "b"):
         srtd_study.main(["--out", str(tmp_path), "--cells", "td3bc", "srtd_e30", "--skip-train", "--reps", "300",
