@@ -7,8 +7,9 @@ all (seed, task) scores with a 95% bootstrap interval.
 Both are printed and written as ``summary.md`` and ``summary.csv`` in FOLDER.
 
 A cell pools only runs that differ in their seed alone: runs of one method and mix whose
-recorded config (less the seed, logging, threads and where the store lives) or update count
-differ get a column each, named by what differs, e.g. ``td3bc{updates=400}``. Run folders
+recorded config (less the seed, logging, threads and where the store lives), update count or
+datasets differ get a column each, named by what differs, e.g. ``td3bc{updates=400}`` or
+``td3bc{data=sac 1f0c9a2e}`` (a store recollected under the same mix). Run folders
 without ``results.json`` (a failed or unfinished run) are listed under the tables.
 
 Example:
@@ -22,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import hashlib
 import io
 import json
 import math
@@ -89,9 +91,23 @@ def _check_shape(result: dict[str, Any], path: Path) -> None:
 
 def pooled_settings(result: dict[str, Any]) -> dict[str, Any]:
     """What must be equal for runs to share a cell: the recorded config less :data:`NOT_POOLED` (a method
-    recorded before ``agent`` and ``stages`` in today's keys), and the updates."""
+    recorded before ``agent`` and ``stages`` in today's keys), the updates, and the datasets trained on
+    (:func:`data_name`; absent for runs from before ``results.json`` recorded them)."""
     settings = flat_settings(method_in_stages(flat_settings(result.get("config", {}))), skip=NOT_POOLED)
-    return settings | ({"updates": result["updates"]} if "updates" in result else {})
+    return (settings | ({"updates": result["updates"]} if "updates" in result else {})
+            | ({"data": data_name(result["datasets"])} if "datasets" in result else {}))
+
+
+def data_name(datasets: list[dict[str, str]]) -> str:
+    """A mix fingerprint (``results.json``'s ``datasets``) in a column label: its behaviour sources and the
+    first 8 hex digits of a SHA-256 over its entries, so runs on two stores under one mix get two columns.
+
+    Example:
+        >>> data_name([{"task": "reach-v3", "quality": "RP", "behavior_source": "sac", "checksum": "sha256:ab"}])
+        'sac 30dc3a07'
+    """
+    digest = hashlib.sha256(json.dumps(datasets, sort_keys=True).encode()).hexdigest()[:8]
+    return f"{'+'.join(sorted({d['behavior_source'] for d in datasets}))} {digest}"
 
 
 def group_results(results: Iterable[dict[str, Any]]) -> dict[Key, list[dict[str, Any]]]:

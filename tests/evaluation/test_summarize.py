@@ -3,7 +3,7 @@ import json
 import pytest
 
 from srtd_torchrl.errors import SrtdError
-from srtd_torchrl.evaluation.summarize import main, summarize
+from srtd_torchrl.evaluation.summarize import data_name, main, summarize
 
 
 def write_result(root, method, mix, seed, success):
@@ -48,14 +48,29 @@ def test_method_labels_split_a_sweep_over_method_options(tmp_path):
     assert "| mix | srtd[n=2] | srtd[n=8] |" in text
 
 
-def write_run(root, name, *, seed, updates=30, batch=32, success=0.5):
+def write_run(root, name, *, seed, updates=30, batch=32, success=0.5, **extra):
     folder = root / name
     folder.mkdir(parents=True)
     (folder / "results.json").write_text(json.dumps({
         "method": "td3bc", "mix": {"name": "mr10", "label": "MR 10"}, "seed": seed, "updates": updates,
         "mean_success_last": success, "per_task": {"a": {"success_last": success}},
         "config": {"seed": seed, "threads": 1, "data_root": f"data{seed}", "logger": {"backend": "csv"},
-                   "scale": {"train": {"batch_size": batch, "updates": {"default": updates}}}}}))
+                   "scale": {"train": {"batch_size": batch, "updates": {"default": updates}}}}, **extra}))
+
+
+def test_runs_on_two_stores_under_one_mix_get_a_column_each(tmp_path):
+    def datasets(source):
+        return [{"task": t, "quality": "MR", "behavior_source": source, "checksum": f"sha256:{source}-{t}"}
+                for t in ("reach-v3", "push-v3")]
+
+    write_run(tmp_path, "a", seed=0, success=0.2, datasets=datasets("scripted"))
+    write_run(tmp_path, "b", seed=1, success=0.4, datasets=datasets("scripted"))  # one store: one cell
+    write_run(tmp_path, "c", seed=0, success=0.9, datasets=datasets("sac"))  # recollected with SAC
+    text = summarize(tmp_path)
+    scripted, sac = data_name(datasets("scripted")), data_name(datasets("sac"))
+    assert scripted.startswith("scripted ") and sac.startswith("sac ") and len(sac) == len("sac ") + 8
+    assert f"| mix | td3bc{{data={sac}}} | td3bc{{data={scripted}}} |" in text
+    assert "| mr10 (MR 10) | 90.00 ± n/a (n=1) | 30.00 ± 127.06 (n=2) |" in text
 
 
 def test_a_cell_pools_only_runs_that_differ_in_their_seed(tmp_path):
