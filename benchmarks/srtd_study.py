@@ -49,6 +49,7 @@ from tqdm import tqdm
 from srtd_torchrl.atomic import write_text_atomic
 from srtd_torchrl.config import CONFIG_MODULE
 from srtd_torchrl.evaluation.stats import mean_ci95
+from srtd_torchrl.evaluation.summarize import data_name
 from srtd_torchrl.threads import usable_cores
 from srtd_torchrl.train import updates_for
 from srtd_torchrl.trainers.run_identity import (
@@ -290,7 +291,8 @@ def table(args: argparse.Namespace, mix: str) -> dict[str, Any]:
                        "sources": sorted({r.get("source", "unrecorded") for r in rs}),  # which code trained them
                        **estimates.get(cell, {}),
                        "diagnostics": diagnostics_summary(rs)}
-    return {"mix": mix, "behavior_sources": sources, "cells": cells}
+    store = next((data_name(r["datasets"]) for r in found.values() if "datasets" in r), None)
+    return {"mix": mix, "behavior_sources": sources, "data": store, "cells": cells}
 
 
 def _runs(count: int) -> str:
@@ -312,7 +314,7 @@ def markdown(report: dict[str, Any]) -> str:
              + (" (it tabulates finished runs; the same command without --skip-train trains them)"
                 if report["tabulated_only"] else ""), ""]
     for row in report["rows"]:
-        lines += [f"**{row['mix']}**", "",
+        lines += [f"**{row['mix']}**" + (f" (data {row['data']})" if row.get("data") else ""), "",
                   "| cell | mean ± 95% CI | n | IQM [95% CI] | P(> baseline) [95% CI] | probe z | copycat "
                   "| probe context | copycat context | online own |",
                   "|---|---|---|---|---|---|---|---|---|---|"]

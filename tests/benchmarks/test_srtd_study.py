@@ -16,6 +16,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import srtd_study  # noqa: E402
 from omegaconf import OmegaConf  # noqa: E402
 
+from srtd_torchrl.evaluation.summarize import data_name  # noqa: E402
 from srtd_torchrl.train import updates_for  # noqa: E402
 
 TASKS = [f"task-{i}" for i in range(10)]
@@ -130,7 +131,8 @@ def test_a_row_pools_runs_of_one_store_and_its_header_names_their_source(tmp_pat
     fake_run(tmp_path, "me10", "td3bc", 1, [10.0] * 10, datasets=sac)
     table = ["--out", str(tmp_path), "--cells", "td3bc", "--skip-train", "--reps", "50", "--seeds", "0", "1"]
     srtd_study.main([*table, "--name", "sac"])
-    assert "at the last step; sac data at scale=small" in (tmp_path / "sac.md").read_text()
+    text = (tmp_path / "sac.md").read_text()
+    assert "at the last step; sac data at scale=small" in text and f"**me10** (data {data_name(sac)})" in text
     fake_run(tmp_path, "me10", "td3bc", 2, [0.0] * 10)  # trained before the store was recollected with SAC
     with pytest.raises(SystemExit, match=r"seed0/results.json and .*seed2/results.json: key 'datasets': the runs of "
                                          r"me10 trained on other data \(task-0 ME: was sac data sha256:sac-task-0, now "
