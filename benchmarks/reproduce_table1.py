@@ -23,7 +23,9 @@ Before any of it, every job's config is composed and checked (method and mix nam
 each value's type and range), so a typo fails in seconds with status 2, not after the collection.
 
 ``--updates`` and ``--embedding-epochs`` shrink the training budget of ``--scale``; the
-table's header states the budget that produced it, and only runs of that budget are counted.
+table's header states the budget that produced it. The sweep folder names each job by its overrides,
+so it may hold other commands' jobs: the table counts only runs this command would have trained (the
+same settings, budget and data source) and says how many it left out.
 ``--skip-collect --skip-train`` re-tabulates a finished sweep. Soft-Mod runs as ``softmod_td3bc`` (the
 authors' code trains it with TD3+BC) unless ``--methods`` names ``softmod`` (CQL, the
 appendix's choice, about 15x slower per update than ``softmod_td3bc`` on a CPU).
@@ -48,13 +50,21 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from hydra import compose, initialize_config_module  # noqa: E402
 from hydra.errors import HydraException  # noqa: E402
+from omegaconf import DictConfig  # noqa: E402
 
 from srtd_torchrl.atomic import write_text_atomic  # noqa: E402
 from srtd_torchrl.config import CONFIG_MODULE  # noqa: E402
 from srtd_torchrl.config_checks import COLLECT_SETTINGS, TRAIN_SETTINGS, check_settings  # noqa: E402
 from srtd_torchrl.data.named_mixes import named_mix  # noqa: E402
 from srtd_torchrl.errors import SrtdError  # noqa: E402
-from srtd_torchrl.evaluation.summarize import find_results, summary_cells  # noqa: E402
+from srtd_torchrl.evaluation.summarize import find_results, one_store, summary_cells  # noqa: E402
+from srtd_torchrl.train import updates_for  # noqa: E402
+from srtd_torchrl.trainers.run_identity import (  # noqa: E402
+    differences,
+    flat_settings,
+    in_todays_terms,
+    run_identity,
+)
 
 HERE = Path(__file__).resolve().parent
 PAPER = json.loads((HERE / "paper_table1.json").read_text())
@@ -99,15 +109,29 @@ def preflight(args: argparse.Namespace) -> None:
     A method or mix name that does not exist, an override Hydra cannot apply, or a value of the
     wrong type or range fails here, as ``srtd-collect`` or that job of ``srtd-train`` would fail.
     """
-    with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
-        if not args.skip_collect:
+    if not args.skip_collect:
+        with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
             check_settings(compose("collect", overrides=collect_overrides(args)), COLLECT_SETTINGS,
                            root="conf/collect.yaml")
-        for method in args.methods:
-            for mix in args.mixes:  # seeds change only `seed`: the lowest stands for them
-                cfg = compose("train", overrides=[f"method={method}", f"dataset={mix}", f"seed={min(args.seeds)}",
-                                                  *train_job_overrides(args), *args.train_overrides])
-                check_settings(cfg, TRAIN_SETTINGS, root="conf/train.yaml")
+    for method in args.methods:
+        for mix in args.mixes:  # seeds change only `seed`: the lowest stands for them
+            check_settings(job_config(args, method, mix, min(args.seeds)), TRAIN_SETTINGS, root="conf/train.yaml")
+
+
+def job_config(args: argparse.Namespace, method: str, mix: str, seed: int) -> DictConfig:
+    """The config ``srtd-train`` composes for this command's job of (method, mix, seed)."""
+    with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
+        return compose("train", overrides=[f"method={method}", f"dataset={mix}", f"seed={seed}",
+                                           *train_job_overrides(args), *args.train_overrides])
+
+
+def this_commands_run(result: dict, args: argparse.Namespace) -> bool:
+    """Whether this command would have trained ``result``'s run: the same settings (read in today's keys) and
+    the budget its config gives."""
+    cfg = job_config(args, result["method"], result["mix"]["name"], result["seed"])
+    identity = run_identity(cfg)
+    return (result.get("updates") == updates_for(cfg)
+            and not differences(in_todays_terms(flat_settings(result.get("config", {})), identity), identity))
 
 
 def collect(args: argparse.Namespace) -> None:
@@ -129,8 +153,12 @@ def train(args: argparse.Namespace) -> Path:
 
 def table(sweep: Path, args: argparse.Namespace, wall_s: float) -> dict:
     """Measured cells beside the paper's, in the paper's row and column order."""
-    results = [r for r in find_results(sweep) if r["method"] in args.methods and r["mix"]["name"] in args.mixes
-               and r["seed"] in args.seeds and (not args.updates or r["updates"] == args.updates)]
+    asked = {path: r for path, r in find_results(sweep).items() if r["method"] in args.methods
+             and r["mix"]["name"] in args.mixes and r["seed"] in args.seeds}
+    counted = {path: r for path, r in asked.items() if this_commands_run(r, args)}  # the folder keeps other jobs
+    sources = sorted({source for mix in args.mixes  # one store per row: SrtdError names a run on another
+                      for source in one_store({p: r for p, r in counted.items() if r["mix"]["name"] == mix})})
+    results = list(counted.values())
     groups: dict[tuple[str, str], list[dict]] = {}
     for result in results:  # by method name: --train-overrides may change the method's label
         groups.setdefault((result["mix"]["name"], result["method"]), []).append(result)
@@ -144,10 +172,10 @@ def table(sweep: Path, args: argparse.Namespace, wall_s: float) -> dict:
             paper = PAPER["rows"].get(mix, [])[PAPER["methods"].index(column)] if column else None
             row["cells"][method] = {"measured": measured, "paper": paper}
         rows.append(row)
-    return {"rows": rows, "methods": args.methods, "scale": args.scale, "behavior": args.behavior,
+    return {"rows": rows, "methods": args.methods, "scale": args.scale, "behavior_sources": sources,
             "updates": args.updates, "embedding_epochs": args.embedding_epochs, "seeds": args.seeds,
             "wall_time_s": wall_s, "run_time_s": sum(r["train_wall_time_s"] for r in results),
-            "runs": len(results),
+            "runs": len(results), "left_out": len(asked) - len(results),
             "date": datetime.date.today().isoformat(),
             "paper_source": PAPER["source"]}
 
@@ -157,10 +185,12 @@ def markdown(report: dict) -> str:
     if report["embedding_epochs"]:
         budget += f", {report['embedding_epochs']} embedding epochs"
     lines = [f"MT10 success rate (%) at the last step, mean ± 95% CI over seeds {report['seeds']}; "
-             f"{report['behavior']} data at scale={report['scale']}, {budget}; "
+             f"{' and '.join(report['behavior_sources']) or 'no'} data at scale={report['scale']}, {budget}; "
              f"{report['runs']} runs ({report['run_time_s'] / 60:.0f} min of agent training summed over runs), "
              f"{report['wall_time_s'] / 60:.0f} min wall time for this command, {report['date']}. "
-             "Each cell: measured (paper).", "",
+             "Each cell: measured (paper)." + (f" Left out: {report['left_out']} runs of these methods, mixes and "
+                                               "seeds trained under other settings, another budget or other data."
+                                               if report.get("left_out") else ""), "",
              "| MR RP ME | " + " | ".join(report["methods"]) + " |", "|---" * (len(report["methods"]) + 1) + "|"]
     for row in report["rows"]:
         cells = []
@@ -191,7 +221,8 @@ def bar_chart(report: dict, path: Path) -> None:
     ax.set_xticks(range(len(rows)), [r["label"] for r in rows])
     ax.set_ylabel("MT10 success rate (%)")
     ax.set_ylim(bottom=0)  # a rate is never negative; a 3-seed CI can reach below 0
-    ax.set_title(f"Table 1, CPU-sized ({report['behavior']} data, scale={report['scale']})\n"
+    ax.set_title(f"Table 1, CPU-sized ({' and '.join(report['behavior_sources']) or 'no'} data, "
+                 f"scale={report['scale']})\n"
                  "bars: measured, 95% CI over seeds; ticks: paper", fontsize=9)
     ax.legend(fontsize=7, ncol=min(len(methods) + 1, 6), loc="upper center", bbox_to_anchor=(0.5, -0.1),
               frameon=False)  # below the axes, where it hides no bar or tick
@@ -236,7 +267,11 @@ def main(argv: list[str] | None = None) -> None:
     if not args.skip_collect:
         collect(args)
     sweep = args.out / "sweep" if args.skip_train else train(args)
-    report = table(sweep, args, time.perf_counter() - began)
+    try:
+        report = table(sweep, args, time.perf_counter() - began)
+    except SrtdError as err:  # runs of one mix on two stores
+        print(f"reproduce_table1: error: {err}", file=sys.stderr)
+        sys.exit(2)
     text = markdown(report)
     print("\n" + text)
     write_text_atomic(args.out / "table1.md", text)

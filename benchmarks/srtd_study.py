@@ -48,12 +48,12 @@ from tqdm import tqdm
 
 from srtd_torchrl.atomic import write_text_atomic
 from srtd_torchrl.config import CONFIG_MODULE
+from srtd_torchrl.errors import SrtdError
 from srtd_torchrl.evaluation.stats import mean_ci95
-from srtd_torchrl.evaluation.summarize import data_name
+from srtd_torchrl.evaluation.summarize import data_name, one_store
 from srtd_torchrl.threads import usable_cores
 from srtd_torchrl.train import updates_for
 from srtd_torchrl.trainers.run_identity import (
-    data_differences,
     differences,
     flat_settings,
     in_todays_terms,
@@ -250,31 +250,13 @@ def checked_result(args: argparse.Namespace, mix: str, cell: str, seed: int) -> 
     return result
 
 
-def data_of(args: argparse.Namespace, mix: str, results: dict[tuple[str, int], dict[str, Any]]) -> list[str]:
-    """The behaviour sources a row's runs trained on; ``SystemExit`` when its runs trained on different datasets
-    (a store recollected under the same mix) or different sources. Runs from before ``results.json`` named
-    its datasets (or its sources) count as ``unrecorded``."""
-    def first_other(key: str) -> tuple[tuple[str, int], tuple[str, int]] | None:
-        recorded = [(job, r[key]) for job, r in results.items() if key in r]
-        other = next(((job, value) for job, value in recorded if value != recorded[0][1]), None)
-        return (recorded[0][0], other[0]) if other else None
-
-    for key in ("datasets", "behavior_sources"):
-        pair = first_other(key)
-        if pair:
-            (a, b), paths = pair, [run_dir(args.out, mix, *job) / RESULTS for job in pair]
-            what = (data_differences(results[a]["datasets"], results[b]["datasets"]) if key == "datasets"
-                    else [f"{results[a][key]} and {results[b][key]}"])
-            raise SystemExit(f"srtd_study: {paths[0]} and {paths[1]}: key {key!r}: the runs of {mix} trained on other "
-                             "data (" + "; ".join(what) + "); a row pools runs of one store: retrain the stale ones "
-                             "into another --out")
-    return sorted({s for r in results.values() for s in r.get("behavior_sources", ["unrecorded"])})
-
-
 def table(args: argparse.Namespace, mix: str) -> dict[str, Any]:
     found = {(cell, seed): checked_result(args, mix, cell, seed) for cell in args.cells for seed in args.seeds}
     found = {job: result for job, result in found.items() if result is not None}
-    sources = data_of(args, mix, found)
+    try:
+        sources = one_store({run_dir(args.out, mix, *job) / RESULTS: result for job, result in found.items()})
+    except SrtdError as err:
+        raise SystemExit(f"srtd_study: {err}") from None
     results: dict[str, list[dict[str, Any]]] = {}
     for (cell, _), result in found.items():
         results.setdefault(cell, []).append(result)

@@ -38,16 +38,22 @@ import numpy as np
 from srtd_torchrl.atomic import write_text_atomic
 from srtd_torchrl.errors import SrtdError, exit_on_bad_input
 from srtd_torchrl.evaluation.stats import bootstrap_iqm_ci, mean_ci95
-from srtd_torchrl.trainers.run_identity import NOT_IDENTITY, RUN_FILE, flat_settings, method_in_stages
+from srtd_torchrl.trainers.run_identity import (
+    NOT_IDENTITY,
+    RUN_FILE,
+    data_differences,
+    flat_settings,
+    method_in_stages,
+)
 
 RESULTS = "results.json"
 Key = tuple[str, str]  # (mix cell label, method)
 NOT_POOLED = (*NOT_IDENTITY, "seed")  # what may differ within a cell (the budget: the updates done stand for it)
 
 
-def find_results(folder: Path) -> list[dict[str, Any]]:
-    """Every ``results.json`` under ``folder``; a malformed one is named, not skipped silently."""
-    found = []
+def find_results(folder: Path) -> dict[Path, dict[str, Any]]:
+    """Every ``results.json`` under ``folder``, by path; a malformed one is named, not skipped silently."""
+    found = {}
     for path in sorted(folder.rglob(RESULTS)):
         try:
             result = json.loads(path.read_text())
@@ -57,7 +63,7 @@ def find_results(folder: Path) -> list[dict[str, Any]]:
             if not isinstance(result, dict) or key not in result:
                 raise SrtdError(path, key, "missing (not a srtd-train results file)")
         _check_shape(result, path)
-        found.append(result)
+        found[path] = result
     return found
 
 
@@ -96,6 +102,24 @@ def pooled_settings(result: dict[str, Any]) -> dict[str, Any]:
     settings = flat_settings(method_in_stages(flat_settings(result.get("config", {}))), skip=NOT_POOLED)
     return (settings | ({"updates": result["updates"]} if "updates" in result else {})
             | ({"data": data_name(result["datasets"])} if "datasets" in result else {}))
+
+
+def one_store(runs: dict[Path, dict[str, Any]]) -> list[str]:
+    """The behaviour sources of ``runs``, the ``results.json`` (by path) that a table pools as one row.
+
+    Raises :class:`~srtd_torchrl.errors.SrtdError` naming a run's file when it recorded other datasets than the
+    first run (another store under the same mix, or one recollected) or other sources. Runs from before
+    ``results.json`` recorded them count as ``unrecorded``.
+    """
+    for key in ("datasets", "behavior_sources"):
+        recorded = [(path, run[key]) for path, run in runs.items() if key in run]
+        other = next(((path, value) for path, value in recorded if value != recorded[0][1]), None)
+        if other:
+            (first, was), (path, now) = recorded[0], other
+            what = data_differences(was, now) if key == "datasets" else [f"{was} against {now}"]
+            raise SrtdError(path, key, f"trained on other data than {first} (" + "; ".join(what) + "); a table "
+                            "pools runs of one store: train the stale runs again into another folder")
+    return sorted({source for run in runs.values() for source in run.get("behavior_sources", ["unrecorded"])})
 
 
 def data_name(datasets: list[dict[str, str]]) -> str:
@@ -219,7 +243,7 @@ def summarize(folder: Path) -> str:
     """Write ``summary.md`` and ``summary.csv`` in ``folder`` and return the Markdown."""
     if not folder.is_dir():
         raise SrtdError(folder, None, "no such folder (expected a Hydra multirun folder)")
-    results = find_results(folder)
+    results = list(find_results(folder).values())
     if not results:
         raise SrtdError(folder, RESULTS, "none found under this folder")
     groups = group_results(results)

@@ -134,8 +134,8 @@ def test_a_row_pools_runs_of_one_store_and_its_header_names_their_source(tmp_pat
     text = (tmp_path / "sac.md").read_text()
     assert "at the last step; sac data at scale=small" in text and f"**me10** (data {data_name(sac)})" in text
     fake_run(tmp_path, "me10", "td3bc", 2, [0.0] * 10)  # trained before the store was recollected with SAC
-    with pytest.raises(SystemExit, match=r"seed0/results.json and .*seed2/results.json: key 'datasets': the runs of "
-                                         r"me10 trained on other data \(task-0 ME: was sac data sha256:sac-task-0, now "
+    with pytest.raises(SystemExit, match=r"srtd_study: .*seed2/results.json: datasets: trained on other data than "
+                                         r".*seed0/results.json \(task-0 ME: was sac data sha256:sac-task-0, now "
                                          r"scripted data sha256:task-0; task-1 ME"):
         srtd_study.main([*table, "2", "--name", "mixed"])
     assert not (tmp_path / "mixed.md").exists()
