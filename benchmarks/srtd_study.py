@@ -174,10 +174,19 @@ def train_all(args: argparse.Namespace, jobs: list[tuple[str, str, int]]) -> lis
     return failures
 
 
-def scores(result: dict[str, Any]) -> list[float]:
-    """Per-task headline scores (success % at the last step on MT10), in task order."""
-    per_task = result["headline"]["per_task"]
-    return [per_task[task] for task in sorted(per_task)]
+METRICS = {  # --metric: what a cell's score is, and the factor from its rliable scale to the table's
+    "success_last": ("MT10 success rate (%) at the last step", 100.0),  # the paper's
+    "success_any": ("MT10 success rate (%) at any step", 100.0),  # Meta-World's definition
+    "mean_return": ("MT10 mean evaluation return (the reward transform's scale)", 1.0),  # where success is at 0
+}
+
+
+def scores(result: dict[str, Any], metric: str = "success_last") -> list[float]:
+    """Per-task scores of ``metric`` on rliable's scale (success as a fraction), in task order."""
+    if metric == "success_last":  # the headline: success % at the last step on MT10
+        per_task = result["headline"]["per_task"]
+        return [per_task[task] / 100.0 for task in sorted(per_task)]
+    return [result["per_task"][task][metric] for task in sorted(result["per_task"])]
 
 
 def rliable_estimates(by_cell: dict[str, np.ndarray], baseline: str, reps: int, seed: int = 0
@@ -260,13 +269,15 @@ def table(args: argparse.Namespace, mix: str) -> dict[str, Any]:
     results: dict[str, list[dict[str, Any]]] = {}
     for (cell, _), result in found.items():
         results.setdefault(cell, []).append(result)
-    by_cell = {cell: np.array([scores(r) for r in rs]) / 100.0 for cell, rs in results.items()}
+    unit = METRICS[args.metric][1]
+    by_cell = {cell: np.array([scores(r, args.metric) for r in rs]) for cell, rs in results.items()}
     estimates = rliable_estimates(by_cell, args.baseline, args.reps) if args.baseline in by_cell else {}
     cells = {}
     for cell, rs in results.items():
-        mean, half = mean_ci95([r["headline"]["value"] for r in rs])
+        values = [unit * float(np.mean(per_task)) for per_task in by_cell[cell]]  # each seed's mean over tasks
+        mean, half = mean_ci95(values)
         cells[cell] = {"seeds": [r["seed"] for r in rs], "mean": mean, "ci95": half,
-                       "values": [r["headline"]["value"] for r in rs],
+                       "values": values,
                        "embedding_epochs": rs[0]["config"]["scale"]["embedding"]["epochs"]
                        if rs[0]["config"]["method"]["conditioning"] != "one_hot" else None,
                        "train_wall_time_s": sum(r["train_wall_time_s"] for r in rs),
@@ -284,7 +295,9 @@ def _runs(count: int) -> str:
 def markdown(report: dict[str, Any]) -> str:
     data = " and ".join(report["behavior_sources"]) + " data" + (f" ({report['data_note']})"
                                                                  if report["data_note"] else "")
-    lines = [f"SRTD study: MT10 success rate (%) at the last step; {data} at "
+    title, unit = METRICS[report.get("metric", "success_last")]
+    digits = 1 if unit == 100.0 else 3  # success in % to a tenth; a return to three places
+    lines = [f"SRTD study: {title}; {data} at "
              f"scale={report['scale']}, {report['updates']} agent updates, alpha {report['alpha']}, "
              f"seeds {report['seeds']}, {report['date']}. IQM and P(cell > {report['baseline']}) from rliable "
              f"({report['reps']} stratified-bootstrap resamples, 95% intervals); probe z: held-out task accuracy "
@@ -301,16 +314,19 @@ def markdown(report: dict[str, Any]) -> str:
                   "| probe context | copycat context | online own |",
                   "|---|---|---|---|---|---|---|---|---|---|"]
         for cell, c in row["cells"].items():
-            iqm = f"{100 * c['iqm']:.1f} [{100 * c['iqm_ci'][0]:.1f}, {100 * c['iqm_ci'][1]:.1f}]" if "iqm" in c else ""
+            iqm = (f"{unit * c['iqm']:.{digits}f} [{unit * c['iqm_ci'][0]:.{digits}f}, "
+                   f"{unit * c['iqm_ci'][1]:.{digits}f}]" if "iqm" in c else "")
             prob = (f"{c['p_improvement']:.2f} [{c['p_improvement_ci'][0]:.2f}, {c['p_improvement_ci'][1]:.2f}]"
                     if "p_improvement" in c else "")
             diag = c["diagnostics"] or {}
             shares = [_share(diag.get(key), percent=key not in ("copycat_r2", "copycat_context"))
                       for key in ("probe_z", "copycat_r2", "probe_context", "copycat_context", "online_own")]
-            lines.append(f"| {cell} | {c['mean']:.1f} ± {c['ci95']:.1f} | {len(c['seeds'])} | {iqm} | {prob} | "
+            lines.append(f"| {cell} | {c['mean']:.{digits}f} ± {c['ci95']:.{digits}f} | {len(c['seeds'])} | {iqm} | "
+                         f"{prob} | "
                          + " | ".join(shares) + " |")
         lines += ["", "Per seed: " + "; ".join(
-            f"{cell} {', '.join(f'{v:.0f}' for v in c['values'])}" for cell, c in row["cells"].items()) + "."]
+            f"{cell} {', '.join(f'{v:.{digits - 1}f}' for v in c['values'])}" for cell, c in row["cells"].items())
+            + "."]
         mixed = [cell for cell, c in row["cells"].items() if len(c["sources"]) > 1]
         if mixed:  # results.json records the package's source fingerprint (runs before it: "unrecorded")
             lines += ["", f"Trained by more than one version of the package's source: {', '.join(mixed)}."]
@@ -335,6 +351,9 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--scale", default="small")
     parser.add_argument("--behavior", default=None,
                         help="a note on the data for the table's header, beside the source its runs recorded")
+    parser.add_argument("--metric", default="success_last", choices=list(METRICS),
+                        help="each run's score: success at the last step (the paper's), at any step, or the mean "
+                             "evaluation return (for data whose agents all stay at 0 success)")
     parser.add_argument("--updates", type=int, default=10000, help="agent updates of every run")
     parser.add_argument("--eval-every", type=int, default=5000)
     parser.add_argument("--alpha", type=float, default=0.25, help="TD3+BC's alpha for every cell (README, Table 1)")
@@ -353,7 +372,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     jobs = job_order(args.mixes, args.cells, args.seeds, jobs=args.jobs)
     failures = [] if args.skip_train else train_all(args, jobs)
     rows = [table(args, mix) for mix in args.mixes]
-    report = {"behavior_sources": sorted({s for row in rows for s in row["behavior_sources"]}),
+    report = {"metric": args.metric, "behavior_sources": sorted({s for row in rows for s in row["behavior_sources"]}),
               "data_note": args.behavior, "scale": args.scale, "updates": args.updates, "alpha": args.alpha,
               "seeds": args.seeds, "baseline": args.baseline, "reps": args.reps, "jobs": args.jobs,
               "machine": f"{cpu_model()}, {usable_cores()} usable cores", "tabulated_only": args.skip_train,

@@ -41,7 +41,9 @@ def fake_run(out: Path, mix: str, cell: str, seed: int, per_task: list[float], s
         "updates": updates_for(cfg), "config": OmegaConf.to_container(cfg, resolve=True), "datasets": datasets,
         "behavior_sources": sorted({d["behavior_source"] for d in datasets}),
         "headline": {"metric": "success_last", "value": float(np.mean(per_task)),
-                     "per_task": dict(zip(TASKS, per_task, strict=True))}, **extra}))
+                     "per_task": dict(zip(TASKS, per_task, strict=True))},
+        "per_task": {task: {"success_last": v / 100, "success_any": min(1.0, v / 50), "mean_return": v / 1000}
+                     for task, v in zip(TASKS, per_task, strict=True)}, **extra}))
 
 
 def test_the_table_gives_mean_iqm_and_the_probability_of_improvement(tmp_path, capsys):
@@ -80,6 +82,25 @@ def test_the_table_gives_mean_iqm_and_the_probability_of_improvement(tmp_path, c
     assert "at the last step; scripted data (scripted, rho 0.9) at scale=small, 10000 agent updates" in text
     assert f"Per seed: td3bc 0, 10, 20; srtd_e30 90, 90, 90; srtd_e3 10, 30; {mean_z} 50, 50." in text
     assert "Trained by more than one version of the package's source: srtd_e3." in text
+
+
+def test_where_every_success_is_0_the_table_can_score_the_return(tmp_path):
+    for seed in range(3):
+        fake_run(tmp_path, "rp10", "td3bc", seed, [0.0] * 9 + [10.0 * seed])
+        fake_run(tmp_path, "rp10", "srtd_e30", seed, [0.0] * 9 + [20.0])
+    table = ["--out", str(tmp_path), "--mixes", "rp10", "--cells", "td3bc", "srtd_e30", "--skip-train", "--reps", "50"]
+    srtd_study.main([*table, "--metric", "mean_return", "--name", "return"])
+    report = json.loads((tmp_path / "return.json").read_text())
+    cells = report["rows"][0]["cells"]
+    assert report["metric"] == "mean_return" and cells["td3bc"]["values"] == pytest.approx([0.0, 0.001, 0.002])
+    assert cells["srtd_e30"]["mean"] == pytest.approx(0.002) and cells["srtd_e30"]["iqm"] == pytest.approx(0.0)
+    text = (tmp_path / "return.md").read_text()
+    assert text.startswith("SRTD study: MT10 mean evaluation return (the reward transform's scale); scripted data")
+    assert "| srtd_e30 | 0.002 ± 0.000 | 3 | 0.000 [0.000, 0.000] |" in text
+    srtd_study.main([*table, "--metric", "success_any", "--name", "any"])
+    any_step = json.loads((tmp_path / "any.json").read_text())["rows"][0]["cells"]
+    assert any_step["td3bc"]["values"] == pytest.approx([0.0, 2.0, 4.0])  # 20% and 40% on one task of ten
+    assert "MT10 success rate (%) at any step" in (tmp_path / "any.md").read_text()
 
 
 def test_a_cells_intervals_do_not_depend_on_the_cells_beside_it():
