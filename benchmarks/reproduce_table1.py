@@ -59,12 +59,7 @@ from srtd_torchrl.data.named_mixes import named_mix  # noqa: E402
 from srtd_torchrl.errors import SrtdError  # noqa: E402
 from srtd_torchrl.evaluation.summarize import find_results, one_store, summary_cells  # noqa: E402
 from srtd_torchrl.train import updates_for  # noqa: E402
-from srtd_torchrl.trainers.run_identity import (  # noqa: E402
-    differences,
-    flat_settings,
-    in_todays_terms,
-    run_identity,
-)
+from srtd_torchrl.trainers.run_identity import config_differences  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 PAPER = json.loads((HERE / "paper_table1.json").read_text())
@@ -129,9 +124,7 @@ def this_commands_run(result: dict, args: argparse.Namespace) -> bool:
     """Whether this command would have trained ``result``'s run: the same settings (read in today's keys) and
     the budget its config gives."""
     cfg = job_config(args, result["method"], result["mix"]["name"], result["seed"])
-    identity = run_identity(cfg)
-    return (result.get("updates") == updates_for(cfg)
-            and not differences(in_todays_terms(flat_settings(result.get("config", {})), identity), identity))
+    return result.get("updates") == updates_for(cfg) and not config_differences(result.get("config", {}), cfg)
 
 
 def collect(args: argparse.Namespace) -> None:

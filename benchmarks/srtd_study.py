@@ -53,12 +53,7 @@ from srtd_torchrl.evaluation.stats import mean_ci95
 from srtd_torchrl.evaluation.summarize import data_name, one_store
 from srtd_torchrl.threads import usable_cores
 from srtd_torchrl.train import updates_for
-from srtd_torchrl.trainers.run_identity import (
-    differences,
-    flat_settings,
-    in_todays_terms,
-    run_identity,
-)
+from srtd_torchrl.trainers.run_identity import config_differences
 
 HERE = Path(__file__).resolve().parent
 RESULTS = "results.json"
@@ -251,8 +246,7 @@ def checked_result(args: argparse.Namespace, mix: str, cell: str, seed: int) -> 
         raise SystemExit(f"srtd_study: {path}: key 'updates': the run trained {result['updates']} updates, this "
                          f"command's cell has {updates_for(cfg)}; tabulate it with --updates {result['updates']}, or "
                          "train it to this budget (the command without --skip-train trains a shorter run further)")
-    identity = run_identity(cfg)
-    changed = differences(in_todays_terms(flat_settings(result["config"]), identity), identity)
+    changed = config_differences(result["config"], cfg)
     if changed:
         raise SystemExit(f"srtd_study: {path}: the run is not this command's {cell} (" + "; ".join(changed)
                          + "); tabulate it with the options that trained it, or train this cell into another --out")

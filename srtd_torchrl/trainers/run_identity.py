@@ -131,6 +131,13 @@ def differences(recorded: dict[str, Any], current: dict[str, Any]) -> list[str]:
             for key in keys if recorded.get(key, absent) != current.get(key, absent)]
 
 
+def config_differences(recorded: dict[str, Any], cfg: DictConfig) -> list[str]:
+    """How a run's recorded config (``results.json``'s ``config``, of any version) differs from the run ``cfg``
+    defines, read in today's keys (:func:`in_todays_terms`): ``key: was X, now Y`` per differing setting."""
+    identity = run_identity(cfg)
+    return differences(in_todays_terms(flat_settings(recorded), identity), identity)
+
+
 def claim_run(cfg: DictConfig, run_dir: Path, *, updates: int, data: list[dict[str, str]]) -> None:
     """Record this session in ``run_dir/run.json``, or refuse a folder that holds another run.
 
