@@ -9,7 +9,7 @@ datasets:
   mixepi_rotation_steps: 10
 
 sac:
-  total_steps: 60000             # ~70-90 SAC steps/s here
+  total_steps: 60000             # ~45-65 SAC steps/s per collection here (two side by side, 2026-12-25)
   snapshot_every: 10000
   checkpoint_every: 10000
   eval_episodes: 10
