@@ -19,9 +19,11 @@ one process, a step after CQL's gigabyte-sized ones ran up to 2x slower here). A
 row runs with ``matmul_precision=medium`` (float32 networks, bfloat16 products); by default the
 ``:bf16`` and ``:matmul-medium`` rows are left out on a device without bfloat16 products, where
 they would time reference kernels or a second fp32 row (name them to time them anyway). The same run
-measures the fp32, bf16 and medium matrix-multiply peaks (each row's fraction is of PyTorch's own
-fp32 product; the same product through numpy's BLAS, ``fp32_layer_numpy``, is recorded beside it, as
-it can be faster). The layer-shape roof a row is a fraction of is measured again before every round
+measures the fp32, bf16 and medium matrix-multiply peaks. An fp32 row's roof on a CPU is the faster
+of PyTorch's own fp32 product and the same product through numpy's BLAS (``fp32_roof_parts`` keeps
+both per round): the fused steps' products are numpy's, and on a Zen 5 EPYC numpy's OpenBLAS ran the
+layer shape at 422 GFLOP/s where PyTorch's ran it at 171, so a fraction of PyTorch's alone read 133%.
+The layer-shape roof a row is a fraction of is measured again before every round
 (``roof_rounds``), and a row's fraction is the median over rounds of its rate over that round's roof,
 so a machine that drifts within a run moves both sides of the ratio. Also recorded: the memory-copy
 bandwidth, the analytic FLOPs of a TD3+BC and a CQL update (``flops.py``) and the sampler's
@@ -463,8 +465,15 @@ def main() -> None:
     rates: dict[str, list[float]] = {name: [] for name in workers}
     roof_keys = fraction_keys(list(workers), device)
     roof_rounds: list[dict[str, float]] = []  # measured again before every round: a drifting machine drifts both
+    fp32_roof_parts: list[dict[str, float]] = []
     for round_ in range(args.rounds):
-        roof_rounds.append({key: layer_peak(key, device, seconds=args.peak_seconds) for key in roof_keys})
+        roofs = {key: layer_peak(key, device, seconds=args.peak_seconds) for key in roof_keys}
+        if device.type == "cpu" and "fp32_layer" in roofs:  # the fused steps' products are numpy's
+            parts = {"torch": roofs["fp32_layer"], "numpy": numpy_matmul_gflops(
+                *LAYER_SHAPE, threads=args.threads, seconds=args.peak_seconds)["gflops"]}
+            fp32_roof_parts.append(parts)
+            roofs["fp32_layer"] = max(parts.values())
+        roof_rounds.append(roofs)
         for name, worker in workers.items():
             rates[name].append(worker.time(args.seconds))
         print(f"round {round_ + 1}/{args.rounds}: " + ", ".join(f"{k} {v[-1]:.2f}" for k, v in rates.items())
@@ -517,7 +526,8 @@ def main() -> None:
     out = args.output_dir / f"throughput-{stamp}.json"
     tmp = out.with_name(f".{out.name}.tmp")
     tmp.write_text(json.dumps({
-        "rows": rows, "matmul_gflops": peaks, "roof_rounds": roof_rounds, "copy_gbps": bandwidth, "sampler": sampler,
+        "rows": rows, "matmul_gflops": peaks, "roof_rounds": roof_rounds, "fp32_roof_parts": fp32_roof_parts,
+        "copy_gbps": bandwidth, "sampler": sampler,
         "consumption": consumption,
         "threads": args.threads, "openmp_wait": wait_settings(), "rounds": args.rounds, "seconds": args.seconds,
         "cpu_count": os.cpu_count(),

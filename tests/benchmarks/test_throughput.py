@@ -53,6 +53,9 @@ def test_benchmark_prints_tables_and_writes_json(tmp_path):
     assert pretrain["gflops"] == pytest.approx(pretrain["gflop_per_update"] * pretrain["updates_per_s"])
     roofs = ["bf16_layer"] * report["cpu"]["bf16_products"] + ["fp32_layer", "fp32_medium_layer"]
     assert [sorted(roof) for roof in report["roof_rounds"]] == [roofs] * 2  # the rows' roofs, once per round
+    assert [roof["fp32_layer"] for roof in report["roof_rounds"]] == [max(parts.values()) for parts
+                                                                      in report["fp32_roof_parts"]]  # the faster BLAS
+    assert all(sorted(parts) == ["numpy", "torch"] for parts in report["fp32_roof_parts"])
     assert pretrain["fraction_rounds"] == pytest.approx(each_rounds_fraction(pretrain, report, "fp32_layer"))
     assert pretrain["fraction_of_peak"] == statistics.median(pretrain["fraction_rounds"])
     assert rows["cql"]["gflop_per_update"] > rows["td3bc"]["gflop_per_update"]
