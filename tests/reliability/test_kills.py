@@ -3,10 +3,11 @@
 The moments count from the command's first checkpoint of that start (``state.json`` of a
 collection, ``checkpoint.pt`` of a training run, the export's temporary file), so every kill
 lands in the work and each rerun resumes from what the killed one saved; the default export test
-has the export kill itself in the middle of its write. The default part kills each command once (a collection 30% into the work its uninterrupted run did after its
-first checkpoint); ``pytest -m slow`` runs the kill loops (five seeded random moments per
-command, each 2-15% of that work, so that they fit any machine's speed) and the kills during
-SRTD+ID's embedding and agent stages.
+has the export kill itself in the middle of its write. The default part kills each command once (a
+collection right after the middle one of its uninterrupted run's checkpoints, which lands at one
+point of the work whatever the machine's speed or load); ``pytest -m slow`` runs the kill loops
+(five seeded random moments per command, each 2-15% of that work, so that they fit any machine's
+speed) and the kills during SRTD+ID's embedding and agent stages.
 """
 
 import json
@@ -16,7 +17,15 @@ import subprocess
 
 import pytest
 
-from tests.reliability.conftest import checksums, command, kill_after, leftovers, run_ok, seconds_of_work
+from tests.reliability.conftest import (
+    checksums,
+    command,
+    kill_after,
+    leftovers,
+    run_ok,
+    seconds_of_work,
+    writes_of_work,
+)
 
 
 def _sac(total_steps):
@@ -50,9 +59,11 @@ def _collection_progress(root):
 
 @pytest.mark.parametrize("behavior", [SCRIPTED, SAC], ids=["scripted", "sac"])
 def test_collect_killed_once_gives_the_uninterrupted_datasets(tmp_path, behavior):
-    work = seconds_of_work(_collect(tmp_path / "ref", *behavior), after_writing=_collection_progress(tmp_path / "ref"))
-    killed = _kill_loop(_collect(tmp_path / "run", *behavior), [0.3 * work], _collection_progress(tmp_path / "run"))
-    assert killed == 1
+    writes = writes_of_work(_collect(tmp_path / "ref", *behavior), after_writing=_collection_progress(tmp_path / "ref"))
+    assert writes >= 3, "the reference collection must checkpoint in its work's middle"
+    cmd, progress = _collect(tmp_path / "run", *behavior), _collection_progress(tmp_path / "run")
+    assert kill_after(cmd, 0.0, after_writing=progress, writes=writes // 2)  # a checkpoint in the work's middle
+    run_ok(cmd)
     assert checksums(tmp_path / "run" / "data") == checksums(tmp_path / "ref" / "data")
     assert not leftovers(tmp_path / "run" / "data")
 
