@@ -140,6 +140,32 @@ print(json.dumps({"gflops": best, "blas": f"{blas.get('name')} {blas.get('versio
 """
 
 
+def onednn_matmul_gflops(m: int, k: int, n: int, *, seconds: float = 1.0) -> float | None:
+    """Measured float32 ``[m, k] @ [k, n]`` GFLOP/s through PyTorch's oneDNN linear
+    (``torch.ops.mkldnn._linear_pointwise``, the kernel Inductor fuses epilogues into) on PyTorch's
+    threads, best of the timed blocks of ``seconds``; ``None`` where this PyTorch has no oneDNN.
+
+    PyTorch's own fp32 ``mm`` is MKL's, which on an AMD CPU runs at a fraction of what oneDNN's kernels
+    reach there: on the Zen 5 EPYC of ``benchmarks/README.md`` under the environment's
+    ``OPENBLAS_CORETYPE=Haswell``, oneDNN ran the layer shape 1.9x faster than numpy's OpenBLAS.
+    """
+    op = getattr(torch.ops.mkldnn, "_linear_pointwise", None) if torch.backends.mkldnn.is_available() else None
+    if op is None:
+        return None
+    a, weight = torch.randn(m, k), torch.randn(n, k)  # nn.Linear's [out, in]
+    for _ in range(3):  # warm-up: oneDNN builds its primitive on the first call
+        op(a, weight, None, "none", [None], "")
+    best, spent = 0.0, 0.0
+    while spent < seconds:
+        start = time.perf_counter()
+        for _ in range(10):
+            op(a, weight, None, "none", [None], "")
+        elapsed = time.perf_counter() - start
+        spent += elapsed
+        best = max(best, 10 * 2 * m * k * n / elapsed / 1e9)
+    return best
+
+
 def numpy_matmul_gflops(m: int, k: int, n: int, *, threads: int, seconds: float = 1.0) -> dict[str, float | str]:
     """``{"gflops", "blas"}``: float32 ``[m, k] @ [k, n]`` through numpy's BLAS (OpenBLAS in its wheels) on
     ``threads`` threads, in a child process, so that its thread pool never shares the cores with the caller's."""

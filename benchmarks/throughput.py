@@ -19,10 +19,11 @@ one process, a step after CQL's gigabyte-sized ones ran up to 2x slower here). A
 row runs with ``matmul_precision=medium`` (float32 networks, bfloat16 products); by default the
 ``:bf16`` and ``:matmul-medium`` rows are left out on a device without bfloat16 products, where
 they would time reference kernels or a second fp32 row (name them to time them anyway). The same run
-measures the fp32, bf16 and medium matrix-multiply peaks. An fp32 row's roof on a CPU is the faster
-of PyTorch's own fp32 product and the same product through numpy's BLAS (``fp32_roof_parts`` keeps
-both per round): the fused steps' products are numpy's, and on a Zen 5 EPYC numpy's OpenBLAS ran the
-layer shape at 422 GFLOP/s where PyTorch's ran it at 171, so a fraction of PyTorch's alone read 133%.
+measures the fp32, bf16 and medium matrix-multiply peaks. An fp32 row's roof on a CPU is the fastest
+of PyTorch's own fp32 product (MKL's), the same product through numpy's BLAS and through oneDNN's
+linear (``fp32_roof_parts`` keeps each per round): the fused steps' products are numpy's, and on a Zen 5
+EPYC numpy's OpenBLAS ran the layer shape at 422 GFLOP/s where PyTorch's ran it at 171, so a fraction
+of PyTorch's alone read 133%; oneDNN's ran it 1.9x faster than an OpenBLAS held to its Haswell kernels.
 The layer-shape roof a row is a fraction of is measured again before every round
 (``roof_rounds``), and a row's fraction is the median over rounds of its rate over that round's roof,
 so a machine that drifts within a run moves both sides of the ratio. Also recorded: the memory-copy
@@ -70,6 +71,7 @@ from flops import (
     embedding_update_flops,
     matmul_gflops,
     numpy_matmul_gflops,
+    onednn_matmul_gflops,
     synchronize,
     td3bc_update_flops,
 )
@@ -456,6 +458,9 @@ def main() -> None:
     if device.type == "cpu":  # the same product by numpy's BLAS, which need not be PyTorch's (MKL's)
         numpy_product = numpy_matmul_gflops(*LAYER_SHAPE, threads=args.threads, seconds=args.peak_seconds)
         peaks["fp32_layer_numpy"], other_blas = numpy_product["gflops"], numpy_product["blas"]
+        onednn = onednn_matmul_gflops(*LAYER_SHAPE, seconds=args.peak_seconds)
+        if onednn is not None:
+            peaks["fp32_layer_onednn"] = onednn
     if JAX_ROW in workers:  # and by XLA's own kernels
         peaks["fp32_layer_xla"] = workers[JAX_ROW].matmul(args.peak_seconds)
     print("matmul GFLOP/s: " + ", ".join(f"{k} {v:.0f}" for k, v in peaks.items()), flush=True)
@@ -471,6 +476,9 @@ def main() -> None:
         if device.type == "cpu" and "fp32_layer" in roofs:  # the fused steps' products are numpy's
             parts = {"torch": roofs["fp32_layer"], "numpy": numpy_matmul_gflops(
                 *LAYER_SHAPE, threads=args.threads, seconds=args.peak_seconds)["gflops"]}
+            onednn = onednn_matmul_gflops(*LAYER_SHAPE, seconds=args.peak_seconds)
+            if onednn is not None:
+                parts["onednn"] = onednn
             fp32_roof_parts.append(parts)
             roofs["fp32_layer"] = max(parts.values())
         roof_rounds.append(roofs)

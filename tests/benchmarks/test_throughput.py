@@ -22,6 +22,7 @@ from flops import (  # noqa: E402
     cql_update_flops,
     embedding_update_flops,
     linear_flops,
+    onednn_matmul_gflops,
     td3bc_update_flops,
 )
 
@@ -55,7 +56,8 @@ def test_benchmark_prints_tables_and_writes_json(tmp_path):
     assert [sorted(roof) for roof in report["roof_rounds"]] == [roofs] * 2  # the rows' roofs, once per round
     assert [roof["fp32_layer"] for roof in report["roof_rounds"]] == [max(parts.values()) for parts
                                                                       in report["fp32_roof_parts"]]  # the faster BLAS
-    assert all(sorted(parts) == ["numpy", "torch"] for parts in report["fp32_roof_parts"])
+    libraries = ["numpy", "onednn", "torch"] if torch.backends.mkldnn.is_available() else ["numpy", "torch"]
+    assert all(sorted(parts) == libraries for parts in report["fp32_roof_parts"])
     assert pretrain["fraction_rounds"] == pytest.approx(each_rounds_fraction(pretrain, report, "fp32_layer"))
     assert pretrain["fraction_of_peak"] == statistics.median(pretrain["fraction_rounds"])
     assert rows["cql"]["gflop_per_update"] > rows["td3bc"]["gflop_per_update"]
@@ -121,6 +123,14 @@ def test_a_device_this_machine_lacks_is_refused_before_any_row_starts(tmp_path):
                            "--output-dir", str(tmp_path)], capture_output=True, text=True, timeout=120)
     assert done.returncode == 2 and "--device: got 'gpu', expected 'cpu', 'cuda'" in done.stderr
     assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.skipif(not torch.backends.mkldnn.is_available(), reason="this PyTorch has no oneDNN")
+def test_the_onednn_roof_times_the_layer_product():
+    a, weight = torch.randn(64, 32), torch.randn(16, 32)
+    product = torch.ops.mkldnn._linear_pointwise(a, weight, None, "none", [None], "")  # what the roof times
+    torch.testing.assert_close(product, a @ weight.T)
+    assert onednn_matmul_gflops(64, 32, 16, seconds=0.01) > 0
 
 
 def test_flops_of_a_td3bc_update_count_every_product():
