@@ -176,6 +176,24 @@ def numpy_matmul_gflops(m: int, k: int, n: int, *, threads: int, seconds: float 
     return json.loads(done.stdout)
 
 
+def cpu_fp32_roof_parts(m: int, k: int, n: int, *, threads: int, seconds: float = 1.0) -> dict[str, float]:
+    """The float32 ``[m, k] @ [k, n]`` GFLOP/s of each library this process can multiply with on a CPU:
+    PyTorch's own product (MKL's), numpy's BLAS (which the row blocks call) and oneDNN's linear where
+    PyTorch has it. A CPU row's roof is the fastest of them, so that no library's slower kernels on
+    one CPU flatter a step that uses another's.
+
+    Example:
+        >>> sorted(cpu_fp32_roof_parts(64, 32, 16, threads=1, seconds=0.01))
+        ['numpy', 'onednn', 'torch']
+    """
+    parts = {"torch": matmul_gflops(torch.float32, m, k, n, seconds=seconds),
+             "numpy": numpy_matmul_gflops(m, k, n, threads=threads, seconds=seconds)["gflops"]}
+    onednn = onednn_matmul_gflops(m, k, n, seconds=seconds)
+    if onednn is not None:
+        parts["onednn"] = onednn
+    return parts
+
+
 def copy_gbps(megabytes: float, *, seconds: float = 0.5, device: torch.device | str = "cpu") -> float:
     """Measured GB/s (bytes read plus written) of copying a ``megabytes``-sized float32 buffer on ``device``,
     best repetition."""

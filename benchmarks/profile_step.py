@@ -3,7 +3,8 @@
 Builds a row exactly as ``throughput.py`` does (its real ``conf/method`` entry at the paper's
 sizes, batches sampled from the package's replay buffer), times it in blocks, then profiles a
 few updates with ``torch.profiler``. It reports the step's GFLOP/s and fraction of the fp32
-roof measured in the same run, the share of the step's time spent in matrix products and the
+roof measured in the same run (on a CPU the fastest of PyTorch's, numpy's and oneDNN's product, as
+``throughput.py`` takes it), the share of the step's time spent in matrix products and the
 rate those products ran at (the analytic FLOPs over their time), and the ops that take the rest.
 The products' rate bounds what removing the rest could give: a step whose products run at 87%
 of the roof cannot pass 87% however little else it does. The embedding networks' MLPs in row blocks
@@ -34,10 +35,11 @@ import sys
 from pathlib import Path
 
 import torch
-from flops import cpu_model
+from flops import cpu_fp32_roof_parts, cpu_model
 from hydra import initialize_config_module
 from throughput import (
     EPISODE,
+    LAYER_SHAPE,
     RESULTS,
     ROWS,
     TASKS,
@@ -93,6 +95,10 @@ def main() -> None:
         update(sample())
     rates = [timed_block(update, sample, seconds=args.seconds, device=device) for _ in range(args.blocks)]
     peaks = matmul_peaks(device, seconds=1.0)
+    roof_parts = None
+    if device.type == "cpu" and peak_key(args.method) == "fp32_layer":  # as throughput.py's roof
+        roof_parts = cpu_fp32_roof_parts(*LAYER_SHAPE, threads=args.threads, seconds=1.0)
+        peaks["fp32_layer"] = max(roof_parts.values())
     with profile(activities=[ProfilerActivity.CPU]) as prof:
         for _ in range(args.updates):
             update(sample())
@@ -103,7 +109,8 @@ def main() -> None:
     rate = statistics.median(rates)
     report = {"method": args.method, "batch": batch, "updates_per_s": rate, "blocks": rates,
               "profiled_ms_per_update": total, "products_ms_per_update": products,
-              "products_share": products / total, "roof_gflops": peak, "matmul_gflops": peaks, "ops": ops}
+              "products_share": products / total, "roof_gflops": peak, "fp32_roof_parts": roof_parts,
+              "matmul_gflops": peaks, "ops": ops}
     print(f"{args.method} at batch {batch}: {rate:.2f} updates/s (blocks {', '.join(f'{r:.2f}' for r in rates)}), "
           f"{args.threads} threads, roof {peak:.0f} GFLOP/s")
     if flops is not None:

@@ -66,6 +66,7 @@ from pathlib import Path
 import torch
 from flops import (
     copy_gbps,
+    cpu_fp32_roof_parts,
     cpu_model,
     cql_update_flops,
     embedding_update_flops,
@@ -472,15 +473,14 @@ def main() -> None:
     roof_rounds: list[dict[str, float]] = []  # measured again before every round: a drifting machine drifts both
     fp32_roof_parts: list[dict[str, float]] = []
     for round_ in range(args.rounds):
-        roofs = {key: layer_peak(key, device, seconds=args.peak_seconds) for key in roof_keys}
-        if device.type == "cpu" and "fp32_layer" in roofs:  # the fused steps' products are numpy's
-            parts = {"torch": roofs["fp32_layer"], "numpy": numpy_matmul_gflops(
-                *LAYER_SHAPE, threads=args.threads, seconds=args.peak_seconds)["gflops"]}
-            onednn = onednn_matmul_gflops(*LAYER_SHAPE, seconds=args.peak_seconds)
-            if onednn is not None:
-                parts["onednn"] = onednn
-            fp32_roof_parts.append(parts)
-            roofs["fp32_layer"] = max(parts.values())
+        roofs = {}
+        for key in roof_keys:
+            if key == "fp32_layer" and device.type == "cpu":  # the fused steps' products are numpy's
+                fp32_roof_parts.append(cpu_fp32_roof_parts(*LAYER_SHAPE, threads=args.threads,
+                                                           seconds=args.peak_seconds))
+                roofs[key] = max(fp32_roof_parts[-1].values())
+            else:
+                roofs[key] = layer_peak(key, device, seconds=args.peak_seconds)
         roof_rounds.append(roofs)
         for name, worker in workers.items():
             rates[name].append(worker.time(args.seconds))

@@ -32,6 +32,8 @@ def test_profile_reports_the_products_share_and_the_fraction_of_the_roof(tmp_pat
     assert ("RowBlockTD3BCGradients" in report["ops"]) == (method == "td3bc" and threads == 1)
     assert report["products_share"] == report["products_ms_per_update"] / report["profiled_ms_per_update"]
     assert report["fraction_of_roof"] == pytest.approx(report["gflops"] / report["roof_gflops"])
+    assert report["roof_gflops"] == max(report["fp32_roof_parts"].values())  # throughput.py's CPU roof
+    assert {"torch", "numpy"} <= set(report["fp32_roof_parts"])
     assert report["gflops"] == pytest.approx(report["gflop_per_update"] * report["updates_per_s"])
     times = [op["ms_per_update"] for op in report["ops"].values()]
     assert times == sorted(times, reverse=True) and sum(times) == pytest.approx(report["profiled_ms_per_update"])
