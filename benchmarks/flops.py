@@ -18,6 +18,7 @@ import platform
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import torch
@@ -107,16 +108,27 @@ def matmul_gflops(dtype: torch.dtype, m: int, k: int, n: int, *, seconds: float 
         if one > seconds / 10:
             break
     repetitions = max(1, min(10, int(seconds / 10 / one)))
-    best, spent = 0.0, 0.0
+
+    def products() -> None:
+        for _ in range(repetitions):
+            a @ b
+
+    return best_rate(products, repetitions * 2 * m * k * n / 1e9, seconds=seconds, device=device)
+
+
+def best_rate(block: Callable[[], None], amount: float, *, seconds: float, device: torch.device | str = "cpu"
+              ) -> float:
+    """The best ``amount`` per second over timed calls of ``block`` until ``seconds`` are spent, each call's
+    queued device work awaited (a benchmark's figure: the fastest block, not the mean)."""
+    device, best, spent = torch.device(device), 0.0, 0.0
     while spent < seconds:
         synchronize(device)
         start = time.perf_counter()
-        for _ in range(repetitions):
-            a @ b
+        block()
         synchronize(device)
         elapsed = time.perf_counter() - start
         spent += elapsed
-        best = max(best, repetitions * 2 * m * k * n / elapsed / 1e9)
+        best = max(best, amount / elapsed)
     return best
 
 
@@ -153,17 +165,13 @@ def onednn_matmul_gflops(m: int, k: int, n: int, *, seconds: float = 1.0) -> flo
     if op is None:
         return None
     a, weight = torch.randn(m, k), torch.randn(n, k)  # nn.Linear's [out, in]
-    for _ in range(3):  # warm-up: oneDNN builds its primitive on the first call
-        op(a, weight, None, "none", [None], "")
-    best, spent = 0.0, 0.0
-    while spent < seconds:
-        start = time.perf_counter()
-        for _ in range(10):
+
+    def products(repetitions: int = 10) -> None:
+        for _ in range(repetitions):
             op(a, weight, None, "none", [None], "")
-        elapsed = time.perf_counter() - start
-        spent += elapsed
-        best = max(best, 10 * 2 * m * k * n / elapsed / 1e9)
-    return best
+
+    products(3)  # warm-up: oneDNN builds its primitive on the first call
+    return best_rate(products, 10 * 2 * m * k * n / 1e9, seconds=seconds)
 
 
 def numpy_matmul_gflops(m: int, k: int, n: int, *, threads: int, seconds: float = 1.0) -> dict[str, float | str]:
@@ -200,19 +208,12 @@ def copy_gbps(megabytes: float, *, seconds: float = 0.5, device: torch.device | 
     device = torch.device(device)
     source = torch.randn(int(megabytes * 2**20) // 4, device=device)
     target = torch.empty_like(source)
-    for _ in range(3):
-        target.copy_(source)
-    best, spent = 0.0, 0.0
-    while spent < seconds:
-        synchronize(device)
-        start = time.perf_counter()
-        for _ in range(5):
+    def copies(repetitions: int = 5) -> None:
+        for _ in range(repetitions):
             target.copy_(source)
-        synchronize(device)
-        elapsed = time.perf_counter() - start
-        spent += elapsed
-        best = max(best, 5 * 2 * source.nbytes / elapsed / 1e9)
-    return best
+
+    copies(3)
+    return best_rate(copies, 5 * 2 * source.nbytes / 1e9, seconds=seconds, device=device)
 
 
 def cpu_model(cpuinfo: Path = Path("/proc/cpuinfo")) -> str:
