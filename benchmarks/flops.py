@@ -148,7 +148,10 @@ while spent < seconds:
     spent += elapsed
     best = max(best, 10 * 2 * m * k * n / elapsed / 1e9)
 blas = np.show_config(mode="dicts")["Build Dependencies"]["blas"]
-print(json.dumps({"gflops": best, "blas": f"{blas.get('name')} {blas.get('version')}"}))
+from threadpoolctl import threadpool_info  # the kernels it picked (OPENBLAS_CORETYPE can force other ones)
+kernels = next((i["architecture"] for i in threadpool_info() if i["user_api"] == "blas" and i.get("architecture")), "")
+name = f"{blas.get('name')} {blas.get('version')}" + (f" ({kernels})" if kernels else "")
+print(json.dumps({"gflops": best, "blas": name}))
 """
 
 
@@ -175,7 +178,9 @@ def onednn_matmul_gflops(m: int, k: int, n: int, *, seconds: float = 1.0) -> flo
 
 
 def numpy_matmul_gflops(m: int, k: int, n: int, *, threads: int, seconds: float = 1.0) -> dict[str, float | str]:
-    """``{"gflops", "blas"}``: float32 ``[m, k] @ [k, n]`` through numpy's BLAS (OpenBLAS in its wheels) on
+    """``{"gflops", "blas"}``: float32 ``[m, k] @ [k, n]`` through numpy's BLAS (OpenBLAS in its wheels; ``blas``
+    names it and the kernels it runs, ``scipy-openblas 0.3.31 (SkylakeX)``, which doubled a step's speed on a
+    Zen 5 against the ``Haswell`` ones an environment forced) on
     ``threads`` threads, in a child process, so that its thread pool never shares the cores with the caller's."""
     env = {**os.environ, "OPENBLAS_NUM_THREADS": str(threads), "MKL_NUM_THREADS": str(threads),
            "OMP_NUM_THREADS": str(threads)}

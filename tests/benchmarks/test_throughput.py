@@ -6,9 +6,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 from tensordict import TensorDict
+from threadpoolctl import threadpool_info
 
 from srtd_torchrl.threads import wait_settings
 from tests.torch_import_spy import policy_at_torch_import
@@ -78,6 +80,9 @@ def test_benchmark_prints_tables_and_writes_json(tmp_path):
     assert f"| roof {roofs[0]} " in round_line and all(f"{roof} " in round_line for roof in roofs)
     assert report["matmul_gflops"]["fp32_layer"] > 0 and report["sampler"]["windows_per_s"] > 0
     assert report["matmul_gflops"]["fp32_layer_numpy"] > 0 and report["numpy_blas"].split()[0]  # e.g. scipy-openblas
+    np.ones((2, 2), np.float32) @ np.ones((2, 2), np.float32)  # loads numpy's BLAS here, under the same environment
+    kernels = [i["architecture"] for i in threadpool_info() if i["user_api"] == "blas" and i.get("architecture")]
+    assert not kernels or report["numpy_blas"].endswith(f"({kernels[0]})")  # the kernels the figures ran on
     assert "fp32_layer_numpy" in done.stdout.split("matmul GFLOP/s: ")[1].splitlines()[0]
     assert ("bf16_square_1024" in report["matmul_gflops"]) == report["cpu"]["bf16_products"]
     assert "memory copy GB/s: copy_2.5MB" in done.stdout and report["copy_gbps"]["copy_64MB"] > 0
